@@ -1,0 +1,150 @@
+"""Belief map update and the map metrics (SPEC.md §3, §6).
+
+Beliefs are float64 ``P(m = 1)`` kept inside ``[BELIEF_EPS, 1 − BELIEF_EPS]`` so that
+log-odds stay finite however many observations a cell receives. Entropies are in nats.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+
+__all__ = [
+    "BELIEF_EPS",
+    "RunningMetrics",
+    "bayes_update",
+    "cell_entropy",
+    "coverage",
+    "entropy",
+    "misalignment",
+    "mse",
+]
+
+BELIEF_EPS = 1e-12
+
+
+def bayes_update(
+    belief: np.ndarray, z: np.ndarray, *, false_positive: float, false_negative: float
+) -> np.ndarray:
+    """Per-cell Bayes posterior ``B⁺ = B p(z|1) / (B p(z|1) + (1 − B) p(z|0))``.
+
+    Parameters
+    ----------
+    belief : ndarray, shape (...)
+        Prior ``P(m = 1)`` of the observed cells.
+    z : ndarray of bool or uint8, same shape
+        Binary observation.
+    false_positive, false_negative : float
+        ``p(z=1 | m=0)`` and ``p(z=0 | m=1)``.
+
+    Returns
+    -------
+    ndarray, same shape, float64
+    """
+    zb = np.asarray(z, dtype=bool)
+    like1 = np.where(zb, 1.0 - false_negative, false_negative)
+    like0 = np.where(zb, false_positive, 1.0 - false_positive)
+    num = belief * like1
+    post = num / (num + (1.0 - belief) * like0)
+    return np.clip(post, BELIEF_EPS, 1.0 - BELIEF_EPS, out=post)
+
+
+def cell_entropy(p: np.ndarray | float) -> np.ndarray:
+    """Binary entropy ``−p ln p − (1 − p) ln(1 − p)`` in nats, elementwise (0 at 0 and 1)."""
+    p = np.asarray(p, dtype=np.float64)
+    q = 1.0 - p
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = -(p * np.log(p) + q * np.log(q))
+    return np.where((p > 0.0) & (q > 0.0), h, 0.0)
+
+
+def entropy(belief: np.ndarray) -> float:
+    """Total map entropy ``Σ_i H(B_i)`` in nats."""
+    return float(cell_entropy(belief).sum())
+
+
+def mse(belief: np.ndarray, truth: np.ndarray) -> float:
+    """``mean_i (B_i − m_i)²`` against a binary ground truth of the same shape."""
+    if belief.shape != truth.shape:
+        raise ValueError(f"belief shape {belief.shape} differs from truth shape {truth.shape}")
+    return float(np.mean((belief - truth) ** 2))
+
+
+def coverage(observed: np.ndarray) -> float:
+    """Fraction of cells observed at least once."""
+    return float(np.count_nonzero(observed)) / observed.size
+
+
+def misalignment(beliefs: list[np.ndarray]) -> float:
+    """Mean over pairs ``i < j`` of ``mean |B_i − B_j|`` (0 for fewer than two maps)."""
+    pairs = list(combinations(beliefs, 2))
+    if not pairs:
+        return 0.0
+    return float(np.mean([np.mean(np.abs(a - b)) for a, b in pairs]))
+
+
+class RunningMetrics:
+    """Entropy, MSE and coverage of one belief map, kept up to date region by region.
+
+    A full-map entropy costs two logarithms per cell; refreshing only the region an
+    observation changed keeps the per-step cost proportional to the footprint.
+    :meth:`exact` recomputes everything from scratch (the tests compare the two).
+
+    Parameters
+    ----------
+    belief : ndarray, shape (n, n)
+        The map to follow (read, never written).
+    observed : ndarray of bool, shape (n, n)
+        Its observed-cells mask (read, never written).
+    truth : ndarray, shape (n, n), optional
+        Ground truth for MSE; without it MSE is NaN.
+    """
+
+    def __init__(
+        self, belief: np.ndarray, observed: np.ndarray, truth: np.ndarray | None = None
+    ) -> None:
+        self._belief = belief
+        self._observed = observed
+        self._truth = None if truth is None else np.asarray(truth, dtype=np.float64)
+        self._cell_h = cell_entropy(belief)
+        self._entropy = float(self._cell_h.sum())
+        self._sq = None if self._truth is None else (belief - self._truth) ** 2
+        self._sq_sum = np.nan if self._sq is None else float(self._sq.sum())
+        self._observed_count = int(np.count_nonzero(observed))
+
+    def refresh(self, rows: slice, cols: slice, *, newly_observed: int | None = None) -> None:
+        """Account for a change of ``belief[rows, cols]``.
+
+        ``newly_observed`` is how many cells the change observed for the first time
+        (``None``: recount the whole mask).
+        """
+        b = self._belief[rows, cols]
+        h = cell_entropy(b)
+        self._entropy += float(h.sum() - self._cell_h[rows, cols].sum())
+        self._cell_h[rows, cols] = h
+        if self._sq is not None:
+            sq = (b - self._truth[rows, cols]) ** 2
+            self._sq_sum += float(sq.sum() - self._sq[rows, cols].sum())
+            self._sq[rows, cols] = sq
+        if newly_observed is None:
+            self._observed_count = int(np.count_nonzero(self._observed))
+        else:
+            self._observed_count += newly_observed
+
+    @property
+    def entropy(self) -> float:
+        return self._entropy
+
+    @property
+    def mse(self) -> float:
+        return self._sq_sum / self._belief.size
+
+    @property
+    def coverage(self) -> float:
+        return self._observed_count / self._observed.size
+
+    def exact(self) -> tuple[float, float, float]:
+        """``(entropy, mse, coverage)`` recomputed over the whole map."""
+        m = np.nan if self._truth is None else mse(self._belief, self._truth)
+        return entropy(self._belief), m, coverage(self._observed)

@@ -1,0 +1,299 @@
+"""Pairwise CRF weights and vectorised loopy belief propagation (SPEC.md §3).
+
+Binary states make every message a single positive number: the ratio
+``r = μ(1) / μ(0)``. A message from cell ``j`` to its neighbour ``i`` is
+
+    r_{j→i} = (w x + (1 − w)) / ((1 − w) x + w),   x = φ_j Π_{k ∈ N(j) \\ i} r_{k→j}
+
+with ``φ_j`` the node-potential odds of ``j`` and ``w = w_same`` the pairwise factor
+for equal states (``1 − w`` for different states). The marginal odds of ``i`` are
+``φ_i Π_{j ∈ N(i)} r_{j→i}``. No exp or log is needed inside the iteration.
+
+**Reference mode, one iteration** (the reference simulator's scheme): messages start
+uniform (``r = 1``), so every cavity is the node odds and after one synchronous sweep
+
+    b_i(1) ∝ B_i       Π_{j ∈ N(i) ∩ F} (w B_j + (1 − w)(1 − B_j))
+    b_i(0) ∝ (1 − B_i) Π_{j ∈ N(i) ∩ F} ((1 − w) B_j + w (1 − B_j))
+
+over the neighbours ``j`` inside the solved region ``F`` (those outside send uniform
+messages). This is the documented one-iteration formula the tests check by hand.
+
+Messages are held in four arrays of the grid's shape, one per direction of arrival:
+``north[i, j]`` is the message into ``(i, j)`` from ``(i − 1, j)``, and so on. When the
+solver works on a sub-window of larger message arrays, messages into the window's
+edge cells from outside it are held fixed (they are the outside world's boundary
+condition) and only the messages between window cells are updated.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "NORMALISATIONS",
+    "LBPResult",
+    "Messages",
+    "adaptive_weight",
+    "block_correlation",
+    "grid_marginals",
+    "loopy_bp",
+    "pairwise_weight",
+]
+
+# Pairwise weights are kept off 0 and 1 inside the solver: w = 1 (hard sigmoid at
+# ρ = 1) would make messages grow without bound over several iterations.
+_W_EPS = 1e-6
+# Node odds are clipped so that products of messages stay finite in float64.
+_ODDS_MAX = 1e30
+
+_SOFT_K = 0.5
+
+
+def _sigmoid(x: float) -> float:
+    return 1.0 / (1.0 + math.exp(-x))
+
+
+NORMALISATIONS: dict[str, Callable[..., float]] = {
+    "sigmoid": lambda rho, k=_SOFT_K: _sigmoid(rho),
+    "soft_sigmoid": lambda rho, k=_SOFT_K: _sigmoid(k * rho),
+    "tanh": lambda rho, k=_SOFT_K: (math.tanh(rho) + 1.0) / 2.0,
+    "soft_tanh": lambda rho, k=_SOFT_K: (math.tanh(k * rho) + 1.0) / 2.0,
+    "hard_sigmoid": lambda rho, k=_SOFT_K: min(max((rho + 1.0) / 2.0, 0.0), 1.0),
+    "hard_tanh": lambda rho, k=_SOFT_K: (min(max(rho, -1.0), 1.0) + 1.0) / 2.0,
+}
+"""Maps from a correlation ``ρ ∈ [−1, 1]`` to ``w_same ∈ [0, 1]`` (``k`` for the soft ones)."""
+
+
+def block_correlation(observation: np.ndarray) -> float:
+    """Pearson ``ρ`` of centre value and positive 4-neighbour count over 3×3 blocks.
+
+    The patch is padded by edge values to a multiple of 3 in both axes and tiled into
+    non-overlapping 3×3 blocks; each block gives ``(c, n)``. ``ρ = 0`` when either
+    sample has zero variance (including a single block).
+
+    Parameters
+    ----------
+    observation : ndarray, shape (rows, cols)
+        Binary observation patch.
+    """
+    z = np.asarray(observation)
+    if z.ndim != 2 or z.size == 0:
+        raise ValueError(f"observation must be a non-empty 2-D patch, got shape {z.shape}")
+    z = (z != 0).astype(np.float64)
+    pr, pc = (-z.shape[0]) % 3, (-z.shape[1]) % 3
+    if pr or pc:
+        z = np.pad(z, ((0, pr), (0, pc)), mode="edge")
+    blocks = z.reshape(z.shape[0] // 3, 3, z.shape[1] // 3, 3)
+    c = blocks[:, 1, :, 1].ravel()
+    n = (blocks[:, 0, :, 1] + blocks[:, 2, :, 1] + blocks[:, 1, :, 0] + blocks[:, 1, :, 2]).ravel()
+    dc, dn = c - c.mean(), n - n.mean()
+    sc, sn = float(np.dot(dc, dc)), float(np.dot(dn, dn))
+    if sc <= 0.0 or sn <= 0.0:
+        return 0.0
+    return float(np.clip(np.dot(dc, dn) / math.sqrt(sc * sn), -1.0, 1.0))
+
+
+def adaptive_weight(observation: np.ndarray, normalisation: str, *, k: float = _SOFT_K) -> float:
+    """Adaptive ``w_same = f(ρ)`` of SPEC.md §3 for a binary observation patch."""
+    try:
+        f = NORMALISATIONS[normalisation]
+    except KeyError:
+        allowed = ", ".join(NORMALISATIONS)
+        raise ValueError(f"normalisation {normalisation!r} is not one of {allowed}") from None
+    return float(f(block_correlation(observation), k))
+
+
+def pairwise_weight(
+    kind: str,
+    *,
+    observation: np.ndarray | None = None,
+    normalisation: str = "sigmoid",
+    biased_w: float = 0.7,
+    k: float = _SOFT_K,
+) -> float:
+    """``w_same`` for ``kind`` = ``"equal"`` (0.5), ``"biased"`` or ``"adaptive"``."""
+    if kind == "equal":
+        return 0.5
+    if kind == "biased":
+        return float(biased_w)
+    if kind == "adaptive":
+        if observation is None:
+            raise ValueError("adaptive weights need the current observation patch")
+        return adaptive_weight(observation, normalisation, k=k)
+    raise ValueError(f"weights {kind!r} is not one of equal, biased, adaptive")
+
+
+@dataclass
+class Messages:
+    """Message ratios into each cell, one array per direction of arrival.
+
+    ``north[i, j]`` comes from ``(i − 1, j)``, ``south`` from ``(i + 1, j)``, ``west``
+    from ``(i, j − 1)``, ``east`` from ``(i, j + 1)``. Entries on the array border that
+    point outside it are boundary conditions: the solver never changes them.
+    """
+
+    north: np.ndarray
+    south: np.ndarray
+    west: np.ndarray
+    east: np.ndarray
+
+    @classmethod
+    def uniform(cls, shape: tuple[int, int]) -> Messages:
+        return cls(*(np.ones(shape) for _ in range(4)))
+
+    def window(self, rows: slice, cols: slice) -> Messages:
+        """Views of a sub-window (writes go through to these arrays)."""
+        return Messages(
+            self.north[rows, cols],
+            self.south[rows, cols],
+            self.west[rows, cols],
+            self.east[rows, cols],
+        )
+
+    def product(self) -> np.ndarray:
+        return self.north * self.south * self.west * self.east
+
+
+@dataclass(frozen=True)
+class LBPResult:
+    """What a loopy-BP solve did.
+
+    Attributes
+    ----------
+    marginals : ndarray, shape (rows, cols)
+        ``P(m = 1)`` per cell.
+    converged : bool
+        The last sweep changed no message by more than ``tol``.
+    iterations : int
+        Synchronous sweeps performed.
+    residual : float
+        Largest message change of the last sweep (ratio units).
+    """
+
+    marginals: np.ndarray
+    converged: bool
+    iterations: int
+    residual: float
+
+
+def _message(x: np.ndarray, w: float) -> np.ndarray:
+    return (w * x + (1.0 - w)) / ((1.0 - w) * x + w)
+
+
+def _sweep(odds: np.ndarray, msgs: Messages, w: float, active: np.ndarray | None) -> float:
+    """One synchronous update of every message between cells of the array."""
+    total = odds * msgs.product()
+    # Cavity of the sender excludes the message that came from the receiver.
+    new_n = _message(total[:-1, :] / msgs.south[:-1, :], w)
+    new_s = _message(total[1:, :] / msgs.north[1:, :], w)
+    new_w = _message(total[:, :-1] / msgs.east[:, :-1], w)
+    new_e = _message(total[:, 1:] / msgs.west[:, 1:], w)
+    if active is not None:
+        # Cells outside the active set take no part: they send uniform messages.
+        new_n = np.where(active[:-1, :], new_n, 1.0)
+        new_s = np.where(active[1:, :], new_s, 1.0)
+        new_w = np.where(active[:, :-1], new_w, 1.0)
+        new_e = np.where(active[:, 1:], new_e, 1.0)
+    residual = 0.0
+    for dst, new in (
+        (msgs.north[1:, :], new_n),
+        (msgs.south[:-1, :], new_s),
+        (msgs.west[:, 1:], new_w),
+        (msgs.east[:, :-1], new_e),
+    ):
+        if new.size:
+            residual = max(residual, float(np.max(np.abs(new - dst))))
+        dst[...] = new
+    return residual
+
+
+def _first_sweep_uniform(odds: np.ndarray, msgs: Messages, w: float) -> None:
+    """First sweep from uniform messages: every cavity is the node odds."""
+    m = _message(odds, w)
+    msgs.north[1:, :] = m[:-1, :]
+    msgs.south[:-1, :] = m[1:, :]
+    msgs.west[:, 1:] = m[:, :-1]
+    msgs.east[:, :-1] = m[:, 1:]
+
+
+def loopy_bp(
+    unary: np.ndarray,
+    w_same: float,
+    *,
+    messages: Messages | None = None,
+    active: np.ndarray | None = None,
+    max_iterations: int = 1000,
+    tol: float = 1e-9,
+    unary_is_odds: bool = False,
+) -> LBPResult:
+    """Sum-product loopy BP on a 4-connected binary grid CRF, synchronous schedule.
+
+    Parameters
+    ----------
+    unary : ndarray, shape (rows, cols)
+        Node potentials as ``P(m = 1)`` (``[1 − u, u]``), or as odds ``u / (1 − u)``
+        when ``unary_is_odds``.
+    w_same : float
+        Pairwise factor for equal states; ``1 − w_same`` for different states.
+    messages : Messages, optional
+        Warm start, updated in place (border entries pointing outside the array are
+        held fixed). ``None`` starts from uniform messages.
+    active : ndarray of bool, same shape, optional
+        Cells that take part; the others send uniform messages and keep their unary
+        as marginal.
+    max_iterations : int
+        Cap on synchronous sweeps; ``1`` is the reference simulator's scheme.
+    tol : float
+        Stop once no message changes by more than this (ratio units).
+
+    Returns
+    -------
+    LBPResult
+    """
+    u = np.asarray(unary, dtype=np.float64)
+    if u.ndim != 2:
+        raise ValueError(f"unary must be a 2-D grid, got shape {u.shape}")
+    if not (0.0 <= w_same <= 1.0):
+        raise ValueError(f"w_same must be in [0, 1], got {w_same!r}")
+    if max_iterations < 1:
+        raise ValueError(f"max_iterations must be >= 1, got {max_iterations!r}")
+    w = min(max(float(w_same), _W_EPS), 1.0 - _W_EPS)
+    if unary_is_odds:
+        odds = np.clip(u, 1.0 / _ODDS_MAX, _ODDS_MAX)
+    else:
+        with np.errstate(divide="ignore"):
+            odds = np.clip(u / (1.0 - u), 1.0 / _ODDS_MAX, _ODDS_MAX)
+    fresh = messages is None
+    msgs = Messages.uniform(u.shape) if fresh else messages
+    residual = math.inf
+    iterations = 0
+    while iterations < max_iterations:
+        if iterations == 0 and fresh and active is None:
+            _first_sweep_uniform(odds, msgs, w)
+            residual = float(np.max(np.abs(_message(odds, w) - 1.0))) if u.size > 1 else 0.0
+        else:
+            residual = _sweep(odds, msgs, w, active)
+        iterations += 1
+        if residual <= tol:
+            break
+    total = odds * msgs.product()
+    marginals = 1.0 / (1.0 + 1.0 / total)
+    if active is not None:
+        marginals = np.where(active, marginals, odds / (1.0 + odds))
+    return LBPResult(marginals, residual <= tol, iterations, residual)
+
+
+def grid_marginals(
+    unary: np.ndarray, w_same: float, *, max_iterations: int = 1000, tol: float = 1e-9
+) -> np.ndarray:
+    """Marginals ``P(m = 1)`` of the grid CRF by LBP run to convergence on the whole array.
+
+    Node potentials are ``[1 − unary, unary]``; the pairwise factor is ``w_same`` for
+    equal states and ``1 − w_same`` otherwise. See :func:`loopy_bp` for the details
+    (convergence flag, iterations, residual).
+    """
+    return loopy_bp(unary, w_same, max_iterations=max_iterations, tol=tol).marginals

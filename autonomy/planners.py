@@ -1,0 +1,217 @@
+"""Planners: information gain (IG), Random and Sweep behind one protocol (SPEC.md §4).
+
+The expected information gain of one cell is the mutual information between the
+cell and its next observation, ``IG = H(p) − Σ_z P(z) H(p⁺(z)) = H(z) − H(z | m)``,
+which needs two logarithms per cell instead of six: with ``P(z=1) = p(1 − fn) + (1 −
+p) fp`` it is ``H_b(P(z=1)) − p H_b(fn) − (1 − p) H_b(fp)``. The tests check it
+against the expectation over ``z`` written out.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from autonomy.belief import cell_entropy
+from autonomy.lattice import Action, Lattice, Pose
+from autonomy.sensor import SensorModel
+
+__all__ = [
+    "IGPlanner",
+    "Planner",
+    "RandomPlanner",
+    "SweepPlanner",
+    "best_sweep_level",
+    "choose_best",
+    "information_gain",
+]
+
+
+def _hb(p: float) -> float:
+    return float(cell_entropy(p))
+
+
+def information_gain(
+    belief: np.ndarray | float,
+    error_rate: float | None = None,
+    *,
+    false_positive: float | None = None,
+    false_negative: float | None = None,
+) -> np.ndarray:
+    """Expected information gain (nats) of observing each cell once.
+
+    Parameters
+    ----------
+    belief : array_like, any shape
+        ``P(m = 1)`` per cell.
+    error_rate : float
+        Symmetric sensor error rate ``σ̂``.
+    false_positive, false_negative : float, optional
+        Asymmetric rates instead of ``error_rate``.
+
+    Returns
+    -------
+    ndarray, same shape as ``belief``, ≥ 0.
+    """
+    if false_positive is None and false_negative is None:
+        if error_rate is None:
+            raise ValueError("give error_rate, or false_positive and false_negative")
+        false_positive = false_negative = error_rate
+    elif false_positive is None or false_negative is None:
+        raise ValueError("false_positive and false_negative go together")
+    for name, r in (("false_positive", false_positive), ("false_negative", false_negative)):
+        if not 0.0 <= r <= 1.0:
+            raise ValueError(f"{name} must be in [0, 1], got {r!r}")
+    p = np.asarray(belief, dtype=np.float64)
+    p_z1 = p * (1.0 - false_negative) + (1.0 - p) * false_positive
+    ig = cell_entropy(p_z1) - p * _hb(false_negative) - (1.0 - p) * _hb(false_positive)
+    return np.maximum(ig, 0.0)
+
+
+class Planner(Protocol):
+    """Chooses the next action from the belief map and the current pose."""
+
+    def plan(self, belief: np.ndarray, pose: Pose, *, rng: np.random.Generator) -> Action: ...
+
+    def reset(self) -> None: ...
+
+
+class IGPlanner:
+    """Greedy one-step planner: the admissible action whose footprint gains most.
+
+    Ties (within 1e-12 relative) are broken uniformly at random with ``rng``.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    sensor : SensorModel
+    """
+
+    def __init__(self, lattice: Lattice, sensor: SensorModel) -> None:
+        self.lattice = lattice
+        self.sensor = sensor
+        self._rates = [sensor.rates(h) for h in lattice.altitudes_m()]
+        self._footprints: dict[Pose, tuple[slice, slice]] = {}
+
+    def reset(self) -> None:
+        """IG keeps no memory between decisions."""
+
+    def footprint(self, pose: Pose) -> tuple[slice, slice]:
+        """Footprint cells of a lattice pose (cached: poses repeat all mission long)."""
+        fp = self._footprints.get(pose)
+        if fp is None:
+            fp = self.sensor.footprint(self.lattice.field, *self.lattice.to_metres(pose))
+            self._footprints[pose] = fp
+        return fp
+
+    def gains(self, belief: np.ndarray, pose: Pose) -> dict[Action, float]:
+        """``IG_a`` of every admissible action (nats)."""
+        by_level: dict[int, list[tuple[Action, tuple[slice, slice]]]] = {}
+        for a in self.lattice.admissible(pose):
+            target = pose.moved(a)
+            by_level.setdefault(target.level, []).append((a, self.footprint(target)))
+        out: dict[Action, float] = {}
+        for level, cands in by_level.items():
+            # Same-level candidates overlap heavily: evaluate IG once on their union.
+            r0 = min(fp[0].start for _, fp in cands)
+            r1 = max(fp[0].stop for _, fp in cands)
+            c0 = min(fp[1].start for _, fp in cands)
+            c1 = max(fp[1].stop for _, fp in cands)
+            fpr, fnr = self._rates[level]
+            ig = information_gain(belief[r0:r1, c0:c1], false_positive=fpr, false_negative=fnr)
+            for a, (rows, cols) in cands:
+                out[a] = float(
+                    ig[rows.start - r0 : rows.stop - r0, cols.start - c0 : cols.stop - c0].sum()
+                )
+        return out
+
+    def plan(self, belief: np.ndarray, pose: Pose, *, rng: np.random.Generator) -> Action:
+        return choose_best(self.gains(belief, pose), rng)
+
+
+def choose_best(gains: dict[Action, float], rng: np.random.Generator) -> Action:
+    """The action of largest gain; ties (1e-12 relative) broken uniformly at random."""
+    actions = list(gains)
+    values = np.fromiter(gains.values(), dtype=np.float64, count=len(actions))
+    best = values.max()
+    ties = np.flatnonzero(values >= best - 1e-12 * max(abs(best), 1e-300))
+    if ties.size == 1:
+        return actions[int(ties[0])]
+    return actions[int(ties[rng.integers(ties.size)])]
+
+
+class RandomPlanner:
+    """Uniform choice over the admissible actions (hover included)."""
+
+    def __init__(self, lattice: Lattice) -> None:
+        self.lattice = lattice
+
+    def reset(self) -> None:
+        """Random keeps no memory."""
+
+    def plan(self, belief: np.ndarray, pose: Pose, *, rng: np.random.Generator) -> Action:
+        actions = self.lattice.admissible(pose)
+        return actions[int(rng.integers(len(actions)))]
+
+
+def best_sweep_level(lattice: Lattice, sensor: SensorModel) -> int:
+    """The level whose unclipped footprint has the largest IG under a uniform prior."""
+    cells_per_m2 = 1.0 / lattice.field.cell_m**2
+    scores = []
+    for h in lattice.altitudes_m():
+        fp, fn = sensor.rates(h)
+        ig = float(information_gain(0.5, false_positive=fp, false_negative=fn))
+        scores.append(ig * sensor.footprint_side_m(h) ** 2 * cells_per_m2)
+    return int(np.argmax(scores))
+
+
+class SweepPlanner:
+    """Boustrophedon over the horizontal lattice at one altitude, one step a decision.
+
+    The UAV first climbs (or descends) to the sweep level, then follows the rows from
+    the south-west corner: east along row 0, one step north, west along row 1, and so
+    on; at the end of the pattern it flies it back in reverse, indefinitely.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    level : int
+        Sweep level; see :func:`best_sweep_level` for the default.
+    """
+
+    def __init__(self, lattice: Lattice, level: int) -> None:
+        if not 0 <= level < lattice.levels:
+            raise ValueError(f"sweep level must be in [0, {lattice.levels - 1}], got {level!r}")
+        self.lattice = lattice
+        self.level = level
+        h = lattice.horizontal
+        self._path = [
+            (north, east if north % 2 == 0 else h - 1 - east)
+            for north in range(h)
+            for east in range(h)
+        ]
+        self.reset()
+
+    def reset(self) -> None:
+        self._index = 0
+        self._direction = 1
+
+    def _advance(self) -> None:
+        nxt = self._index + self._direction
+        if not 0 <= nxt < len(self._path):
+            self._direction = -self._direction
+            nxt = self._index + self._direction
+        self._index = nxt
+
+    def plan(self, belief: np.ndarray, pose: Pose, *, rng: np.random.Generator) -> Action:
+        if pose.level != self.level:
+            return Action.UP if pose.level < self.level else Action.DOWN
+        if (pose.north, pose.east) == self._path[self._index]:
+            self._advance()
+        north, east = self._path[self._index]
+        if east != pose.east:
+            return Action.RIGHT if east > pose.east else Action.LEFT
+        if north != pose.north:
+            return Action.FRONT if north > pose.north else Action.BACK
+        return Action.HOVER
