@@ -1,0 +1,183 @@
+"""Turn a validated :class:`~missions.config.MissionConfig` into the objects that run it.
+
+All randomness flows from ``mission.seed`` through one :class:`numpy.random.SeedSequence`
+with a fixed spawn layout: terrain, team order, start poses, then one stream per UAV
+for its planner and one per UAV for its camera noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from autonomy.lattice import Field, Lattice, Pose
+from autonomy.mapping import BeliefMapper, MappingConfig
+from autonomy.planners import IGPlanner, Planner, RandomPlanner, SweepPlanner, best_sweep_level
+from autonomy.sensor import SensorModel
+from autonomy.team import Agent, Team
+from lattice_sim.camera import VirtualCamera
+from lattice_sim.terrain import (
+    ImageTerrainOptions,
+    load_mask,
+    read_image,
+    synthetic_terrain,
+    terrain_from_image,
+)
+from missions.config import MissionConfig, MissionError
+
+__all__ = ["World", "build_sensor", "build_terrain", "build_world", "start_poses"]
+
+
+@dataclass(frozen=True)
+class Streams:
+    terrain: np.random.Generator
+    order: np.random.Generator
+    starts: np.random.Generator
+    planners: tuple[np.random.Generator, ...]
+    cameras: tuple[np.random.Generator, ...]
+
+    @classmethod
+    def from_seed(cls, seed: int, uavs: int) -> Streams:
+        terrain, order, starts, planners, cameras = np.random.SeedSequence(seed).spawn(5)
+        return cls(
+            np.random.default_rng(terrain),
+            np.random.default_rng(order),
+            np.random.default_rng(starts),
+            tuple(np.random.default_rng(s) for s in planners.spawn(uavs)),
+            tuple(np.random.default_rng(s) for s in cameras.spawn(uavs)),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """Everything a simulated mission needs."""
+
+    config: MissionConfig
+    field: Field
+    lattice: Lattice
+    sensor: SensorModel
+    terrain: np.ndarray
+    team: Team
+    camera: VirtualCamera
+    streams: Streams
+    sweep_level: int
+
+
+def build_sensor(cfg: MissionConfig, lattice: Lattice) -> SensorModel:
+    s = cfg.sensor
+    tables = s.error_rates is not None or s.false_positive_rates is not None
+    return SensorModel(
+        fov_deg=s.fov_deg,
+        a=s.a,
+        b=s.b,
+        level_altitudes_m=tuple(float(h) for h in lattice.altitudes_m()) if tables else None,
+        error_rates=s.error_rates,
+        false_positive_rates=s.false_positive_rates,
+        false_negative_rates=s.false_negative_rates,
+    )
+
+
+def build_terrain(cfg: MissionConfig, rng: np.random.Generator) -> np.ndarray:
+    """Ground truth of the mission's field, ``(cells, cells)`` uint8."""
+    f = cfg.field
+    if f.terrain == "synthetic":
+        return synthetic_terrain(f.cells, f.cluster_radius, rng=rng)
+    try:
+        if f.terrain == "mask":
+            mask = load_mask(f.image)
+            if mask.shape != (f.cells, f.cells):
+                raise MissionError(
+                    f"field.image = {f.image!r}: mask is {mask.shape[0]}x{mask.shape[1]}, "
+                    f"field.cells is {f.cells} (resize the mask or set field.cells)"
+                )
+            return mask
+        rgb, gsd = read_image(f.image)
+        opts = ImageTerrainOptions(
+            field_size_m=f.size_m,
+            gsd_m=f.image_gsd_m if f.image_gsd_m is not None else gsd,
+            background_threshold=f.background_threshold,
+            exg_threshold=f.exg_threshold,
+            smoothing_sigma_cells=f.smoothing_sigma_cells,
+        )
+        return terrain_from_image(rgb, f.cells, opts)
+    except (OSError, ValueError) as exc:
+        if isinstance(exc, MissionError):
+            raise
+        raise MissionError(f"field.image = {f.image!r}: {exc}") from None
+
+
+def start_poses(cfg: MissionConfig, lattice: Lattice, rng: np.random.Generator) -> list[Pose]:
+    """Start poses: the south-west corner at ``team.start_level`` for a lone UAV
+    (``start = "auto"`` or ``"corner"``), distinct random lattice poses otherwise."""
+    t = cfg.team
+    mode = t.start if t.start != "auto" else ("corner" if t.uavs == 1 else "random")
+    if mode == "corner":
+        if t.uavs > 1:
+            raise MissionError(
+                f"team.start = 'corner': {t.uavs} UAVs cannot share one start pose "
+                "(use 'random' or 'auto')"
+            )
+        return [Pose(0, 0, t.start_level)]
+    h, n_levels = lattice.horizontal, lattice.levels
+    flat = rng.choice(h * h * n_levels, size=t.uavs, replace=False)
+    return [Pose(int(i // (h * n_levels)), int(i // n_levels % h), int(i % n_levels)) for i in flat]
+
+
+def _planner(cfg: MissionConfig, lattice: Lattice, sensor: SensorModel, sweep: int) -> Planner:
+    kind = cfg.planner.kind
+    if kind == "ig":
+        return IGPlanner(lattice, sensor)
+    if kind == "random":
+        return RandomPlanner(lattice)
+    return SweepPlanner(lattice, sweep)
+
+
+def build_world(cfg: MissionConfig) -> World:
+    """Build terrain, sensor, lattice, camera and team; raises MissionError on bad input."""
+    fld = Field(cfg.field.size_m, cfg.field.cells)
+    lattice = Lattice(fld, cfg.lattice.horizontal, cfg.lattice.levels, cfg.lattice.level_angle_deg)
+    sensor = build_sensor(cfg, lattice)
+    streams = Streams.from_seed(cfg.mission.seed, cfg.team.uavs)
+    terrain = build_terrain(cfg, streams.terrain)
+    m = cfg.mapping
+    mapping = MappingConfig(
+        lbp=m.lbp,
+        weights=m.weights,
+        normalisation=m.normalisation,
+        iterations=m.iterations,
+        region=m.region,
+        margin_cells=m.margin_cells,
+        active_margin_cells=m.active_margin_cells,
+        tol=m.tol,
+        max_iterations=m.max_iterations,
+        biased_w=m.biased_w,
+        soft_k=m.soft_k,
+    )
+    sweep = (
+        cfg.planner.sweep_level
+        if cfg.planner.sweep_level is not None
+        else best_sweep_level(lattice, sensor)
+    )
+    agents = [
+        Agent(
+            i,
+            pose,
+            BeliefMapper(fld.cells, sensor, mapping),
+            _planner(cfg, lattice, sensor, sweep),
+            streams.planners[i],
+            truth=terrain,
+        )
+        for i, pose in enumerate(start_poses(cfg, lattice, streams.starts))
+    ]
+    return World(
+        cfg,
+        fld,
+        lattice,
+        sensor,
+        terrain,
+        Team(agents, streams.order),
+        VirtualCamera(terrain, fld, sensor),
+        streams,
+        sweep,
+    )

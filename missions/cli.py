@@ -1,0 +1,161 @@
+"""The ``uavsense`` command line: parse, call one library function, print.
+
+Errors in the user's input end in a one-line ``uavsense: error: ...`` and exit code 2;
+Ctrl-C ends with exit code 130 after the run folder got what was done.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from missions.config import MissionError, load_mission
+
+__all__ = ["main"]
+
+
+class _ProgressBar:
+    """A one-line progress bar on a terminal's stderr; silent elsewhere."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.enabled = sys.stderr.isatty()
+        self._last = 0.0
+
+    def __call__(self, step: int, total: int) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if step < total and now - self._last < 0.1:
+            return
+        self._last = now
+        frac = step / max(total, 1)
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{self.label} [{bar:<30}] {step}/{total}")
+        if step >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _default_out(name: str, seed: int) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{name}-seed{seed}-{stamp}"
+
+
+def _cmd_sim(args: argparse.Namespace) -> int:
+    from missions.sim import run_sim
+
+    overrides = list(args.set or [])
+    if args.seed is not None:
+        overrides.append(f"mission.seed={args.seed}")
+    cfg = load_mission(args.config, overrides)
+    out = Path(args.out) if args.out else _default_out(cfg.mission.name, cfg.mission.seed)
+    summary = run_sim(
+        cfg,
+        out,
+        overwrite=args.overwrite,
+        plots=not args.no_plots,
+        progress=_ProgressBar(cfg.mission.name),
+    )
+    f = summary["final"]
+    print(
+        f"{cfg.mission.name}: {summary['steps']} steps, entropy {f['entropy']:.1f} nats, "
+        f"MSE {f['mse']:.4f}, coverage {f['coverage']:.3f}, "
+        f"mean altitude {summary['mean_altitude_m']:.2f} m, "
+        f"{summary['ms_per_step']:.2f} ms/step"
+    )
+    print(f"run folder: {out}")
+    return 0
+
+
+def _cmd_terrain(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from missions import report
+    from missions.build import build_terrain
+
+    overrides = list(args.set or [])
+    if args.image:
+        overrides += ["field.terrain=image", f"field.image={Path(args.image).resolve()!s}"]
+    if args.radius is not None:
+        overrides += ["field.terrain=synthetic", f"field.cluster_radius={args.radius}"]
+    if args.cells is not None:
+        overrides.append(f"field.cells={args.cells}")
+    if args.seed is not None:
+        overrides.append(f"mission.seed={args.seed}")
+    if args.config:
+        cfg = load_mission(args.config, overrides)
+    else:
+        from missions.config import apply_overrides, parse_mission
+
+        # TOML strings need quotes; paths and words from the flags above are plain.
+        cfg = parse_mission(apply_overrides({}, overrides), base=Path.cwd())
+    from missions.build import Streams
+
+    terrain = build_terrain(cfg, Streams.from_seed(cfg.mission.seed, 1).terrain)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix.lower() == ".npy":
+        np.save(out, terrain)
+    else:
+        report.plot_map(
+            out,
+            terrain,
+            title=f"terrain ({cfg.field.terrain})",
+            size_m=cfg.field.size_m,
+            cmap="Greens",
+        )
+    print(
+        f"{out}: {terrain.shape[0]}x{terrain.shape[1]} cells, "
+        f"vegetation fraction {terrain.mean():.3f}"
+    )
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="uavsense", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("sim", help="run one mission in the offline simulator")
+    sim.add_argument("config", help="mission file (TOML)")
+    sim.add_argument("--out", help="run folder (default runs/NAME-seedN-TIME)")
+    sim.add_argument(
+        "--set",
+        action="append",
+        metavar="SECTION.KEY=VALUE",
+        help="override a mission key (repeatable)",
+    )
+    sim.add_argument("--seed", type=int, help="override mission.seed")
+    sim.add_argument("--overwrite", action="store_true", help="reuse a non-empty --out folder")
+    sim.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    sim.set_defaults(func=_cmd_sim)
+
+    ter = sub.add_parser("terrain", help="preview a terrain as PNG (or save it as .npy)")
+    ter.add_argument("--config", help="take the [field] of this mission file")
+    ter.add_argument("--image", help="aerial RGB image (ExG pipeline)")
+    ter.add_argument("--radius", type=float, help="synthetic terrain with this cluster radius")
+    ter.add_argument("--cells", type=int, help="raster side in cells")
+    ter.add_argument("--seed", type=int, help="seed of the synthetic terrain")
+    ter.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    ter.add_argument("--out", default="terrain.png", help="output .png or .npy")
+    ter.set_defaults(func=_cmd_terrain)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except MissionError as exc:
+        print(f"uavsense: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\nuavsense: interrupted; the run folder keeps the steps done", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""Plots of a run: maps, metric curves, the 3-D trajectory (PNG, matplotlib Agg).
+
+The only module that plots; the numeric packages never do.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["plot_curves", "plot_map", "plot_maps", "plot_trajectory3d"]
+
+_CURVES = (
+    ("entropy", "entropy (nats)"),
+    ("mse", "MSE"),
+    ("altitude_m", "altitude (m)"),
+    ("coverage", "coverage"),
+)
+
+
+def plot_map(
+    path: Path,
+    raster: np.ndarray,
+    *,
+    title: str,
+    size_m: float,
+    cmap: str = "viridis",
+    vmin: float = 0.0,
+    vmax: float = 1.0,
+) -> None:
+    """One raster, north up, axes in field metres."""
+    plot_maps(path, [raster], titles=[title], size_m=size_m, cmap=cmap, vmin=vmin, vmax=vmax)
+
+
+def plot_maps(
+    path: Path,
+    rasters: list[np.ndarray],
+    *,
+    titles: list[str],
+    size_m: float,
+    cmap: str = "viridis",
+    vmin: float = 0.0,
+    vmax: float = 1.0,
+) -> None:
+    n = len(rasters)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 0.8, 4.2), squeeze=False)
+    for ax, raster, title in zip(axes[0], rasters, titles, strict=True):
+        im = ax.imshow(
+            raster,
+            origin="upper",
+            extent=(0, size_m, 0, size_m),
+            cmap=cmap,
+            vmin=vmin,
+            vmax=vmax,
+            interpolation="nearest",
+        )
+        ax.set_title(title)
+        ax.set_xlabel("east (m)")
+        ax.set_ylabel("north (m)")
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_curves(
+    out_dir: Path, steps: np.ndarray, series: dict[str, np.ndarray], labels: list[str]
+) -> None:
+    """``entropy.png``, ``mse.png``, ``altitude.png``, ``coverage.png``.
+
+    ``series[name]`` has shape ``(len(steps), len(labels))``: one column per curve.
+    """
+    for name, ylabel in _CURVES:
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        values = series[name]
+        for j, label in enumerate(labels):
+            ax.plot(steps, values[:, j], label=label, lw=1.4)
+        ax.set_xlabel("step")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        if len(labels) > 1:
+            ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out_dir / f"{'altitude' if name == 'altitude_m' else name}.png", dpi=110)
+        plt.close(fig)
+
+
+def plot_trajectory3d(
+    path: Path, tracks: list[np.ndarray], labels: list[str], size_m: float
+) -> None:
+    """UAV tracks in the field frame; each track has shape ``(steps, 3)``: north, east, up."""
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(projection="3d")
+    for track, label in zip(tracks, labels, strict=True):
+        ax.plot(track[:, 1], track[:, 0], track[:, 2], lw=1.0, label=label)
+        ax.scatter(track[:1, 1], track[:1, 0], track[:1, 2], marker="o", s=20)
+    ax.set_xlim(0, size_m)
+    ax.set_ylim(0, size_m)
+    ax.set_zlim(bottom=0)
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_zlabel("altitude (m)")
+    if len(labels) > 1:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
