@@ -286,7 +286,7 @@ def _check_value(where: str, value: Any, key: Key) -> Any:  # noqa: C901 - one b
                     where,
                     value,
                     key,
-                    f"every entry must be {Key(float, lo=key.lo, hi=key.hi, lo_open=key.lo_open).describe()}",
+                    "every entry must be " + replace(key, kind=float).describe(),
                 )
             out.append(float(v))
         return tuple(out)

@@ -62,8 +62,8 @@ class RunWriter:
 
     def __init__(self, out_dir: Path) -> None:
         self.out_dir = out_dir
-        self._metrics_f = open(out_dir / "metrics.csv", "w", newline="", encoding="utf-8")  # noqa: SIM115
-        self._traj_f = open(out_dir / "trajectory.csv", "w", newline="", encoding="utf-8")  # noqa: SIM115
+        self._metrics_f = open(out_dir / "metrics.csv", "w", newline="", encoding="utf-8")
+        self._traj_f = open(out_dir / "trajectory.csv", "w", newline="", encoding="utf-8")
         self._metrics = csv.writer(self._metrics_f)
         self._traj = csv.writer(self._traj_f)
         self._metrics.writerow(METRICS_COLUMNS)
