@@ -1,0 +1,159 @@
+"""End to end through the installed ``uavsense`` console script."""
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from missions.config import parse_mission
+from missions.sim import run_sim
+
+ROOT = Path(__file__).parents[2]
+SMALL = ["--set", "field.cells=80", "--set", "mission.steps=40"]
+RUN_FILES = {
+    "config.resolved.toml", "metrics.csv", "trajectory.csv", "summary.json",
+    "belief_final.npz", "belief_final.png", "ground_truth.png", "entropy.png", "mse.png",
+    "altitude.png", "coverage.png", "trajectory3d.png",
+}
+
+
+def uavsense(*args, cwd=None):
+    exe = shutil.which("uavsense")
+    cmd = [exe] if exe else [sys.executable, "-m", "missions.cli"]
+    return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "small"
+    res = uavsense("sim", str(ROOT / "missions/configs/quickstart.toml"), "--out", str(out),
+                   *SMALL, "--seed", "3")
+    assert res.returncode == 0, res.stderr
+    return out, res
+
+
+def test_sim_writes_every_output_file(small_run):
+    out, res = small_run
+    assert RUN_FILES <= {p.name for p in out.iterdir()}
+    assert "run folder" in res.stdout and res.stderr == ""  # no progress bar off a terminal
+    for png in out.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_metrics_summary_and_belief_are_consistent(small_run):
+    out, _ = small_run
+    rows = list(csv.DictReader((out / "metrics.csv").read_text().splitlines()))
+    assert list(rows[0]) == ["step", "uav", "entropy", "mse", "coverage", "altitude_m",
+                             "x_m", "y_m", "misalignment"]
+    assert [int(r["step"]) for r in rows] == list(range(41))
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steps"] == 40 and summary["interrupted"] is False
+    final = summary["final"]
+    assert final["mse"] == pytest.approx(float(rows[-1]["mse"]))
+    assert final["entropy"] == pytest.approx(summary["final_exact"]["entropy"], rel=1e-9)
+    assert summary["mean_altitude_m"] == pytest.approx(
+        np.mean([float(r["altitude_m"]) for r in rows]))
+    assert summary["ms_per_step"] > 0 and summary["wall_s"] >= summary["loop_s"]
+    assert summary["start"][0]["north_index"] == 0 and summary["start"][0]["level"] == 0
+    data = np.load(out / "belief_final.npz")
+    assert data["belief"].shape == (1, 80, 80)
+    assert float(np.mean((data["belief"][0] - data["truth"]) ** 2)) == pytest.approx(final["mse"])
+    entropies = [float(r["entropy"]) for r in rows]
+    assert entropies[-1] < entropies[0] < 80 * 80 * np.log(2)
+
+
+def test_resolved_config_reruns_to_the_same_metrics(small_run, tmp_path):
+    out, _ = small_run
+    resolved = out / "config.resolved.toml"
+    cfg = parse_mission(tomllib.loads(resolved.read_text()))
+    assert cfg.mission.seed == 3 and cfg.field.cells == 80
+    res = uavsense("sim", str(resolved), "--out", str(tmp_path / "again"), "--no-plots")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "again" / "metrics.csv").read_text() == (out / "metrics.csv").read_text()
+
+
+def test_other_seed_gives_another_run(small_run, tmp_path):
+    out, _ = small_run
+    res = uavsense("sim", str(ROOT / "missions/configs/quickstart.toml"), "--out",
+                   str(tmp_path / "s4"), *SMALL, "--seed", "4", "--no-plots")
+    assert res.returncode == 0
+    assert (tmp_path / "s4" / "metrics.csv").read_text() != (out / "metrics.csv").read_text()
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("[sensor]\nfov_degrees = 30\n", "sensor.fov_degrees: unknown key"),
+        ("[sensor]\nfov_deg = -30\n", "sensor.fov_deg = -30"),
+        ('[field]\nterrain = "image"\nimage = "missing.tif"\n', "field.image = 'missing.tif'"),
+    ],
+)
+def test_bad_mission_exits_nonzero_with_one_line_and_writes_nothing(tmp_path, text, needle):
+    mission = tmp_path / "bad.toml"
+    mission.write_text(text)
+    out = tmp_path / "out"
+    res = uavsense("sim", str(mission), "--out", str(out))
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in res.stderr
+    assert not out.exists()
+
+
+def test_an_unreadable_image_is_reported_before_any_output(tmp_path):
+    (tmp_path / "fake.tif").write_text("not a tiff")
+    mission = tmp_path / "m.toml"
+    mission.write_text('[field]\nterrain = "image"\nimage = "fake.tif"\n')
+    res = uavsense("sim", str(mission), "--out", str(tmp_path / "out"))
+    assert res.returncode == 2 and "field.image" in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_refuses_to_overwrite_a_run_folder(small_run):
+    out, _ = small_run
+    res = uavsense("sim", str(ROOT / "missions/configs/quickstart.toml"), "--out", str(out),
+                   *SMALL)
+    assert res.returncode == 2 and "--overwrite" in res.stderr
+
+
+def test_interrupted_run_keeps_what_was_done(tmp_path):
+    cfg = parse_mission({"field": {"cells": 60}, "mission": {"steps": 50}})
+
+    def progress(step, total):
+        if step == 12:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sim(cfg, tmp_path / "cut", progress=progress, plots=False)
+    summary = json.loads((tmp_path / "cut" / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["steps"] == 12
+    rows = list(csv.DictReader((tmp_path / "cut" / "metrics.csv").read_text().splitlines()))
+    assert len(rows) == 13
+    assert (tmp_path / "cut" / "belief_final.npz").is_file()
+
+
+def test_real_terrain_mission_on_the_shipped_image(tmp_path):
+    res = uavsense("sim", str(ROOT / "missions/configs/table1-real-46.toml"), "--out",
+                   str(tmp_path / "real"), "--set", "mission.steps=30", "--set",
+                   "planner.kind=sweep", "--no-plots")
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((tmp_path / "real" / "summary.json").read_text())
+    assert 0.3 < summary["terrain_vegetation_fraction"] < 0.42
+    assert summary["sweep_level"] == 3
+
+
+def test_terrain_preview(tmp_path):
+    res = uavsense("terrain", "--radius", "2", "--cells", "64", "--seed", "1",
+                   "--out", str(tmp_path / "t.npy"))
+    assert res.returncode == 0, res.stderr
+    t = np.load(tmp_path / "t.npy")
+    assert t.shape == (64, 64) and set(np.unique(t)) <= {0, 1}
+    res = uavsense("terrain", "--image", str(ROOT / "missions/data/neon-osbs029-10cm.tif"),
+                   "--out", str(tmp_path / "real.png"))
+    assert res.returncode == 0 and "vegetation fraction 0.36" in res.stdout
+    assert (tmp_path / "real.png").read_bytes()[:4] == b"\x89PNG"

@@ -1,0 +1,93 @@
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from missions.config import (
+    MissionConfig,
+    MissionError,
+    apply_overrides,
+    dumps_toml,
+    load_mission,
+    parse_mission,
+)
+
+CONFIGS = Path(__file__).parents[2] / "missions" / "configs"
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_mission_file_loads_and_round_trips(path):
+    cfg = load_mission(path)
+    again = parse_mission(tomllib.loads(dumps_toml(cfg)))
+    assert again == cfg
+
+
+def test_paper_settings_exist_with_their_field_of_view():
+    for name, terrain, fov in (("synthetic-30", "synthetic", 30), ("real-30", "image", 30),
+                               ("real-46", "image", 46)):
+        cfg = load_mission(CONFIGS / f"table1-{name}.toml")
+        assert (cfg.field.terrain, cfg.sensor.fov_deg, cfg.mission.steps) == (terrain, fov, 300)
+        for kind in ("ig", "random", "sweep"):
+            assert load_mission(CONFIGS / f"table1-{name}.toml",
+                                [f"planner.kind={kind}"]).planner.kind == kind
+
+
+def test_defaults_are_the_spec_defaults():
+    cfg = parse_mission({})
+    assert cfg == MissionConfig()
+    assert (cfg.mission.steps, cfg.field.size_m, cfg.field.cells) == (300, 50.0, 400)
+    assert (cfg.lattice.horizontal, cfg.lattice.levels, cfg.sensor.fov_deg) == (17, 6, 30.0)
+    assert (cfg.sensor.a, cfg.sensor.b, cfg.mapping.iterations) == (1.0, 0.015, 1)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"sensor": {"fov_deg": -30}}, "sensor.fov_deg = -30"),
+        ({"sensor": {"fov": 30}}, "sensor.fov: unknown key"),
+        ({"sensors": {}}, "[sensors]: unknown section"),
+        ({"mapping": {"lbp": "full"}}, "one of 'reference', 'evidence', 'none'"),
+        ({"mission": {"steps": "many"}}, "mission.steps = 'many': must be an integer"),
+        ({"mission": {"steps": 2.5}}, "mission.steps = 2.5"),
+        ({"team": {"masked": 1}}, "team.masked = 1: must be true or false"),
+        ({"field": {"terrain": "image"}}, "field.image = ''"),
+        ({"field": {"terrain": "image", "image": "nowhere.tif"}}, "no such file"),
+        ({"sensor": {"error_rates": [0.1, 0.2]}}, "one rate per lattice level (6)"),
+        ({"team": {"start_level": 6}}, "below lattice.levels"),
+    ],
+)
+def test_bad_values_name_the_key_the_value_and_what_is_allowed(data, message):
+    with pytest.raises(MissionError) as info:
+        parse_mission(data)
+    assert message in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_overrides_parse_toml_values_and_bare_words():
+    data = apply_overrides({"sensor": {"fov_deg": 30}},
+                           ["sensor.fov_deg=46", "planner.kind=sweep", "team.masked=true",
+                            "sensor.error_rates=[0.1, 0.2]", 'mission.name="x y"'])
+    assert data["sensor"] == {"fov_deg": 46, "error_rates": [0.1, 0.2]}
+    assert data["planner"] == {"kind": "sweep"}
+    assert data["team"] == {"masked": True}
+    assert data["mission"] == {"name": "x y"}
+    with pytest.raises(MissionError, match="section.key=value"):
+        apply_overrides({}, ["fov_deg=3"])
+
+
+def test_image_paths_resolve_against_the_mission_file(tmp_path):
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "m.npy").write_bytes(b"")
+    mission = tmp_path / "sub" / "mission.toml"
+    mission.write_text('[field]\nterrain = "mask"\nimage = "m.npy"\n')
+    cfg = load_mission(mission)
+    assert Path(cfg.field.image) == (tmp_path / "sub" / "m.npy").resolve()
+
+
+def test_unreadable_or_invalid_files(tmp_path):
+    with pytest.raises(MissionError, match="not found"):
+        load_mission(tmp_path / "none.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[mission\nsteps = 3")
+    with pytest.raises(MissionError, match="not valid TOML"):
+        load_mission(bad)
