@@ -154,8 +154,13 @@ class Messages:
             self.east[rows, cols],
         )
 
-    def product(self) -> np.ndarray:
-        return self.north * self.south * self.west * self.east
+    def total(self, odds: np.ndarray) -> np.ndarray:
+        """Node odds times every incoming message (a new array)."""
+        out = odds * self.north
+        out *= self.south
+        out *= self.west
+        out *= self.east
+        return out
 
 
 @dataclass(frozen=True)
@@ -167,11 +172,11 @@ class LBPResult:
     marginals : ndarray, shape (rows, cols)
         ``P(m = 1)`` per cell.
     converged : bool
-        The last sweep changed no message by more than ``tol``.
+        The last sweep changed no marginal by more than ``tol``.
     iterations : int
         Synchronous sweeps performed.
     residual : float
-        Largest message change of the last sweep (ratio units).
+        Largest change of a marginal in the last sweep.
     """
 
     marginals: np.ndarray
@@ -180,44 +185,49 @@ class LBPResult:
     residual: float
 
 
-def _message(x: np.ndarray, w: float) -> np.ndarray:
-    return (w * x + (1.0 - w)) / ((1.0 - w) * x + w)
+def _message(x: np.ndarray, t: float) -> np.ndarray:
+    """``(w x + (1 − w)) / ((1 − w) x + w)`` as ``(x + t) / (t x + 1)``, ``t = (1 − w) / w``."""
+    num = x + t
+    den = x * t
+    den += 1.0
+    num /= den
+    return num
 
 
-def _sweep(odds: np.ndarray, msgs: Messages, w: float, active: np.ndarray | None) -> float:
-    """One synchronous update of every message between cells of the array."""
-    total = odds * msgs.product()
-    # Cavity of the sender excludes the message that came from the receiver.
-    new_n = _message(total[:-1, :] / msgs.south[:-1, :], w)
-    new_s = _message(total[1:, :] / msgs.north[1:, :], w)
-    new_w = _message(total[:, :-1] / msgs.east[:, :-1], w)
-    new_e = _message(total[:, 1:] / msgs.west[:, 1:], w)
-    if active is not None:
-        # Cells outside the active set take no part: they send uniform messages.
-        new_n = np.where(active[:-1, :], new_n, 1.0)
-        new_s = np.where(active[1:, :], new_s, 1.0)
-        new_w = np.where(active[:, :-1], new_w, 1.0)
-        new_e = np.where(active[:, 1:], new_e, 1.0)
-    residual = 0.0
-    for dst, new in (
-        (msgs.north[1:, :], new_n),
-        (msgs.south[:-1, :], new_s),
-        (msgs.west[:, 1:], new_w),
-        (msgs.east[:, :-1], new_e),
-    ):
-        if new.size:
-            residual = max(residual, float(np.max(np.abs(new - dst))))
-        dst[...] = new
-    return residual
+def _sweep(total: np.ndarray, msgs: Messages, t: float, active: np.ndarray | None) -> None:
+    """One synchronous update of every message between cells of the array.
+
+    ``total`` is the node odds times all incoming messages *before* the sweep; each
+    new message reads only ``total`` and the old message in the opposite direction,
+    so writing the north/south pair before computing the west/east pair is still a
+    synchronous (Jacobi) update.
+    """
+    pairs = (
+        (
+            (msgs.north[1:, :], (slice(None, -1), slice(None)), msgs.south[:-1, :]),
+            (msgs.south[:-1, :], (slice(1, None), slice(None)), msgs.north[1:, :]),
+        ),
+        (
+            (msgs.west[:, 1:], (slice(None), slice(None, -1)), msgs.east[:, :-1]),
+            (msgs.east[:, :-1], (slice(None), slice(1, None)), msgs.west[:, 1:]),
+        ),
+    )
+    for pair in pairs:
+        news = []
+        for dst, src, back in pair:
+            # Cavity of the sender excludes the message that came from the receiver.
+            new = _message(total[src] / back, t)
+            if active is not None:
+                # Cells outside the active set take no part: they send uniform messages.
+                np.copyto(new, 1.0, where=~active[src])
+            news.append((dst, new))
+        for dst, new in news:
+            dst[...] = new
 
 
-def _first_sweep_uniform(odds: np.ndarray, msgs: Messages, w: float) -> None:
-    """First sweep from uniform messages: every cavity is the node odds."""
-    m = _message(odds, w)
-    msgs.north[1:, :] = m[:-1, :]
-    msgs.south[:-1, :] = m[1:, :]
-    msgs.west[:, 1:] = m[:, :-1]
-    msgs.east[:, :-1] = m[:, 1:]
+def _odds_to_p(total: np.ndarray) -> np.ndarray:
+    den = total + 1.0
+    return np.divide(total, den, out=den)
 
 
 def loopy_bp(
@@ -248,7 +258,7 @@ def loopy_bp(
     max_iterations : int
         Cap on synchronous sweeps; ``1`` is the reference simulator's scheme.
     tol : float
-        Stop once no message changes by more than this (ratio units).
+        Stop once a sweep changes no marginal by more than this.
 
     Returns
     -------
@@ -262,29 +272,28 @@ def loopy_bp(
     if max_iterations < 1:
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations!r}")
     w = min(max(float(w_same), _W_EPS), 1.0 - _W_EPS)
+    t = (1.0 - w) / w
     if unary_is_odds:
         odds = np.clip(u, 1.0 / _ODDS_MAX, _ODDS_MAX)
     else:
         with np.errstate(divide="ignore"):
             odds = np.clip(u / (1.0 - u), 1.0 / _ODDS_MAX, _ODDS_MAX)
-    fresh = messages is None
-    msgs = Messages.uniform(u.shape) if fresh else messages
+    msgs = Messages.uniform(u.shape) if messages is None else messages
+    total = msgs.total(odds)
+    p = _odds_to_p(total)
     residual = math.inf
     iterations = 0
-    while iterations < max_iterations:
-        if iterations == 0 and fresh and active is None:
-            _first_sweep_uniform(odds, msgs, w)
-            residual = float(np.max(np.abs(_message(odds, w) - 1.0))) if u.size > 1 else 0.0
-        else:
-            residual = _sweep(odds, msgs, w, active)
+    while iterations < max_iterations and residual > tol:
+        _sweep(total, msgs, t, active)
         iterations += 1
-        if residual <= tol:
-            break
-    total = odds * msgs.product()
-    marginals = 1.0 / (1.0 + 1.0 / total)
+        total = msgs.total(odds)
+        p_new = _odds_to_p(total)
+        diff = np.subtract(p_new, p, out=p)
+        residual = float(np.abs(diff, out=diff).max()) if diff.size else 0.0
+        p = p_new
     if active is not None:
-        marginals = np.where(active, marginals, odds / (1.0 + odds))
-    return LBPResult(marginals, residual <= tol, iterations, residual)
+        p = np.where(active, p, _odds_to_p(odds))
+    return LBPResult(p, residual <= tol, iterations, residual)
 
 
 def grid_marginals(

@@ -7,7 +7,7 @@
   Revisits re-apply the pairwise factors: this is the reference simulator's scheme.
 - ``"evidence"``: keep the log-odds sum of all observations separate from the
   marginals; after each observation, re-solve LBP with warm-started messages over the
-  window footprint ± ``margin_cells`` until no message changes by more than ``tol``
+  window footprint ± ``margin_cells`` until no marginal changes by more than ``tol``
   (or ``max_iterations``), restricted to cells that carry evidence plus
   ``active_margin_cells``. Solving again without new data changes nothing.
   ``region = "map"`` solves over the whole evidence-carrying area instead of a window.
@@ -53,7 +53,7 @@ class MappingConfig:
     active_margin_cells : int
         Evidence mode: cells this close to an observed cell take part in LBP.
     tol : float
-        Evidence mode: convergence tolerance on message ratios.
+        Evidence mode: stop once a sweep changes no marginal by more than this.
     max_iterations : int
         Evidence mode: cap on sweeps per solve.
     biased_w : float

@@ -27,8 +27,9 @@ def test_entropy_in_nats_is_maximal_at_one_half_and_zero_at_the_ends():
 
 def test_bayes_update_by_hand():
     # prior 0.5, z = 1, sigma 0.2: 0.5·0.8 / (0.5·0.8 + 0.5·0.2) = 0.8
-    got = bayes_update(np.array([0.5, 0.5, 0.8]), np.array([1, 0, 0]),
-                       false_positive=0.2, false_negative=0.2)
+    got = bayes_update(
+        np.array([0.5, 0.5, 0.8]), np.array([1, 0, 0]), false_positive=0.2, false_negative=0.2
+    )
     np.testing.assert_allclose(got, [0.8, 0.2, 0.5])
 
 

@@ -56,8 +56,9 @@ def test_equal_weights_in_both_mapping_modes_give_the_sequential_bayes_posterior
     sensor = SensorModel()
     rng = np.random.default_rng(4)
     ref = BeliefMapper(40, sensor, MappingConfig(lbp="reference", weights="equal"))
-    ev = BeliefMapper(40, sensor, MappingConfig(lbp="evidence", weights="equal",
-                                                region="margin", margin_cells=4))
+    ev = BeliefMapper(
+        40, sensor, MappingConfig(lbp="evidence", weights="equal", region="margin", margin_cells=4)
+    )
     bayes = np.full((40, 40), 0.5)
     for _ in range(12):
         r0, c0 = rng.integers(0, 30, 2)
@@ -80,8 +81,9 @@ def test_chain_marginals_equal_exact_enumeration():
         res = loopy_bp(u, w, max_iterations=1000, tol=1e-13)
         assert res.converged
         np.testing.assert_allclose(res.marginals, exact_marginals(u, w), atol=1e-10)
-        np.testing.assert_allclose(grid_marginals(u.T, w, tol=1e-13),
-                                   exact_marginals(u.T, w), atol=1e-10)
+        np.testing.assert_allclose(
+            grid_marginals(u.T, w, tol=1e-13), exact_marginals(u.T, w), atol=1e-10
+        )
 
 
 def naive_lbp(unary: np.ndarray, w_same: float, sweeps: int) -> np.ndarray:
@@ -90,14 +92,21 @@ def naive_lbp(unary: np.ndarray, w_same: float, sweeps: int) -> np.ndarray:
     psi = np.array([[w_same, 1 - w_same], [1 - w_same, w_same]])
 
     def nbrs(r, c):
-        return [(r + dr, c + dc) for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))
-                if 0 <= r + dr < rows and 0 <= c + dc < cols]
+        return [
+            (r + dr, c + dc)
+            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))
+            if 0 <= r + dr < rows and 0 <= c + dc < cols
+        ]
 
-    msgs = {((r, c), t): np.array([0.5, 0.5])
-            for r in range(rows) for c in range(cols) for t in nbrs(r, c)}
+    msgs = {
+        ((r, c), t): np.array([0.5, 0.5])
+        for r in range(rows)
+        for c in range(cols)
+        for t in nbrs(r, c)
+    }
     for _ in range(sweeps):
         new = {}
-        for (s, t) in msgs:
+        for s, t in msgs:
             phi = np.array([1 - unary[s], unary[s]])
             for k in nbrs(*s):
                 if k != t:
@@ -152,9 +161,7 @@ def test_four_by_four_grid_at_w_0_7_is_within_0_03_of_exact_enumeration_on_avera
 
 
 def test_reference_one_iteration_matches_the_hand_worked_3x3_example():
-    b = np.array([[0.9, 0.8, 0.5],
-                  [0.6, 0.2, 0.5],
-                  [0.5, 0.5, 0.5]])
+    b = np.array([[0.9, 0.8, 0.5], [0.6, 0.2, 0.5], [0.5, 0.5, 0.5]])
     res = loopy_bp(b, 0.7, max_iterations=1, tol=0.0)
     # Corner (0,0), neighbours 0.8 (east) and 0.6 (south), w = 0.7:
     #   b1 ∝ 0.9 · (.7·.8 + .3·.2) · (.7·.6 + .3·.4) = 0.9 · 0.62 · 0.54 = 0.30132
@@ -178,9 +185,18 @@ def test_reference_mode_resolving_collapses_entropy_but_evidence_mode_does_not()
     rows, cols = slice(8, 32), slice(8, 32)
     obs = Observation(rows, cols, z, 0.0, 0.0, 21.65)
     ref = BeliefMapper(40, sensor, MappingConfig(lbp="reference", weights="biased"))
-    ev = BeliefMapper(40, sensor, MappingConfig(lbp="evidence", weights="biased",
-                                                region="margin", margin_cells=6, tol=1e-12,
-                                                max_iterations=2000))
+    ev = BeliefMapper(
+        40,
+        sensor,
+        MappingConfig(
+            lbp="evidence",
+            weights="biased",
+            region="margin",
+            margin_cells=6,
+            tol=1e-12,
+            max_iterations=2000,
+        ),
+    )
     ref.integrate(obs)
     ev.integrate(obs)
     h_ref0 = cell_entropy(ref.belief[rows, cols]).mean()
@@ -196,14 +212,24 @@ def test_reference_mode_resolving_collapses_entropy_but_evidence_mode_does_not()
 def test_evidence_mode_solved_twice_with_no_new_data_gives_the_same_marginals():
     sensor = SensorModel()
     rng = np.random.default_rng(6)
-    m = BeliefMapper(60, sensor, MappingConfig(lbp="evidence", weights="biased",
-                                               region="margin", margin_cells=8,
-                                               tol=1e-12, max_iterations=5000))
+    m = BeliefMapper(
+        60,
+        sensor,
+        MappingConfig(
+            lbp="evidence",
+            weights="biased",
+            region="margin",
+            margin_cells=8,
+            tol=1e-12,
+            max_iterations=5000,
+        ),
+    )
     for _ in range(6):
         r0, c0 = rng.integers(0, 45, 2)
         rows, cols = slice(r0, r0 + 15), slice(c0, c0 + 15)
-        m.integrate(Observation(rows, cols, rng.integers(0, 2, (15, 15)).astype(np.uint8),
-                                0.0, 0.0, 10.8))
+        m.integrate(
+            Observation(rows, cols, rng.integers(0, 2, (15, 15)).astype(np.uint8), 0.0, 0.0, 10.8)
+        )
         assert m.last_solve.converged
     first = m.belief.copy()
     m.solve(0.7, rows, cols)
@@ -212,9 +238,17 @@ def test_evidence_mode_solved_twice_with_no_new_data_gives_the_same_marginals():
 
 
 def test_evidence_mode_never_touches_cells_far_from_evidence():
-    m = BeliefMapper(80, SensorModel(), MappingConfig(lbp="evidence", weights="biased",
-                                                      region="margin", margin_cells=20,
-                                                      active_margin_cells=2))
+    m = BeliefMapper(
+        80,
+        SensorModel(),
+        MappingConfig(
+            lbp="evidence",
+            weights="biased",
+            region="margin",
+            margin_cells=20,
+            active_margin_cells=2,
+        ),
+    )
     z = np.ones((10, 10), dtype=np.uint8)
     m.integrate(Observation(slice(35, 45), slice(35, 45), z, 0.0, 0.0, 10.0))
     far = np.ones((80, 80), dtype=bool)
@@ -235,6 +269,7 @@ def test_above_w_two_thirds_one_footprint_spreads_over_the_whole_unobserved_map(
 
 
 # ---- pairwise weights -------------------------------------------------------------------
+
 
 def test_pearson_of_blocks_matches_numpy_corrcoef():
     rng = np.random.default_rng(8)

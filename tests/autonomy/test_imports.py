@@ -27,9 +27,9 @@ def test_every_module_imports_only_numpy_scipy_stdlib_and_autonomy():
     offenders = {}
     for path in modules:
         bad = {
-            n for n in _imports(path)
-            if n not in ALLOWED_THIRD_PARTY and n != "autonomy"
-            and n not in sys.stdlib_module_names
+            n
+            for n in _imports(path)
+            if n not in ALLOWED_THIRD_PARTY and n != "autonomy" and n not in sys.stdlib_module_names
         }
         if bad:
             offenders[path.name] = bad

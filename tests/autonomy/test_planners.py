@@ -83,8 +83,10 @@ def test_ig_prefers_the_uncertain_region():
     lat, sensor = Lattice(), SensorModel()
     belief = np.full((400, 400), 1e-6)
     belief[:, 240:] = 0.5  # the east is unknown
-    assert IGPlanner(lat, sensor).plan(belief, Pose(8, 8, 2), rng=np.random.default_rng(0)) \
+    assert (
+        IGPlanner(lat, sensor).plan(belief, Pose(8, 8, 2), rng=np.random.default_rng(0))
         == Action.RIGHT
+    )
 
 
 def test_ties_are_broken_at_random_with_the_seed():
@@ -135,8 +137,10 @@ def test_planner_chooses_by_gain_not_by_order_after_an_update():
     belief = np.full((400, 400), 0.5)
     rows, cols = sensor.footprint(lat.field, *lat.to_metres(Pose(8, 8, 2)))
     z = np.ones((rows.stop - rows.start, cols.stop - cols.start), dtype=np.uint8)
-    belief[rows, cols] = bayes_update(belief[rows, cols], z, false_positive=0.01,
-                                      false_negative=0.01)
+    belief[rows, cols] = bayes_update(
+        belief[rows, cols], z, false_positive=0.01, false_negative=0.01
+    )
     gains = IGPlanner(lat, sensor).gains(belief, Pose(8, 8, 2))
-    assert gains[Action.HOVER] < min(gains[a] for a in (Action.LEFT, Action.RIGHT,
-                                                         Action.FRONT, Action.BACK))
+    assert gains[Action.HOVER] < min(
+        gains[a] for a in (Action.LEFT, Action.RIGHT, Action.FRONT, Action.BACK)
+    )

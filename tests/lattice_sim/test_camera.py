@@ -23,12 +23,17 @@ def test_observation_flips_cells_at_the_altitude_error_rate():
 def test_asymmetric_rates_flip_each_class_at_its_own_rate():
     field = Field(50.0, 200)
     alts = (10.0,)
-    sensor = SensorModel(fov_deg=120.0, level_altitudes_m=alts,
-                         false_positive_rates=(0.05,), false_negative_rates=(0.3,))
+    sensor = SensorModel(
+        fov_deg=120.0,
+        level_altitudes_m=alts,
+        false_positive_rates=(0.05,),
+        false_negative_rates=(0.3,),
+    )
     terrain = np.zeros((200, 200), dtype=np.uint8)
     terrain[:, 100:] = 1
-    obs = VirtualCamera(terrain, field, sensor).observe(25.0, 25.0, 10.0,
-                                                        rng=np.random.default_rng(2))
+    obs = VirtualCamera(terrain, field, sensor).observe(
+        25.0, 25.0, 10.0, rng=np.random.default_rng(2)
+    )
     truth = terrain[obs.rows, obs.cols]
     assert np.mean(obs.z[truth == 0]) == pytest.approx(0.05, abs=0.01)
     assert np.mean(obs.z[truth == 1] == 0) == pytest.approx(0.3, abs=0.02)

@@ -63,8 +63,9 @@ def test_exg_pipeline_recovers_known_green_patches_and_drops_the_black_border():
 def test_crop_uses_the_ground_sampling_distance():
     img, _ = synthetic_field_photo()
     # 0.1 m pixels and a 10 m field: a centred 100-pixel square of the valid region.
-    got = terrain_from_image(img, 50, ImageTerrainOptions(field_size_m=10.0, gsd_m=0.1,
-                                                          smoothing_sigma_cells=0))
+    got = terrain_from_image(
+        img, 50, ImageTerrainOptions(field_size_m=10.0, gsd_m=0.1, smoothing_sigma_cells=0)
+    )
     assert got.shape == (50, 50)
     with pytest.raises(ValueError, match="background"):
         terrain_from_image(np.zeros((20, 20, 3), np.uint8), 10)
@@ -89,9 +90,9 @@ def test_mask_round_trip(tmp_path, suffix):
 
 
 def test_missing_files_raise_clear_errors(tmp_path):
-    with pytest.raises(FileNotFoundError, match="nope.png"):
+    with pytest.raises(FileNotFoundError, match=r"nope\.png"):
         load_mask(tmp_path / "nope.png")
-    with pytest.raises(FileNotFoundError, match="nope.tif"):
+    with pytest.raises(FileNotFoundError, match=r"nope\.tif"):
         read_image(tmp_path / "nope.tif")
     (tmp_path / "junk.png").write_text("not an image")
     with pytest.raises(ValueError, match="cannot read"):

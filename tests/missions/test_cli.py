@@ -17,9 +17,18 @@ from missions.sim import run_sim
 ROOT = Path(__file__).parents[2]
 SMALL = ["--set", "field.cells=80", "--set", "mission.steps=40"]
 RUN_FILES = {
-    "config.resolved.toml", "metrics.csv", "trajectory.csv", "summary.json",
-    "belief_final.npz", "belief_final.png", "ground_truth.png", "entropy.png", "mse.png",
-    "altitude.png", "coverage.png", "trajectory3d.png",
+    "config.resolved.toml",
+    "metrics.csv",
+    "trajectory.csv",
+    "summary.json",
+    "belief_final.npz",
+    "belief_final.png",
+    "ground_truth.png",
+    "entropy.png",
+    "mse.png",
+    "altitude.png",
+    "coverage.png",
+    "trajectory3d.png",
 }
 
 
@@ -32,8 +41,15 @@ def uavsense(*args, cwd=None):
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "small"
-    res = uavsense("sim", str(ROOT / "missions/configs/quickstart.toml"), "--out", str(out),
-                   *SMALL, "--seed", "3")
+    res = uavsense(
+        "sim",
+        str(ROOT / "missions/configs/quickstart.toml"),
+        "--out",
+        str(out),
+        *SMALL,
+        "--seed",
+        "3",
+    )
     assert res.returncode == 0, res.stderr
     return out, res
 
@@ -49,8 +65,17 @@ def test_sim_writes_every_output_file(small_run):
 def test_metrics_summary_and_belief_are_consistent(small_run):
     out, _ = small_run
     rows = list(csv.DictReader((out / "metrics.csv").read_text().splitlines()))
-    assert list(rows[0]) == ["step", "uav", "entropy", "mse", "coverage", "altitude_m",
-                             "x_m", "y_m", "misalignment"]
+    assert list(rows[0]) == [
+        "step",
+        "uav",
+        "entropy",
+        "mse",
+        "coverage",
+        "altitude_m",
+        "x_m",
+        "y_m",
+        "misalignment",
+    ]
     assert [int(r["step"]) for r in rows] == list(range(41))
     summary = json.loads((out / "summary.json").read_text())
     assert summary["steps"] == 40 and summary["interrupted"] is False
@@ -58,7 +83,8 @@ def test_metrics_summary_and_belief_are_consistent(small_run):
     assert final["mse"] == pytest.approx(float(rows[-1]["mse"]))
     assert final["entropy"] == pytest.approx(summary["final_exact"]["entropy"], rel=1e-9)
     assert summary["mean_altitude_m"] == pytest.approx(
-        np.mean([float(r["altitude_m"]) for r in rows]))
+        np.mean([float(r["altitude_m"]) for r in rows])
+    )
     assert summary["ms_per_step"] > 0 and summary["wall_s"] >= summary["loop_s"]
     assert summary["start"][0]["north_index"] == 0 and summary["start"][0]["level"] == 0
     data = np.load(out / "belief_final.npz")
@@ -80,8 +106,16 @@ def test_resolved_config_reruns_to_the_same_metrics(small_run, tmp_path):
 
 def test_other_seed_gives_another_run(small_run, tmp_path):
     out, _ = small_run
-    res = uavsense("sim", str(ROOT / "missions/configs/quickstart.toml"), "--out",
-                   str(tmp_path / "s4"), *SMALL, "--seed", "4", "--no-plots")
+    res = uavsense(
+        "sim",
+        str(ROOT / "missions/configs/quickstart.toml"),
+        "--out",
+        str(tmp_path / "s4"),
+        *SMALL,
+        "--seed",
+        "4",
+        "--no-plots",
+    )
     assert res.returncode == 0
     assert (tmp_path / "s4" / "metrics.csv").read_text() != (out / "metrics.csv").read_text()
 
@@ -116,8 +150,7 @@ def test_an_unreadable_image_is_reported_before_any_output(tmp_path):
 
 def test_refuses_to_overwrite_a_run_folder(small_run):
     out, _ = small_run
-    res = uavsense("sim", str(ROOT / "missions/configs/quickstart.toml"), "--out", str(out),
-                   *SMALL)
+    res = uavsense("sim", str(ROOT / "missions/configs/quickstart.toml"), "--out", str(out), *SMALL)
     assert res.returncode == 2 and "--overwrite" in res.stderr
 
 
@@ -138,9 +171,17 @@ def test_interrupted_run_keeps_what_was_done(tmp_path):
 
 
 def test_real_terrain_mission_on_the_shipped_image(tmp_path):
-    res = uavsense("sim", str(ROOT / "missions/configs/table1-real-46.toml"), "--out",
-                   str(tmp_path / "real"), "--set", "mission.steps=30", "--set",
-                   "planner.kind=sweep", "--no-plots")
+    res = uavsense(
+        "sim",
+        str(ROOT / "missions/configs/table1-real-46.toml"),
+        "--out",
+        str(tmp_path / "real"),
+        "--set",
+        "mission.steps=30",
+        "--set",
+        "planner.kind=sweep",
+        "--no-plots",
+    )
     assert res.returncode == 0, res.stderr
     summary = json.loads((tmp_path / "real" / "summary.json").read_text())
     assert 0.3 < summary["terrain_vegetation_fraction"] < 0.42
@@ -148,12 +189,18 @@ def test_real_terrain_mission_on_the_shipped_image(tmp_path):
 
 
 def test_terrain_preview(tmp_path):
-    res = uavsense("terrain", "--radius", "2", "--cells", "64", "--seed", "1",
-                   "--out", str(tmp_path / "t.npy"))
+    res = uavsense(
+        "terrain", "--radius", "2", "--cells", "64", "--seed", "1", "--out", str(tmp_path / "t.npy")
+    )
     assert res.returncode == 0, res.stderr
     t = np.load(tmp_path / "t.npy")
     assert t.shape == (64, 64) and set(np.unique(t)) <= {0, 1}
-    res = uavsense("terrain", "--image", str(ROOT / "missions/data/neon-osbs029-10cm.tif"),
-                   "--out", str(tmp_path / "real.png"))
+    res = uavsense(
+        "terrain",
+        "--image",
+        str(ROOT / "missions/data/neon-osbs029-10cm.tif"),
+        "--out",
+        str(tmp_path / "real.png"),
+    )
     assert res.returncode == 0 and "vegetation fraction 0.36" in res.stdout
     assert (tmp_path / "real.png").read_bytes()[:4] == b"\x89PNG"

@@ -23,13 +23,18 @@ def test_every_shipped_mission_file_loads_and_round_trips(path):
 
 
 def test_paper_settings_exist_with_their_field_of_view():
-    for name, terrain, fov in (("synthetic-30", "synthetic", 30), ("real-30", "image", 30),
-                               ("real-46", "image", 46)):
+    for name, terrain, fov in (
+        ("synthetic-30", "synthetic", 30),
+        ("real-30", "image", 30),
+        ("real-46", "image", 46),
+    ):
         cfg = load_mission(CONFIGS / f"table1-{name}.toml")
         assert (cfg.field.terrain, cfg.sensor.fov_deg, cfg.mission.steps) == (terrain, fov, 300)
         for kind in ("ig", "random", "sweep"):
-            assert load_mission(CONFIGS / f"table1-{name}.toml",
-                                [f"planner.kind={kind}"]).planner.kind == kind
+            assert (
+                load_mission(CONFIGS / f"table1-{name}.toml", [f"planner.kind={kind}"]).planner.kind
+                == kind
+            )
 
 
 def test_defaults_are_the_spec_defaults():
@@ -64,14 +69,21 @@ def test_bad_values_name_the_key_the_value_and_what_is_allowed(data, message):
 
 
 def test_overrides_parse_toml_values_and_bare_words():
-    data = apply_overrides({"sensor": {"fov_deg": 30}},
-                           ["sensor.fov_deg=46", "planner.kind=sweep", "team.masked=true",
-                            "sensor.error_rates=[0.1, 0.2]", 'mission.name="x y"'])
+    data = apply_overrides(
+        {"sensor": {"fov_deg": 30}},
+        [
+            "sensor.fov_deg=46",
+            "planner.kind=sweep",
+            "team.masked=true",
+            "sensor.error_rates=[0.1, 0.2]",
+            'mission.name="x y"',
+        ],
+    )
     assert data["sensor"] == {"fov_deg": 46, "error_rates": [0.1, 0.2]}
     assert data["planner"] == {"kind": "sweep"}
     assert data["team"] == {"masked": True}
     assert data["mission"] == {"name": "x y"}
-    with pytest.raises(MissionError, match="section.key=value"):
+    with pytest.raises(MissionError, match=r"section\.key=value"):
         apply_overrides({}, ["fov_deg=3"])
 
 
