@@ -115,6 +115,43 @@ def _cmd_terrain(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from missions.experiments import run_experiment
+
+    overrides = list(args.set or [])
+    if args.seed is not None:
+        overrides.append(f"mission.seed={args.seed}")
+    out = (
+        Path(args.out)
+        if args.out
+        else Path("runs")
+        / (f"experiment-{Path(args.config).stem}-{time.strftime('%Y%m%d-%H%M%S')}")
+    )
+
+    def on_result(row: dict, done: int, total: int) -> None:
+        print(
+            f"[{done}/{total}] {row['condition']} seed {row['seed']}: "
+            f"MSE {row['mse']:.4f}, entropy {row['entropy']:.0f}",
+            flush=True,
+        )
+
+    table = run_experiment(
+        args.config,
+        out,
+        vary=args.vary or [],
+        seeds=args.seeds,
+        base_overrides=overrides,
+        jobs=args.jobs,
+        plots=args.plots,
+        overwrite=args.overwrite,
+        on_result=on_result,
+    )
+    print(f"\nmean over {args.seeds} seeds:")
+    print((out / "table.md").read_text(encoding="utf-8").rstrip())
+    print(f"tables: {out / 'table.csv'}, {out / 'runs.csv'}")
+    return 0 if table else 1
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="uavsense", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -132,6 +169,23 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--overwrite", action="store_true", help="reuse a non-empty --out folder")
     sim.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     sim.set_defaults(func=_cmd_sim)
+
+    exp = sub.add_parser("experiment", help="run a mission over conditions x seeds")
+    exp.add_argument("config", help="mission file (TOML)")
+    exp.add_argument(
+        "--vary",
+        action="append",
+        metavar="SECTION.KEY=V1,V2,...",
+        help="a key to vary (repeatable: the cartesian product is run)",
+    )
+    exp.add_argument("--seeds", type=int, default=5, help="seeds per condition (5)")
+    exp.add_argument("--seed", type=int, help="first seed (default mission.seed)")
+    exp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    exp.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    exp.add_argument("--out", help="experiment folder")
+    exp.add_argument("--plots", action="store_true", help="also plot every run")
+    exp.add_argument("--overwrite", action="store_true")
+    exp.set_defaults(func=_cmd_experiment)
 
     ter = sub.add_parser("terrain", help="preview a terrain as PNG (or save it as .npy)")
     ter.add_argument("--config", help="take the [field] of this mission file")

@@ -1,0 +1,54 @@
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from missions.config import MissionError
+from missions.experiments import conditions_from_vary, run_experiment
+
+QUICK = Path(__file__).parents[2] / "missions" / "configs" / "quickstart.toml"
+TINY = ["field.cells=60", "mission.steps=15"]
+
+
+def test_conditions_are_the_cartesian_product_of_the_varied_keys():
+    conds = conditions_from_vary(["planner.kind=ig,sweep", "sensor.fov_deg=30,46"])
+    assert [c.label for c in conds] == [
+        "kind-ig_fov_deg-30",
+        "kind-ig_fov_deg-46",
+        "kind-sweep_fov_deg-30",
+        "kind-sweep_fov_deg-46",
+    ]
+    assert conds[1].overrides == ["planner.kind=ig", "sensor.fov_deg=46"]
+    assert [c.label for c in conditions_from_vary([])] == ["base"]
+    with pytest.raises(MissionError, match="--vary"):
+        conditions_from_vary(["planner.kind"])
+
+
+def test_experiment_runs_every_condition_and_seed_and_averages_them(tmp_path):
+    out = tmp_path / "exp"
+    table = run_experiment(
+        QUICK, out, vary=["planner.kind=ig,random"], seeds=2, base_overrides=TINY, jobs=2
+    )
+    assert [e["condition"] for e in table] == ["kind-ig", "kind-random"]
+    runs = list(csv.DictReader((out / "runs.csv").read_text().splitlines()))
+    assert len(runs) == 4 and {r["seed"] for r in runs} == {"0", "1"}
+    for entry in table:
+        mine = [float(r["mse"]) for r in runs if r["condition"] == entry["condition"]]
+        assert entry["mse"] == pytest.approx(np.mean(mine))
+        assert entry["mse_std"] == pytest.approx(np.std(mine, ddof=1))
+    assert (out / "kind-ig" / "seed1" / "summary.json").is_file()
+    assert "| kind-random | 2 |" in (out / "table.md").read_text()
+
+
+def test_a_bad_condition_fails_before_any_run(tmp_path):
+    with pytest.raises(MissionError, match=r"planner\.kind = 'astar'"):
+        run_experiment(
+            QUICK,
+            tmp_path / "exp",
+            vary=["planner.kind=ig,astar"],
+            seeds=1,
+            base_overrides=TINY,
+            jobs=1,
+        )
+    assert not (tmp_path / "exp").exists()
