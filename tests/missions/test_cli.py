@@ -204,3 +204,44 @@ def test_terrain_preview(tmp_path):
     )
     assert res.returncode == 0 and "vegetation fraction 0.36" in res.stdout
     assert (tmp_path / "real.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sigterm_ends_a_run_and_keeps_what_was_done(tmp_path):
+    import time
+
+    out = tmp_path / "long"
+    exe = shutil.which("uavsense")
+    cmd = [exe] if exe else [sys.executable, "-m", "missions.cli"]
+    proc = subprocess.Popen(
+        [
+            *cmd,
+            "sim",
+            str(ROOT / "missions/configs/quickstart.toml"),
+            "--out",
+            str(out),
+            "--set",
+            "mission.steps=100000",
+            "--no-plots",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        metrics = out / "metrics.csv"
+        while time.monotonic() < deadline:
+            if metrics.is_file() and metrics.read_text().count("\n") > 20:
+                break
+            time.sleep(0.05)
+        proc.terminate()
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and 20 <= summary["steps"] < 100000
+    rows = (out / "metrics.csv").read_text().strip().splitlines()
+    assert len(rows) >= summary["steps"] + 1

@@ -2,8 +2,11 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from missions.config import (
+    SCHEMA,
     MissionConfig,
     MissionError,
     apply_overrides,
@@ -103,3 +106,35 @@ def test_unreadable_or_invalid_files(tmp_path):
     bad.write_text("[mission\nsteps = 3")
     with pytest.raises(MissionError, match="not valid TOML"):
         load_mission(bad)
+
+
+_values = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.lists(st.floats(-1, 2), max_size=7),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.dictionaries(
+        st.sampled_from(sorted(SCHEMA)),
+        st.dictionaries(
+            st.sampled_from(sorted({k for t in SCHEMA.values() for k in t})), _values, max_size=4
+        ),
+        max_size=3,
+    )
+)
+def test_hostile_mission_tables_give_a_config_or_a_mission_error(data):
+    try:
+        cfg = parse_mission(
+            {s: {k: v for k, v in t.items() if v is not None} for s, t in data.items()}
+        )
+    except MissionError as exc:
+        assert "\n" not in str(exc) and str(exc)
+    else:
+        assert isinstance(cfg, MissionConfig)
+        assert parse_mission(tomllib.loads(dumps_toml(cfg))) == cfg
