@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autonomy.lattice import Field, Lattice, Pose
-from autonomy.mapping import BeliefMapper, MappingConfig
+from autonomy.mapping import BeliefMapper
 from autonomy.planners import IGPlanner, Planner, RandomPlanner, SweepPlanner, best_sweep_level
 from autonomy.sensor import SensorModel
 from autonomy.team import Agent, Team
@@ -140,20 +140,6 @@ def build_world(cfg: MissionConfig) -> World:
     sensor = build_sensor(cfg, lattice)
     streams = Streams.from_seed(cfg.mission.seed, cfg.team.uavs)
     terrain = build_terrain(cfg, streams.terrain)
-    m = cfg.mapping
-    mapping = MappingConfig(
-        lbp=m.lbp,
-        weights=m.weights,
-        normalisation=m.normalisation,
-        iterations=m.iterations,
-        region=m.region,
-        margin_cells=m.margin_cells,
-        active_margin_cells=m.active_margin_cells,
-        tol=m.tol,
-        max_iterations=m.max_iterations,
-        biased_w=m.biased_w,
-        soft_k=m.soft_k,
-    )
     sweep = (
         cfg.planner.sweep_level
         if cfg.planner.sweep_level is not None
@@ -163,7 +149,7 @@ def build_world(cfg: MissionConfig) -> World:
         Agent(
             i,
             pose,
-            BeliefMapper(fld.cells, sensor, mapping),
+            BeliefMapper(fld.cells, sensor, cfg.mapping),
             _planner(cfg, lattice, sensor, sweep),
             streams.planners[i],
             truth=terrain,

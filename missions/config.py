@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from autonomy.crf import NORMALISATIONS
-from autonomy.mapping import LBP_MODES, REGIONS, WEIGHTS
+from autonomy.mapping import LBP_MODES, REGIONS, WEIGHTS, MappingConfig
 
 __all__ = [
     "MissionConfig",
@@ -103,19 +103,8 @@ class SensorSection:
     false_negative_rates: tuple[float, ...] | None = None
 
 
-@dataclass(frozen=True)
-class MappingSection:
-    lbp: str = "reference"
-    weights: str = "equal"
-    normalisation: str = "sigmoid"
-    iterations: int = 1
-    region: str = "footprint"
-    margin_cells: int = 16
-    active_margin_cells: int = 2
-    tol: float = 1e-6
-    max_iterations: int = 100
-    biased_w: float = 0.7
-    soft_k: float = 0.5
+# The [mapping] section is the core's own settings type: one definition of its keys.
+MappingSection = MappingConfig
 
 
 @dataclass(frozen=True)
@@ -368,7 +357,10 @@ def parse_mission(
                     f"{', '.join(SCHEMA[sname])})"
                 )
             values[kname] = _check_value(f"{sname}.{kname}", value, key)
-        sections[sname] = _SECTION_TYPES[sname](**values)
+        try:
+            sections[sname] = _SECTION_TYPES[sname](**values)
+        except ValueError as exc:  # a check of the core's own settings type
+            raise MissionError(f"[{sname}]: {exc}") from None
     return _cross_checks(MissionConfig(**sections), base)
 
 
