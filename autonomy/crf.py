@@ -34,7 +34,11 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "EAST",
     "NORMALISATIONS",
+    "NORTH",
+    "SOUTH",
+    "WEST",
     "LBPResult",
     "Messages",
     "adaptive_weight",
@@ -127,39 +131,54 @@ def pairwise_weight(
     raise ValueError(f"weights {kind!r} is not one of equal, biased, adaptive")
 
 
+# Direction of arrival of each message plane, and the plane of the opposite direction.
+NORTH, SOUTH, WEST, EAST = 0, 1, 2, 3
+
+
 @dataclass
 class Messages:
-    """Message ratios into each cell, one array per direction of arrival.
+    """Message ratios into each cell, one plane per direction of arrival.
 
-    ``north[i, j]`` comes from ``(i − 1, j)``, ``south`` from ``(i + 1, j)``, ``west``
-    from ``(i, j − 1)``, ``east`` from ``(i, j + 1)``. Entries on the array border that
-    point outside it are boundary conditions: the solver never changes them.
+    ``data`` has shape ``(4, rows, cols)``: plane ``NORTH`` holds at ``[i, j]`` the
+    message from ``(i − 1, j)``, ``SOUTH`` from ``(i + 1, j)``, ``WEST`` from
+    ``(i, j − 1)``, ``EAST`` from ``(i, j + 1)``. Entries on the border that point
+    outside the array are boundary conditions: the solver never changes them. One
+    array for all four planes lets a sweep update every direction in one numpy call.
     """
 
-    north: np.ndarray
-    south: np.ndarray
-    west: np.ndarray
-    east: np.ndarray
+    data: np.ndarray
 
     @classmethod
     def uniform(cls, shape: tuple[int, int]) -> Messages:
-        return cls(*(np.ones(shape) for _ in range(4)))
+        return cls(np.ones((4, *shape)))
 
     def window(self, rows: slice, cols: slice) -> Messages:
-        """Views of a sub-window (writes go through to these arrays)."""
-        return Messages(
-            self.north[rows, cols],
-            self.south[rows, cols],
-            self.west[rows, cols],
-            self.east[rows, cols],
-        )
+        """A view of a sub-window (writes go through to this array)."""
+        return Messages(self.data[:, rows, cols])
+
+    @property
+    def north(self) -> np.ndarray:
+        return self.data[NORTH]
+
+    @property
+    def south(self) -> np.ndarray:
+        return self.data[SOUTH]
+
+    @property
+    def west(self) -> np.ndarray:
+        return self.data[WEST]
+
+    @property
+    def east(self) -> np.ndarray:
+        return self.data[EAST]
 
     def total(self, odds: np.ndarray) -> np.ndarray:
         """Node odds times every incoming message (a new array)."""
-        out = odds * self.north
-        out *= self.south
-        out *= self.west
-        out *= self.east
+        d = self.data
+        out = odds * d[NORTH]
+        out *= d[SOUTH]
+        out *= d[WEST]
+        out *= d[EAST]
         return out
 
 
@@ -194,35 +213,24 @@ def _message(x: np.ndarray, t: float) -> np.ndarray:
     return num
 
 
-def _sweep(total: np.ndarray, msgs: Messages, t: float, active: np.ndarray | None) -> None:
+def _sweep(total: np.ndarray, msgs: Messages, t: float, inactive: np.ndarray | None) -> None:
     """One synchronous update of every message between cells of the array.
 
-    ``total`` is the node odds times all incoming messages *before* the sweep; each
-    new message reads only ``total`` and the old message in the opposite direction,
-    so writing the north/south pair before computing the west/east pair is still a
-    synchronous (Jacobi) update.
+    ``total`` is the node odds times all incoming messages before the sweep. The
+    sender's cavity excludes the message it got from the receiver: the message going
+    south from ``(i − 1, j)`` (arriving from the north at ``(i, j)``) is
+    ``f(total[i − 1, j] / south[i − 1, j])``. All four planes of ``f(total / m)`` are
+    computed from the old messages before any is written (a Jacobi update).
     """
-    pairs = (
-        (
-            (msgs.north[1:, :], (slice(None, -1), slice(None)), msgs.south[:-1, :]),
-            (msgs.south[:-1, :], (slice(1, None), slice(None)), msgs.north[1:, :]),
-        ),
-        (
-            (msgs.west[:, 1:], (slice(None), slice(None, -1)), msgs.east[:, :-1]),
-            (msgs.east[:, :-1], (slice(None), slice(1, None)), msgs.west[:, 1:]),
-        ),
-    )
-    for pair in pairs:
-        news = []
-        for dst, src, back in pair:
-            # Cavity of the sender excludes the message that came from the receiver.
-            new = _message(total[src] / back, t)
-            if active is not None:
-                # Cells outside the active set take no part: they send uniform messages.
-                np.copyto(new, 1.0, where=~active[src])
-            news.append((dst, new))
-        for dst, new in news:
-            dst[...] = new
+    m = msgs.data
+    new = _message(total / m, t)  # new[d] is what each cell sends opposite to d
+    if inactive is not None:
+        # Cells outside the active set take no part: they send uniform messages.
+        np.copyto(new, 1.0, where=inactive)
+    m[NORTH, 1:, :] = new[SOUTH, :-1, :]
+    m[SOUTH, :-1, :] = new[NORTH, 1:, :]
+    m[WEST, :, 1:] = new[EAST, :, :-1]
+    m[EAST, :, :-1] = new[WEST, :, 1:]
 
 
 def _odds_to_p(total: np.ndarray) -> np.ndarray:
@@ -279,21 +287,54 @@ def loopy_bp(
         with np.errstate(divide="ignore"):
             odds = np.clip(u / (1.0 - u), 1.0 / _ODDS_MAX, _ODDS_MAX)
     msgs = Messages.uniform(u.shape) if messages is None else messages
-    total = msgs.total(odds)
-    p = _odds_to_p(total)
+    inactive = None if active is None else ~np.asarray(active, dtype=bool)
+    p = _odds_to_p(msgs.total(odds))
     residual = math.inf
     iterations = 0
-    while iterations < max_iterations and residual > tol:
-        _sweep(total, msgs, t, active)
+    full = (slice(0, u.shape[0]), slice(0, u.shape[1]))
+    box = full
+    converged = False
+    while iterations < max_iterations:
+        sub = msgs.window(*box)
+        odds_sub = odds[box]
+        _sweep(sub.total(odds_sub), sub, t, None if inactive is None else inactive[box])
         iterations += 1
-        total = msgs.total(odds)
-        p_new = _odds_to_p(total)
-        diff = np.subtract(p_new, p, out=p)
-        residual = float(np.abs(diff, out=diff).max()) if diff.size else 0.0
-        p = p_new
+        p_new = _odds_to_p(sub.total(odds_sub))
+        diff = np.abs(p_new - p[box])
+        p[box] = p_new
+        residual = float(diff.max()) if diff.size else 0.0
+        converged = residual <= tol and box == full
+        if converged or iterations == max_iterations:
+            break
+        # Sweep next only where cells still move; a box that empties is followed by one
+        # sweep over the whole array before convergence is declared.
+        box = _changed_box(diff > tol, box, u.shape) or full
     if active is not None:
         p = np.where(active, p, _odds_to_p(odds))
-    return LBPResult(p, residual <= tol, iterations, residual)
+    return LBPResult(p, converged, iterations, residual)
+
+
+# A message changes in a sweep only if its sender's marginal changed in the sweep
+# before, so the next sweep can skip every cell farther than one step from a cell that
+# moved by more than tol (exact for tol = 0). Convergence is only declared after a
+# sweep over the whole array, so skipping never hides an unconverged cell. Two cells
+# of margin keep the wavefront of change inside the box.
+_BOX_MARGIN = 2
+
+
+def _changed_box(
+    moved: np.ndarray, box: tuple[slice, slice], shape: tuple[int, ...]
+) -> tuple[slice, slice] | None:
+    """Bounding box (absolute) of the moved cells of ``box`` plus a margin; None if none."""
+    rows = np.flatnonzero(moved.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(moved.any(axis=0))
+    r0, c0 = box[0].start, box[1].start
+    return (
+        slice(max(r0 + rows[0] - _BOX_MARGIN, 0), min(r0 + rows[-1] + 1 + _BOX_MARGIN, shape[0])),
+        slice(max(c0 + cols[0] - _BOX_MARGIN, 0), min(c0 + cols[-1] + 1 + _BOX_MARGIN, shape[1])),
+    )
 
 
 def grid_marginals(
