@@ -10,6 +10,8 @@ from itertools import combinations
 
 import numpy as np
 
+from autonomy.sensor import binary_index
+
 __all__ = [
     "BELIEF_EPS",
     "RunningMetrics",
@@ -22,6 +24,7 @@ __all__ = [
 ]
 
 BELIEF_EPS = 1e-12
+_TINY = np.finfo(np.float64).tiny
 
 
 def bayes_update(
@@ -42,11 +45,15 @@ def bayes_update(
     -------
     ndarray, same shape, float64
     """
-    zb = np.asarray(z, dtype=bool)
-    like1 = np.where(zb, 1.0 - false_negative, false_negative)
-    like0 = np.where(zb, false_positive, 1.0 - false_positive)
-    num = belief * like1
-    post = num / (num + (1.0 - belief) * like0)
+    # Odds form: one likelihood-ratio lookup instead of two likelihood arrays; take()
+    # is several times faster than where() with scalar branches.
+    lut = np.array(
+        [false_negative / (1.0 - false_positive), (1.0 - false_negative) / false_positive]
+    )
+    ratio = lut.take(binary_index(z), mode="clip")
+    num = belief * ratio
+    den = num + (1.0 - belief)
+    post = np.divide(num, den, out=num)
     return np.clip(post, BELIEF_EPS, 1.0 - BELIEF_EPS, out=post)
 
 
@@ -54,9 +61,18 @@ def cell_entropy(p: np.ndarray | float) -> np.ndarray:
     """Binary entropy ``−p ln p − (1 − p) ln(1 − p)`` in nats, elementwise (0 at 0 and 1)."""
     p = np.asarray(p, dtype=np.float64)
     q = 1.0 - p
-    with np.errstate(divide="ignore", invalid="ignore"):
-        h = -(p * np.log(p) + q * np.log(q))
-    return np.where((p > 0.0) & (q > 0.0), h, 0.0)
+    # p·log(max(p, tiny)) is 0 at p = 0 without a warning, and log stays vectorised
+    # (scipy.special.xlogy is several times slower).
+    return -(p * np.log(np.maximum(p, _TINY)) + q * np.log(np.maximum(q, _TINY)))
+
+
+def _open_entropy(p: np.ndarray) -> np.ndarray:
+    """Binary entropy for values strictly inside (0, 1), as every stored belief is."""
+    p = np.asarray(p, dtype=np.float64)
+    q = 1.0 - p
+    h = p * np.log(p)
+    h += q * np.log(q)
+    return -h
 
 
 def entropy(belief: np.ndarray) -> float:
@@ -120,7 +136,7 @@ class RunningMetrics:
         (``None``: recount the whole mask).
         """
         b = self._belief[rows, cols]
-        h = cell_entropy(b)
+        h = _open_entropy(b)  # the mappers keep beliefs in [BELIEF_EPS, 1 - BELIEF_EPS]
         self._entropy += float(h.sum() - self._cell_h[rows, cols].sum())
         self._cell_h[rows, cols] = h
         if self._sq is not None:

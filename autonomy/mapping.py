@@ -18,12 +18,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from autonomy import crf
 from autonomy.belief import BELIEF_EPS, bayes_update
+from autonomy.fusion import IDENTITY_AT_HALF, FusionParams, NewsBelief, fuse
 from autonomy.sensor import Observation, SensorModel
 
-__all__ = ["LBP_MODES", "REGIONS", "WEIGHTS", "BeliefMapper", "MappingConfig"]
+__all__ = [
+    "LBP_MODES",
+    "REGIONS",
+    "WEIGHTS",
+    "BeliefMapper",
+    "MappingConfig",
+    "build_news",
+]
 
 LBP_MODES = ("reference", "evidence", "none")
 WEIGHTS = ("equal", "biased", "adaptive")
@@ -95,11 +104,27 @@ class MappingConfig:
             raise ValueError(f"tol must be positive, got {self.tol!r}")
 
 
-def _grow(rows: slice, cols: slice, by: int, n: int) -> tuple[slice, slice]:
+Box = tuple[slice, slice]
+
+
+def _grow(rows: slice, cols: slice, by: int, shape: tuple[int, int]) -> Box:
     return (
-        slice(max(rows.start - by, 0), min(rows.stop + by, n)),
-        slice(max(cols.start - by, 0), min(cols.stop + by, n)),
+        slice(max(rows.start - by, 0), min(rows.stop + by, shape[0])),
+        slice(max(cols.start - by, 0), min(cols.stop + by, shape[1])),
     )
+
+
+def _union(a: Box | None, b: Box) -> Box:
+    if a is None:
+        return b
+    return (
+        slice(min(a[0].start, b[0].start), max(a[0].stop, b[0].stop)),
+        slice(min(a[1].start, b[1].start), max(a[1].stop, b[1].stop)),
+    )
+
+
+def _logit(p: np.ndarray) -> np.ndarray:
+    return np.log(p) - np.log1p(-p)
 
 
 class BeliefMapper:
@@ -107,33 +132,43 @@ class BeliefMapper:
 
     Parameters
     ----------
-    cells : int
-        The raster is ``(cells, cells)``.
+    cells : int or (int, int)
+        The raster is ``(cells, cells)`` (or the given shape).
     sensor : SensorModel
     config : MappingConfig
 
     Attributes
     ----------
-    belief : ndarray, shape (cells, cells)
+    belief : ndarray, shape (rows, cols)
         ``P(m = 1)``; the planner reads it.
-    observed : ndarray of bool, shape (cells, cells)
-        Cells seen at least once.
+    observed : ndarray of bool, shape (rows, cols)
+        Cells the map has information on: seen by this UAV or carried by news it fused.
     last_solve : crf.LBPResult or None
         What the latest LBP solve did (None when no LBP ran).
     """
 
-    def __init__(self, cells: int, sensor: SensorModel, config: MappingConfig) -> None:
-        self.cells = cells
+    def __init__(
+        self, cells: int | tuple[int, int], sensor: SensorModel, config: MappingConfig
+    ) -> None:
+        shape = (cells, cells) if isinstance(cells, int) else tuple(cells)
+        self.shape: tuple[int, int] = (int(shape[0]), int(shape[1]))
         self.sensor = sensor
         self.config = config
-        self.belief = np.full((cells, cells), 0.5)
-        self.observed = np.zeros((cells, cells), dtype=bool)
+        self.belief = np.full(self.shape, 0.5)
+        self.observed = np.zeros(self.shape, dtype=bool)
         self.last_solve: crf.LBPResult | None = None
+        self._last_w = crf.pairwise_weight(
+            config.weights, observation=np.zeros((1, 1)), biased_w=config.biased_w
+        )
         if config.lbp == "evidence":
-            self.evidence = np.zeros((cells, cells))
-            self.active = np.zeros((cells, cells), dtype=bool)
-            self.messages = crf.Messages.uniform((cells, cells))
-            self._active_box: tuple[slice, slice] | None = None
+            self.evidence = np.zeros(self.shape)
+            self.active = np.zeros(self.shape, dtype=bool)
+            self.messages = crf.Messages.uniform(self.shape)
+            self._active_box: Box | None = None
+
+    @property
+    def cells(self) -> int:
+        return self.shape[0]
 
     def weight(self, z: np.ndarray) -> float:
         c = self.config
@@ -145,7 +180,7 @@ class BeliefMapper:
             k=c.soft_k,
         )
 
-    def integrate(self, obs: Observation) -> tuple[slice, slice]:
+    def integrate(self, obs: Observation) -> Box:
         """Fold one observation into the map.
 
         Returns
@@ -162,13 +197,19 @@ class BeliefMapper:
         self.observed[rows, cols] = True
         if obs.z.size == 0:
             return rows, cols
+        self._last_w = w = self.weight(obs.z)
         if self.config.lbp == "evidence":
-            return self._integrate_evidence(obs)
+            self.evidence[rows, cols] += self.sensor.log_likelihood_ratio(obs.z, obs.altitude_m)
+            self._activate((rows, cols))
+            return self.solve(w, rows, cols)
         fp, fn = self.sensor.rates(obs.altitude_m)
         self.belief[rows, cols] = bayes_update(
             self.belief[rows, cols], obs.z, false_positive=fp, false_negative=fn
         )
-        w = self.weight(obs.z)
+        return self._refine(rows, cols, w)
+
+    def _refine(self, rows: slice, cols: slice, w: float) -> Box:
+        """Reference mode: LBP over the region of a footprint, overwriting it."""
         if self.config.lbp == "none" or w == 0.5:
             self.last_solve = None
             return rows, cols
@@ -178,37 +219,30 @@ class BeliefMapper:
         self.last_solve = res
         return region
 
-    def _region(self, rows: slice, cols: slice) -> tuple[slice, slice]:
+    def _region(self, rows: slice, cols: slice) -> Box:
         region = self.config.region
         if region == "footprint":
             return rows, cols
         if region == "margin":
-            return _grow(rows, cols, self.config.margin_cells, self.cells)
-        return slice(0, self.cells), slice(0, self.cells)
+            return _grow(rows, cols, self.config.margin_cells, self.shape)
+        return slice(0, self.shape[0]), slice(0, self.shape[1])
 
-    def _integrate_evidence(self, obs: Observation) -> tuple[slice, slice]:
-        rows, cols = obs.rows, obs.cols
-        c = self.config
-        self.evidence[rows, cols] += self.sensor.log_likelihood_ratio(obs.z, obs.altitude_m)
-        grown = _grow(rows, cols, c.active_margin_cells, self.cells)
-        self.active[grown] = True
-        self._active_box = (
-            grown
-            if self._active_box is None
-            else (
-                slice(
-                    min(grown[0].start, self._active_box[0].start),
-                    max(grown[0].stop, self._active_box[0].stop),
-                ),
-                slice(
-                    min(grown[1].start, self._active_box[1].start),
-                    max(grown[1].stop, self._active_box[1].stop),
-                ),
-            )
-        )
-        return self.solve(self.weight(obs.z), rows, cols)
+    def _activate(self, box: Box, cells: np.ndarray | None = None) -> None:
+        """Evidence mode: cells of ``box`` (all, or where ``cells``) take part in LBP."""
+        m = self.config.active_margin_cells
+        grown = _grow(*box, m, self.shape)
+        if cells is None:
+            self.active[grown] = True
+        else:
+            pad = np.zeros((grown[0].stop - grown[0].start, grown[1].stop - grown[1].start), bool)
+            r, c = box[0].start - grown[0].start, box[1].start - grown[1].start
+            pad[r : r + cells.shape[0], c : c + cells.shape[1]] = cells
+            if m:
+                pad = ndimage.binary_dilation(pad, np.ones((2 * m + 1, 2 * m + 1), bool))
+            self.active[grown] |= pad
+        self._active_box = _union(self._active_box, grown)
 
-    def solve(self, w_same: float, rows: slice, cols: slice) -> tuple[slice, slice]:
+    def solve(self, w_same: float, rows: slice, cols: slice) -> Box:
         """Evidence mode: re-solve the marginals around a footprint (no new data).
 
         Returns the region of ``belief`` rewritten.
@@ -221,7 +255,7 @@ class BeliefMapper:
                 return slice(0, 0), slice(0, 0)
             win = self._active_box
         elif c.region == "margin":
-            win = _grow(rows, cols, c.margin_cells, self.cells)
+            win = _grow(rows, cols, c.margin_cells, self.shape)
         else:
             win = rows, cols
         odds = np.exp(np.clip(self.evidence[win], -_EVIDENCE_CLIP, _EVIDENCE_CLIP))
@@ -237,3 +271,120 @@ class BeliefMapper:
         self.belief[win] = np.clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS)
         self.last_solve = res
         return win
+
+    # ---- news beliefs and fusion (SPEC §5) ---------------------------------------------
+
+    def news_belief(self) -> np.ndarray:
+        """What this map would send as news: the belief (reference, none) or the
+        per-cell evidence posterior ``σ(E)`` (evidence mode: smoothing stays local)."""
+        if self.config.lbp == "evidence":
+            return 0.5 * (1.0 + np.tanh(0.5 * self.evidence))
+        return self.belief
+
+    def fuse(
+        self,
+        news: NewsBelief,
+        rule: str,
+        *,
+        masked: bool = False,
+        params: FusionParams | None = None,
+        local_altitude_m: float | None = None,
+    ) -> tuple[Box, int]:
+        """Fuse a neighbour's news belief into this map.
+
+        Unmasked (the paper's scheme), the news is a whole map that is 0.5 outside
+        its bounding box: under the Bayes-family rules that changes nothing there, so
+        only the box is touched; the averaging rules also pull every other cell
+        toward 0.5, so the whole map changes. Masked, only the cells the news carries
+        are fused.
+
+        Returns
+        -------
+        region : (slice, slice)
+            The region of ``belief`` that changed.
+        newly_known : int
+            Cells this map had no information on before.
+        """
+        box = (news.rows, news.cols)
+        rates = {
+            "local_error_rate": 0.0
+            if local_altitude_m is None
+            else self.sensor.error_rate(local_altitude_m),
+            "sender_error_rate": self.sensor.error_rate(news.sender_altitude_m),
+        }
+        target = self.news_belief() if self.config.lbp == "evidence" else self.belief
+        whole = not masked and rule not in IDENTITY_AT_HALF
+        if whole:
+            inside = fuse(rule, target[box], news.belief, params=params, **rates)
+            outside = fuse(rule, target, 0.5, params=params, **rates)
+            outside[box] = inside
+            fused, region = outside, (slice(0, self.shape[0]), slice(0, self.shape[1]))
+        elif masked:
+            fused = target[box].copy()
+            fused[news.carried] = fuse(
+                rule, fused[news.carried], news.belief[news.carried], params=params, **rates
+            )
+            region = box
+        else:
+            fused, region = fuse(rule, target[box], news.belief, params=params, **rates), box
+        fresh = news.carried & ~self.observed[box]
+        newly = int(np.count_nonzero(fresh))
+        self.observed[box] |= news.carried
+        if self.config.lbp != "evidence":
+            # fuse() clips to [eps, 1 - eps]; BELIEF_EPS is only needed below a smaller eps.
+            p = params or FusionParams()
+            self.belief[region] = (
+                fused if p.eps >= BELIEF_EPS else np.clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
+            )
+            return region, newly
+        self.evidence[region] = np.clip(_logit(fused), -_EVIDENCE_CLIP, _EVIDENCE_CLIP)
+        self._activate(box, news.carried)
+        return self.solve(self._last_w, *region), newly
+
+
+def build_news(
+    observations: list[Observation],
+    *,
+    sensor: SensorModel,
+    config: MappingConfig,
+    sender: int,
+    sender_altitude_m: float,
+) -> NewsBelief | None:
+    """The news belief of a list of observations: each applied, in order, with the
+    same update as the sender's own belief, to a map that starts at 0.5, over the
+    bounding box of the observations. ``None`` when there is nothing to send."""
+    obs = [o for o in observations if o.z.size]
+    if not obs:
+        return None
+    r0 = min(o.rows.start for o in obs)
+    r1 = max(o.rows.stop for o in obs)
+    c0 = min(o.cols.start for o in obs)
+    c1 = max(o.cols.stop for o in obs)
+    box = (slice(r0, r1), slice(c0, c1))
+    if config.lbp != "reference" or config.weights == "equal":
+        # No reference-mode smoothing: the update is per-cell Bayes (or evidence), whose
+        # result from 0.5 is the logistic of the summed log-likelihood ratios.
+        llr = np.zeros((r1 - r0, c1 - c0))
+        carried = np.zeros(llr.shape, dtype=bool)
+        for o in obs:
+            rows = slice(o.rows.start - r0, o.rows.stop - r0)
+            cols = slice(o.cols.start - c0, o.cols.stop - c0)
+            llr[rows, cols] += sensor.log_likelihood_ratio(o.z, o.altitude_m)
+            carried[rows, cols] = True
+        belief = 0.5 * (1.0 + np.tanh(0.5 * llr))
+        if config.lbp != "evidence":
+            belief = np.clip(belief, BELIEF_EPS, 1.0 - BELIEF_EPS, out=belief)
+        return NewsBelief(*box, belief, carried, sender, sender_altitude_m)
+    local = BeliefMapper((r1 - r0, c1 - c0), sensor, config)
+    for o in obs:
+        local.integrate(
+            Observation(
+                slice(o.rows.start - r0, o.rows.stop - r0),
+                slice(o.cols.start - c0, o.cols.stop - c0),
+                o.z,
+                o.north_m,
+                o.east_m,
+                o.altitude_m,
+            )
+        )
+    return NewsBelief(*box, local.belief.copy(), local.observed.copy(), sender, sender_altitude_m)

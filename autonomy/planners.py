@@ -9,27 +9,34 @@ against the expectation over ``z`` written out.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
 
-from autonomy.belief import cell_entropy
+from autonomy.belief import _open_entropy, cell_entropy
 from autonomy.lattice import Action, Lattice, Pose
 from autonomy.sensor import SensorModel
 
 __all__ = [
     "IGPlanner",
+    "IGdPlanner",
     "Planner",
     "RandomPlanner",
     "SweepPlanner",
     "best_sweep_level",
     "choose_best",
+    "footprint_iou",
     "information_gain",
 ]
 
 
 def _hb(p: float) -> float:
-    return float(cell_entropy(p))
+    """Binary entropy of a scalar rate, nats."""
+    if p <= 0.0 or p >= 1.0:
+        return 0.0
+    return -(p * math.log(p) + (1.0 - p) * math.log(1.0 - p))
 
 
 def information_gain(
@@ -64,15 +71,33 @@ def information_gain(
         if not 0.0 <= r <= 1.0:
             raise ValueError(f"{name} must be in [0, 1], got {r!r}")
     p = np.asarray(belief, dtype=np.float64)
-    p_z1 = p * (1.0 - false_negative) + (1.0 - p) * false_positive
-    ig = cell_entropy(p_z1) - p * _hb(false_negative) - (1.0 - p) * _hb(false_positive)
-    return np.maximum(ig, 0.0)
+    # P(z = 1) = p (1 − fn) + (1 − p) fp, written with one multiply-add per cell.
+    p_z1 = p * (1.0 - false_negative - false_positive)
+    p_z1 += false_positive
+    inside = 0.0 < false_positive < 1.0 and 0.0 < false_negative < 1.0
+    ig = _open_entropy(p_z1) if inside else cell_entropy(p_z1)
+    h_fp, h_fn = _hb(false_positive), _hb(false_negative)
+    ig -= h_fp
+    if h_fn != h_fp:
+        ig -= p * (h_fn - h_fp)
+    return np.maximum(ig, 0.0, out=ig) if isinstance(ig, np.ndarray) else np.maximum(ig, 0.0)
 
 
 class Planner(Protocol):
-    """Chooses the next action from the belief map and the current pose."""
+    """Chooses the next action from the belief map and the current pose.
 
-    def plan(self, belief: np.ndarray, pose: Pose, *, rng: np.random.Generator) -> Action: ...
+    ``neighbours`` are the lattice poses of the teammates within communication range
+    (position sharing); planners that do not use them ignore them.
+    """
+
+    def plan(
+        self,
+        belief: np.ndarray,
+        pose: Pose,
+        *,
+        rng: np.random.Generator,
+        neighbours: Sequence[Pose] = (),
+    ) -> Action: ...
 
     def reset(self) -> None: ...
 
@@ -126,8 +151,50 @@ class IGPlanner:
                 )
         return out
 
-    def plan(self, belief: np.ndarray, pose: Pose, *, rng: np.random.Generator) -> Action:
+    def plan(
+        self,
+        belief: np.ndarray,
+        pose: Pose,
+        *,
+        rng: np.random.Generator,
+        neighbours: Sequence[Pose] = (),
+    ) -> Action:
         return choose_best(self.gains(belief, pose), rng)
+
+
+def footprint_iou(a: tuple[slice, slice], b: tuple[slice, slice]) -> float:
+    """Intersection over union of two cell rectangles (0 when both are empty)."""
+
+    def length(s: slice) -> int:
+        return max(s.stop - s.start, 0)
+
+    inter = max(min(a[0].stop, b[0].stop) - max(a[0].start, b[0].start), 0) * max(
+        min(a[1].stop, b[1].stop) - max(a[1].start, b[1].start), 0
+    )
+    union = length(a[0]) * length(a[1]) + length(b[0]) * length(b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+class IGdPlanner(IGPlanner):
+    """IG with position sharing (SPEC §5): each candidate's gain is discounted by
+    ``Π_j (1 − IoU(fp(x̂_a), fp(x_j)))`` over the neighbours' footprints."""
+
+    def plan(
+        self,
+        belief: np.ndarray,
+        pose: Pose,
+        *,
+        rng: np.random.Generator,
+        neighbours: Sequence[Pose] = (),
+    ) -> Action:
+        gains = self.gains(belief, pose)
+        if neighbours:
+            others = [self.footprint(n) for n in neighbours]
+            for a in gains:
+                mine = self.footprint(pose.moved(a))
+                for fp in others:
+                    gains[a] *= 1.0 - footprint_iou(mine, fp)
+        return choose_best(gains, rng)
 
 
 def choose_best(gains: dict[Action, float], rng: np.random.Generator) -> Action:
@@ -150,7 +217,14 @@ class RandomPlanner:
     def reset(self) -> None:
         """Random keeps no memory."""
 
-    def plan(self, belief: np.ndarray, pose: Pose, *, rng: np.random.Generator) -> Action:
+    def plan(
+        self,
+        belief: np.ndarray,
+        pose: Pose,
+        *,
+        rng: np.random.Generator,
+        neighbours: Sequence[Pose] = (),
+    ) -> Action:
         actions = self.lattice.admissible(pose)
         return actions[int(rng.integers(len(actions)))]
 
@@ -204,7 +278,14 @@ class SweepPlanner:
             nxt = self._index + self._direction
         self._index = nxt
 
-    def plan(self, belief: np.ndarray, pose: Pose, *, rng: np.random.Generator) -> Action:
+    def plan(
+        self,
+        belief: np.ndarray,
+        pose: Pose,
+        *,
+        rng: np.random.Generator,
+        neighbours: Sequence[Pose] = (),
+    ) -> Action:
         if pose.level != self.level:
             return Action.UP if pose.level < self.level else Action.DOWN
         if (pose.north, pose.east) == self._path[self._index]:

@@ -15,7 +15,7 @@ import numpy as np
 
 from autonomy.lattice import Field
 
-__all__ = ["Observation", "SensorModel"]
+__all__ = ["Observation", "SensorModel", "binary_index"]
 
 _MIN_RATE = 1e-9
 
@@ -28,6 +28,15 @@ def _check_rates(name: str, rates: tuple[float, ...] | None, levels: int | None)
     for r in rates:
         if not (isinstance(r, int | float) and 0.0 < r <= 0.5):
             raise ValueError(f"{name} entries must be in (0, 0.5], got {r!r}")
+
+
+def binary_index(z: np.ndarray) -> np.ndarray:
+    """A binary observation as 0/1 indices for lookup tables (no copy for bool or
+    uint8; a lookup with ``mode="clip"`` maps any nonzero uint8 to 1)."""
+    z = np.asarray(z)
+    if z.dtype == np.bool_:
+        return z.view(np.uint8)
+    return z if z.dtype == np.uint8 else (z != 0).view(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -122,9 +131,8 @@ class SensorModel:
     def log_likelihood_ratio(self, z: np.ndarray, altitude_m: float) -> np.ndarray:
         """``log p(z | m=1) − log p(z | m=0)`` per cell, same shape as ``z``."""
         fp, fn = self.rates(altitude_m)
-        pos = math.log((1.0 - fn) / fp)
-        neg = math.log(fn / (1.0 - fp))
-        return np.where(np.asarray(z, dtype=bool), pos, neg)
+        lut = np.array([math.log(fn / (1.0 - fp)), math.log((1.0 - fn) / fp)])
+        return lut.take(binary_index(z), mode="clip")
 
 
 @dataclass(frozen=True, eq=False)

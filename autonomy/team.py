@@ -1,4 +1,4 @@
-"""Agents and the team round (SPEC.md §5–6; ARCHITECTURE.md "Data flow").
+"""Agents, the communication graph and the team round (SPEC.md §5–6).
 
 One :class:`Team` runs the decision loop in every mode: offline, in flight and in
 replay the code is the same; only the ``sense`` callable differs. ``sense(uav_id,
@@ -6,27 +6,116 @@ target)`` brings UAV ``uav_id`` to the lattice pose ``target`` (at once, offline
 flying there, in flight) and returns the :class:`~autonomy.sensor.Observation` taken
 from the pose actually reached.
 
-A team step is one round: every UAV acts once (plan, move, sense, update), in an
-order shuffled afresh each round, so a UAV acting later sees the poses of those
-before it.
+A team step is one round: every UAV acts once — plan (IGd discounts by the footprints
+of the neighbours in range), move, sense, update, communicate — in an order shuffled
+afresh each round, so a UAV acting later sees the new poses of those before it. When
+sharing is on, the acting UAV then sends its news to every UAV in range of its new
+pose, and each receiver fuses it into its own map.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from autonomy.belief import RunningMetrics, misalignment
-from autonomy.lattice import Pose
-from autonomy.mapping import BeliefMapper
+from autonomy.belief import RunningMetrics
+from autonomy.fusion import FUSION_RULES, FusionParams, NewsLog
+from autonomy.lattice import Lattice, Pose
+from autonomy.mapping import BeliefMapper, build_news
 from autonomy.planners import Planner
 from autonomy.sensor import Observation
 
-__all__ = ["Agent", "AgentState", "Sense", "Team"]
+__all__ = [
+    "COMM_METRICS",
+    "SHARING_MODES",
+    "Agent",
+    "AgentState",
+    "CommGraph",
+    "Sense",
+    "Sharing",
+    "Team",
+    "team_misalignment",
+]
 
 Sense = Callable[[int, Pose], Observation]
+COMM_METRICS = ("euclidean", "lattice-box")
+SHARING_MODES = ("none", "bs", "bm")
+# Distances equal to the range, up to float noise, are in range.
+_RANGE_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class CommGraph:
+    """Who can talk to whom, from the UAVs' positions.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    metric : {"euclidean", "lattice-box"}
+        ``"euclidean"``: 3-D distance ≤ ``range_m``. ``"lattice-box"`` (the reference
+        simulator): ``|Δnorth|, |Δeast| ≤ range_steps·Δh`` and ``|Δalt| ≤ range_steps·Δv``.
+    range_m : float
+    range_steps : float
+    """
+
+    lattice: Lattice
+    metric: str = "euclidean"
+    range_m: float = 25.0
+    range_steps: float = 5.0
+
+    def __post_init__(self) -> None:
+        if self.metric not in COMM_METRICS:
+            raise ValueError(f"metric {self.metric!r} is not one of {', '.join(COMM_METRICS)}")
+        if self.range_m < 0 or self.range_steps < 0:
+            raise ValueError("communication ranges must be >= 0")
+
+    def in_range(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+        """Whether two positions ``(north_m, east_m, altitude_m)`` are neighbours."""
+        d = [abs(x - y) for x, y in zip(a, b, strict=True)]
+        if self.metric == "euclidean":
+            return math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2) <= self.range_m + _RANGE_TOL
+        h = self.range_steps * self.lattice.spacing_m + _RANGE_TOL
+        v = self.range_steps * self.lattice.level_spacing_m + _RANGE_TOL
+        return d[0] <= h and d[1] <= h and d[2] <= v
+
+    def adjacency(self, positions: Sequence[tuple[float, float, float]]) -> np.ndarray:
+        """Symmetric boolean matrix of neighbours (no self-loops)."""
+        n = len(positions)
+        adj = np.zeros((n, n), dtype=bool)
+        for i in range(n):
+            for j in range(i + 1, n):
+                adj[i, j] = adj[j, i] = self.in_range(positions[i], positions[j])
+        return adj
+
+
+@dataclass(frozen=True)
+class Sharing:
+    """Belief sharing of a team (SPEC §5).
+
+    Parameters
+    ----------
+    mode : {"none", "bs", "bm"}
+        No exchange; one news belief per UAV; one per (sender, receiver) pair.
+    rule : str
+        Fusion rule (:data:`autonomy.fusion.FUSION_RULES`).
+    masked : bool
+        Fuse only the cells the news carries (ours; off reproduces the paper).
+    params : FusionParams
+    """
+
+    mode: str = "none"
+    rule: str = "bayes"
+    masked: bool = False
+    params: FusionParams = field(default_factory=FusionParams)
+
+    def __post_init__(self) -> None:
+        if self.mode not in SHARING_MODES:
+            raise ValueError(f"sharing {self.mode!r} is not one of {', '.join(SHARING_MODES)}")
+        if self.rule not in FUSION_RULES:
+            raise ValueError(f"fusion {self.rule!r} is not one of {', '.join(FUSION_RULES)}")
 
 
 @dataclass(frozen=True)
@@ -44,7 +133,7 @@ class AgentState:
 
 
 class Agent:
-    """One UAV: its pose, belief map, planner and random stream.
+    """One UAV: its pose, belief map, planner, random stream and news log.
 
     Parameters
     ----------
@@ -75,25 +164,33 @@ class Agent:
         self.rng = rng
         self.metrics = RunningMetrics(mapper.belief, mapper.observed, truth)
         self.last_observation: Observation | None = None
+        self.news: NewsLog | None = None
 
-    def decide(self) -> Pose:
+    def decide(self, neighbours: Sequence[Pose] = ()) -> Pose:
         """The next lattice pose the planner wants."""
-        action = self.planner.plan(self.mapper.belief, self.pose, rng=self.rng)
+        action = self.planner.plan(
+            self.mapper.belief, self.pose, rng=self.rng, neighbours=neighbours
+        )
         return self.pose.moved(action)
 
     def integrate(self, pose: Pose, obs: Observation) -> None:
-        """Record the pose reached and fold its observation into the map."""
+        """Record the pose reached and fold its observation into the map (and news)."""
         self.pose = pose
         newly = int(obs.z.size - np.count_nonzero(self.mapper.observed[obs.rows, obs.cols]))
         rows, cols = self.mapper.integrate(obs)
         self.metrics.refresh(rows, cols, newly_observed=newly)
         self.last_observation = obs
+        if self.news is not None:
+            self.news.append(obs)
+
+    def position_m(self) -> tuple[float, float, float]:
+        obs = self.last_observation
+        if obs is None:
+            return (math.nan,) * 3
+        return obs.north_m, obs.east_m, obs.altitude_m
 
     def state(self) -> AgentState:
-        obs = self.last_observation
-        north, east, alt = (
-            (np.nan,) * 3 if obs is None else (obs.north_m, obs.east_m, obs.altitude_m)
-        )
+        north, east, alt = self.position_m()
         return AgentState(
             self.uav_id,
             self.pose,
@@ -114,18 +211,57 @@ class Team:
     agents : sequence of Agent
     rng : numpy.random.Generator
         Stream for the order of each round.
+    comm : CommGraph, optional
+        Needed for position sharing (IGd) and belief sharing.
+    sharing : Sharing, optional
+        Belief sharing; default none.
     """
 
-    def __init__(self, agents: Sequence[Agent], rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        agents: Sequence[Agent],
+        rng: np.random.Generator,
+        *,
+        comm: CommGraph | None = None,
+        sharing: Sharing | None = None,
+    ) -> None:
         if not agents:
             raise ValueError("a team needs at least one agent")
         self.agents = list(agents)
         self.rng = rng
+        self.comm = comm
+        self.sharing = sharing or Sharing()
+        if self.sharing.mode != "none":
+            if comm is None:
+                raise ValueError("belief sharing needs a communication graph")
+            for a in self.agents:
+                a.news = NewsLog(per_receiver=self.sharing.mode == "bm")
+        self.exchanges = 0
+
+    def neighbours(self, agent: Agent) -> list[Agent]:
+        """Teammates in communication range of ``agent``'s current position."""
+        if self.comm is None or len(self.agents) == 1:
+            return []
+        here = self.agents_position(agent)
+        return [
+            b
+            for b in self.agents
+            if b is not agent and self.comm.in_range(here, self.agents_position(b))
+        ]
+
+    def agents_position(self, agent: Agent) -> tuple[float, float, float]:
+        pos = agent.position_m()
+        if math.isnan(pos[0]):
+            assert self.comm is not None
+            return self.comm.lattice.to_metres(agent.pose)
+        return pos
 
     def start(self, sense: Sense) -> list[AgentState]:
-        """Step 0: every UAV observes from its start pose."""
+        """Step 0: every UAV observes from its start pose (and shares, if on)."""
         for agent in self.agents:
             agent.integrate(agent.pose, sense(agent.uav_id, agent.pose))
+        for agent in self.agents:
+            self._share(agent)
         return self.states()
 
     def round(self, sense: Sense) -> list[AgentState]:
@@ -133,12 +269,69 @@ class Team:
         order = self.rng.permutation(len(self.agents)) if len(self.agents) > 1 else (0,)
         for i in order:
             agent = self.agents[int(i)]
-            target = agent.decide()
+            target = agent.decide([b.pose for b in self.neighbours(agent)])
             agent.integrate(target, sense(agent.uav_id, target))
+            self._share(agent)
         return self.states()
+
+    def _share(self, sender: Agent) -> None:
+        """The sender gives its news to every UAV in range; they fuse it."""
+        if sender.news is None:
+            return
+        receivers = self.neighbours(sender)
+        if not receivers:
+            return
+        altitude = sender.position_m()[2]
+        cache: dict[int, object] = {}
+        for receiver in receivers:
+            pending = sender.news.pending(receiver.uav_id)
+            key = len(pending)
+            if key not in cache:  # BS sends one news map to all receivers
+                cache[key] = build_news(
+                    pending,
+                    sensor=sender.mapper.sensor,
+                    config=sender.mapper.config,
+                    sender=sender.uav_id,
+                    sender_altitude_m=altitude,
+                )
+            news = cache[key]
+            if self.sharing.mode == "bm":
+                sender.news.mark_sent(receiver.uav_id)
+            if news is None:
+                continue
+            region, newly = receiver.mapper.fuse(
+                news,
+                self.sharing.rule,
+                masked=self.sharing.masked,
+                params=self.sharing.params,
+                local_altitude_m=receiver.position_m()[2],
+            )
+            receiver.metrics.refresh(*region, newly_observed=newly)
+            self.exchanges += 1
+        if self.sharing.mode == "bs":
+            sender.news.mark_sent_to_all()
+        else:
+            sender.news.prune_for([b.uav_id for b in self.agents if b is not sender])
 
     def states(self) -> list[AgentState]:
         return [a.state() for a in self.agents]
 
     def misalignment(self) -> float:
-        return misalignment([a.mapper.belief for a in self.agents])
+        return team_misalignment([a.mapper.belief for a in self.agents])
+
+
+def team_misalignment(beliefs: Sequence[np.ndarray]) -> float:
+    """Mean over pairs ``i < j`` of ``mean |B_i − B_j|`` without forming the pairs.
+
+    Per cell, ``Σ_{i<j} |b_i − b_j| = Σ_k (2k − N + 1) b_(k)`` over the sorted values
+    ``b_(0) ≤ … ≤ b_(N−1)``: one sort instead of ``N(N − 1)/2`` map differences.
+    """
+    n = len(beliefs)
+    if n < 2:
+        return 0.0
+    if n == 2:
+        return float(np.mean(np.abs(beliefs[0] - beliefs[1])))
+    stacked = np.sort(np.stack(beliefs), axis=0)
+    coef = (2.0 * np.arange(n) - n + 1.0).reshape(n, *([1] * (stacked.ndim - 1)))
+    pair_sum = float((coef * stacked).sum())
+    return pair_sum / (n * (n - 1) / 2) / beliefs[0].size

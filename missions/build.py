@@ -11,11 +11,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autonomy.fusion import FusionParams
 from autonomy.lattice import Field, Lattice, Pose
 from autonomy.mapping import BeliefMapper
-from autonomy.planners import IGPlanner, Planner, RandomPlanner, SweepPlanner, best_sweep_level
+from autonomy.planners import (
+    IGdPlanner,
+    IGPlanner,
+    Planner,
+    RandomPlanner,
+    SweepPlanner,
+    best_sweep_level,
+)
 from autonomy.sensor import SensorModel
-from autonomy.team import Agent, Team
+from autonomy.team import Agent, CommGraph, Sharing, Team
 from lattice_sim.camera import VirtualCamera
 from lattice_sim.terrain import (
     ImageTerrainOptions,
@@ -128,6 +136,8 @@ def _planner(cfg: MissionConfig, lattice: Lattice, sensor: SensorModel, sweep: i
     kind = cfg.planner.kind
     if kind == "ig":
         return IGPlanner(lattice, sensor)
+    if kind == "igd":
+        return IGdPlanner(lattice, sensor)
     if kind == "random":
         return RandomPlanner(lattice)
     return SweepPlanner(lattice, sweep)
@@ -156,13 +166,21 @@ def build_world(cfg: MissionConfig) -> World:
         )
         for i, pose in enumerate(start_poses(cfg, lattice, streams.starts))
     ]
+    t = cfg.team
+    comm = CommGraph(lattice, t.comm_metric, t.comm_range_m, t.comm_range_steps)
+    sharing = Sharing(
+        t.sharing,
+        t.fusion,
+        t.masked,
+        FusionParams(t.fusion_alpha, t.fusion_consensus_eps, t.fusion_omega, t.fusion_clip),
+    )
     return World(
         cfg,
         fld,
         lattice,
         sensor,
         terrain,
-        Team(agents, streams.order),
+        Team(agents, streams.order, comm=comm, sharing=sharing),
         VirtualCamera(terrain, fld, sensor),
         streams,
         sweep,

@@ -15,7 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from autonomy.crf import NORMALISATIONS
+from autonomy.fusion import FUSION_RULES
 from autonomy.mapping import LBP_MODES, REGIONS, WEIGHTS, MappingConfig
+from autonomy.team import COMM_METRICS, SHARING_MODES
 
 __all__ = [
     "MissionConfig",
@@ -117,10 +119,15 @@ class PlannerSection:
 class TeamSection:
     uavs: int = 1
     comm_range_m: float = 25.0
+    comm_range_steps: float = 5.0
     comm_metric: str = "euclidean"
     sharing: str = "none"
     fusion: str = "bayes"
     masked: bool = False
+    fusion_alpha: float = 0.5
+    fusion_consensus_eps: float = 0.5
+    fusion_omega: float = 0.5
+    fusion_clip: float = 1e-6
     start: str = "auto"
     start_level: int = 0
 
@@ -148,16 +155,6 @@ class MissionConfig:
     def to_dict(self) -> dict[str, dict[str, Any]]:
         return {f.name: asdict(getattr(self, f.name)) for f in fields(self)}
 
-
-_FUSION_RULES = (
-    "bayes",
-    "weighted",
-    "consensus",
-    "log_odds",
-    "covariance_intersection",
-    "confidence_weighted",
-    "dempster_shafer",
-)
 
 SCHEMA: dict[str, dict[str, Key]] = {
     "mission": {
@@ -206,16 +203,21 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "soft_k": Key(float, lo=0, lo_open=True),
     },
     "planner": {
-        "kind": Key(str, choices=("ig", "random", "sweep")),
+        "kind": Key(str, choices=("ig", "igd", "random", "sweep")),
         "sweep_level": Key(int, lo=0, optional=True),
     },
     "team": {
         "uavs": Key(int, lo=1, hi=256),
         "comm_range_m": Key(float, lo=0),
-        "comm_metric": Key(str, choices=("euclidean", "lattice-box")),
-        "sharing": Key(str, choices=("none",)),
-        "fusion": Key(str, choices=_FUSION_RULES),
+        "comm_range_steps": Key(float, lo=0),
+        "comm_metric": Key(str, choices=COMM_METRICS),
+        "sharing": Key(str, choices=SHARING_MODES),
+        "fusion": Key(str, choices=tuple(FUSION_RULES)),
         "masked": Key(bool),
+        "fusion_alpha": Key(float, lo=0, hi=1),
+        "fusion_consensus_eps": Key(float, lo=0, hi=1),
+        "fusion_omega": Key(float, lo=0, hi=1),
+        "fusion_clip": Key(float, lo=0, hi=0.5, lo_open=True, hi_open=True),
         "start": Key(str, choices=("auto", "corner", "random")),
         "start_level": Key(int, lo=0),
     },
