@@ -100,8 +100,11 @@ def _confidence_weighted(b, n, *, local_error_rate, sender_error_rate, **_):
 
 
 def _dempster_shafer(b, n, **_):
-    conflict = b * (1.0 - n) + (1.0 - b) * n
-    return b * n / (1.0 - conflict)
+    # 1 − K, K = b(1 − n) + (1 − b)n the conflict mass, is taken as the agreement mass
+    # b n + (1 − b)(1 − n): the same number, without the cancellation of 1 − K when
+    # the two beliefs conflict strongly (K → 1).
+    agreement = b * n + (1.0 - b) * (1.0 - n)
+    return b * n / agreement
 
 
 FUSION_RULES: dict[str, Callable[..., np.ndarray]] = {

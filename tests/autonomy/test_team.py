@@ -1,10 +1,14 @@
-import numpy as np
+import itertools
 
+import numpy as np
+import pytest
+
+from autonomy.fusion import FusionParams
 from autonomy.lattice import Field, Lattice, Pose
-from autonomy.mapping import BeliefMapper, MappingConfig
-from autonomy.planners import IGPlanner
+from autonomy.mapping import BeliefMapper, MappingConfig, build_news
+from autonomy.planners import IGdPlanner, IGPlanner, footprint_iou
 from autonomy.sensor import Observation, SensorModel
-from autonomy.team import Agent, Team
+from autonomy.team import Agent, CommGraph, Sharing, Team, team_misalignment
 
 
 def make_team(n: int, seed: int = 0):
@@ -75,3 +79,159 @@ def test_same_seed_same_rounds():
             team.round(sense)
         runs.append(log)
     assert runs[0] == runs[1]
+
+
+# ---- communication graph ---------------------------------------------------------------
+
+
+def test_euclidean_range_is_inclusive_at_the_boundary_and_symmetric():
+    g = CommGraph(Lattice(), "euclidean", range_m=5.0)
+    a = (0.0, 0.0, 10.0)
+    assert g.in_range(a, (3.0, 4.0, 10.0))  # exactly 5 m
+    assert not g.in_range(a, (3.0, 4.0 + 1e-6, 10.0))
+    assert g.in_range(a, (0.0, 0.0, 15.0)) and not g.in_range(a, (0.0, 0.0, 15.001))
+    pts = [(0.0, 0.0, 5.4), (3.0, 4.0, 5.4), (40.0, 40.0, 30.0), (0.0, 3.0, 9.0)]
+    adj = g.adjacency(pts)
+    assert np.array_equal(adj, adj.T) and not adj.diagonal().any()
+    for i, j in itertools.combinations(range(4), 2):
+        assert adj[i, j] == g.in_range(pts[i], pts[j]) == g.in_range(pts[j], pts[i])
+
+
+def test_lattice_box_counts_lattice_steps_per_axis():
+    lat = Lattice()
+    g = CommGraph(lat, "lattice-box", range_steps=2)
+    home = lat.to_metres(Pose(5, 5, 2))
+    assert g.in_range(home, lat.to_metres(Pose(7, 3, 4)))  # 2 steps on every axis
+    assert not g.in_range(home, lat.to_metres(Pose(8, 5, 2)))  # 3 steps north
+    assert not g.in_range(home, lat.to_metres(Pose(5, 5, 5)))  # 3 levels up
+    # A box, not a ball: the corner at 2 steps on each axis is in range.
+    corner = lat.to_metres(Pose(7, 7, 2))
+    assert g.in_range(home, corner)
+    assert not CommGraph(lat, "euclidean", range_m=2 * lat.spacing_m).in_range(home, corner)
+    with pytest.raises(ValueError):
+        CommGraph(lat, "manhattan")
+
+
+# ---- IGd -------------------------------------------------------------------------------
+
+
+def test_iou_of_identical_and_disjoint_footprints():
+    a = (slice(0, 10), slice(0, 10))
+    assert footprint_iou(a, a) == 1.0
+    assert footprint_iou(a, (slice(10, 20), slice(0, 10))) == 0.0
+    assert footprint_iou(a, (slice(5, 15), slice(0, 10))) == pytest.approx(50 / 150)
+
+
+def test_igd_discounts_by_the_neighbours_footprints_and_equals_ig_alone():
+    lat, sensor = Lattice(), SensorModel()
+    belief = np.random.default_rng(0).uniform(0.05, 0.95, (400, 400))
+    ig, igd = IGPlanner(lat, sensor), IGdPlanner(lat, sensor)
+    pose = Pose(8, 8, 2)
+    for seed in range(5):
+        assert igd.plan(belief, pose, rng=np.random.default_rng(seed)) == ig.plan(
+            belief, pose, rng=np.random.default_rng(seed)
+        )
+    # A neighbour exactly where IG would go removes that option (discount 0).
+    best = ig.plan(belief, pose, rng=np.random.default_rng(0))
+    blocked = igd.plan(belief, pose, rng=np.random.default_rng(0), neighbours=[pose.moved(best)])
+    assert blocked != best
+    # A neighbour far away (disjoint footprints) changes nothing.
+    far = igd.plan(belief, pose, rng=np.random.default_rng(0), neighbours=[Pose(0, 16, 0)])
+    assert far == best
+
+
+# ---- news exchange ---------------------------------------------------------------------
+
+
+def sharing_team(mode: str, rule: str = "bayes", masked: bool = False):
+    field = Field(50.0, 100)
+    lat = Lattice(field)
+    sensor = SensorModel()
+    rngs = [np.random.default_rng(s) for s in range(4)]
+    agents = [
+        Agent(
+            i,
+            Pose(8, 8 + i, 1),
+            BeliefMapper(100, sensor, MappingConfig()),
+            IGPlanner(lat, sensor),
+            rngs[i],
+        )
+        for i in range(3)
+    ]
+    team = Team(
+        agents,
+        rngs[3],
+        comm=CommGraph(lat, "euclidean", 100.0),
+        sharing=Sharing(mode, rule, masked, FusionParams()),
+    )
+    return team, lat, sensor
+
+
+def photo(lat, sensor, pose, value=1):
+    n, e, h = lat.to_metres(pose)
+    rows, cols = sensor.footprint(lat.field, n, e, h)
+    z = np.full((rows.stop - rows.start, cols.stop - cols.start), value, dtype=np.uint8)
+    return Observation(rows, cols, z, n, e, h)
+
+
+def test_an_observation_reaches_a_receiver_once_however_often_they_meet():
+    for mode in ("bs", "bm"):
+        team, lat, sensor = sharing_team(mode)
+        sender, receiver = team.agents[0], team.agents[1]
+        obs = photo(lat, sensor, sender.pose)
+        sender.integrate(sender.pose, obs)
+        for a in team.agents[1:]:
+            a.last_observation = photo(lat, sensor, a.pose, value=0)
+        team._share(sender)
+        once = receiver.mapper.belief.copy()
+        team._share(sender)  # meet again with no new observation
+        np.testing.assert_array_equal(receiver.mapper.belief, once)
+        news = build_news(
+            [obs], sensor=sensor, config=MappingConfig(), sender=0, sender_altitude_m=obs.altitude_m
+        )
+        expect = BeliefMapper(100, sensor, MappingConfig())
+        expect.fuse(news, "bayes")
+        np.testing.assert_allclose(once, expect.belief, atol=1e-15)
+
+
+def test_bs_resets_the_senders_news_bm_resets_only_the_pair_exchanged():
+    team, lat, sensor = sharing_team("bm")
+    sender = team.agents[0]
+    sender.integrate(sender.pose, photo(lat, sensor, sender.pose))
+    for a in team.agents[1:]:
+        a.last_observation = photo(lat, sensor, a.pose, value=0)
+    team.agents[2].last_observation = photo(lat, sensor, Pose(0, 0, 0))
+    team.comm = CommGraph(lat, "euclidean", 5.0)  # only UAV 1 is in range
+    team._share(sender)
+    assert sender.news.pending(1) == [] and len(sender.news.pending(2)) == 1
+    team, lat, sensor = sharing_team("bs")
+    sender = team.agents[0]
+    sender.integrate(sender.pose, photo(lat, sensor, sender.pose))
+    for a in team.agents[1:]:
+        a.last_observation = photo(lat, sensor, a.pose, value=0)
+    team.agents[2].last_observation = photo(lat, sensor, Pose(0, 0, 0))
+    team.comm = CommGraph(lat, "euclidean", 5.0)
+    team._share(sender)
+    assert sender.news.pending(1) == [] and sender.news.pending(2) == []
+
+
+def test_no_sharing_keeps_the_maps_apart_and_sharing_brings_them_together():
+    spread = {}
+    for mode in ("none", "bm"):
+        team, lat, sensor = sharing_team(mode)
+        log = []
+        sense = recording_sense(lat, sensor, log)
+        team.start(sense)
+        for _ in range(5):
+            team.round(sense)
+        spread[mode] = team.misalignment()
+    assert spread["bm"] < spread["none"]
+
+
+def test_misalignment_by_sorting_equals_the_pairwise_mean():
+    rng = np.random.default_rng(1)
+    for n in (2, 3, 5):
+        maps = [rng.random((7, 9)) for _ in range(n)]
+        pairs = [np.mean(np.abs(a - b)) for a, b in itertools.combinations(maps, 2)]
+        assert team_misalignment(maps) == pytest.approx(np.mean(pairs), rel=1e-12)
+    assert team_misalignment([maps[0]]) == 0.0
