@@ -6,7 +6,7 @@ log-odds stay finite however many observations a cell receives. Entropies are in
 
 from __future__ import annotations
 
-from itertools import combinations
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -19,6 +19,7 @@ __all__ = [
     "cell_entropy",
     "coverage",
     "entropy",
+    "interior_entropy",
     "misalignment",
     "mse",
 ]
@@ -66,8 +67,9 @@ def cell_entropy(p: np.ndarray | float) -> np.ndarray:
     return -(p * np.log(np.maximum(p, _TINY)) + q * np.log(np.maximum(q, _TINY)))
 
 
-def _open_entropy(p: np.ndarray) -> np.ndarray:
-    """Binary entropy for values strictly inside (0, 1), as every stored belief is."""
+def interior_entropy(p: np.ndarray) -> np.ndarray:
+    """Binary entropy (nats) for values strictly inside (0, 1), as every stored belief
+    is: two passes fewer than :func:`cell_entropy`, which also accepts 0 and 1."""
     p = np.asarray(p, dtype=np.float64)
     q = 1.0 - p
     h = p * np.log(p)
@@ -92,12 +94,22 @@ def coverage(observed: np.ndarray) -> float:
     return float(np.count_nonzero(observed)) / observed.size
 
 
-def misalignment(beliefs: list[np.ndarray]) -> float:
-    """Mean over pairs ``i < j`` of ``mean |B_i − B_j|`` (0 for fewer than two maps)."""
-    pairs = list(combinations(beliefs, 2))
-    if not pairs:
+def misalignment(beliefs: Sequence[np.ndarray]) -> float:
+    """Mean over pairs ``i < j`` of ``mean |B_i − B_j|`` (0 for fewer than two maps).
+
+    Pair by pair into one reused buffer; for teams up to 16 UAVs that is faster than
+    the sort-based identity ``Σ_{i<j} |b_i − b_j| = Σ_k (2k − N + 1) b_(k)``.
+    """
+    n = len(beliefs)
+    if n < 2:
         return 0.0
-    return float(np.mean([np.mean(np.abs(a - b)) for a, b in pairs]))
+    buf = np.empty_like(beliefs[0], dtype=np.float64)
+    total = 0.0
+    for i in range(n):
+        for j in range(i + 1, n):
+            np.subtract(beliefs[i], beliefs[j], out=buf)
+            total += float(np.abs(buf, out=buf).sum())
+    return total / (n * (n - 1) / 2) / beliefs[0].size
 
 
 class RunningMetrics:
@@ -136,7 +148,7 @@ class RunningMetrics:
         (``None``: recount the whole mask).
         """
         b = self._belief[rows, cols]
-        h = _open_entropy(b)  # the mappers keep beliefs in [BELIEF_EPS, 1 - BELIEF_EPS]
+        h = interior_entropy(b)  # the mappers keep beliefs in [BELIEF_EPS, 1 - BELIEF_EPS]
         self._entropy += float(h.sum() - self._cell_h[rows, cols].sum())
         self._cell_h[rows, cols] = h
         if self._sq is not None:

@@ -15,7 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
-from autonomy.belief import _open_entropy, cell_entropy
+from autonomy.belief import cell_entropy, interior_entropy
 from autonomy.lattice import Action, Lattice, Pose
 from autonomy.sensor import SensorModel
 
@@ -75,7 +75,7 @@ def information_gain(
     p_z1 = p * (1.0 - false_negative - false_positive)
     p_z1 += false_positive
     inside = 0.0 < false_positive < 1.0 and 0.0 < false_negative < 1.0
-    ig = _open_entropy(p_z1) if inside else cell_entropy(p_z1)
+    ig = interior_entropy(p_z1) if inside else cell_entropy(p_z1)
     h_fp, h_fn = _hb(false_positive), _hb(false_negative)
     ig -= h_fp
     if h_fn != h_fp:

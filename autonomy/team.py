@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autonomy.belief import RunningMetrics
+from autonomy.belief import RunningMetrics, misalignment
 from autonomy.fusion import FUSION_RULES, FusionParams, NewsLog
 from autonomy.lattice import Lattice, Pose
 from autonomy.mapping import BeliefMapper, build_news
@@ -37,7 +37,6 @@ __all__ = [
     "Sense",
     "Sharing",
     "Team",
-    "team_misalignment",
 ]
 
 Sense = Callable[[int, Pose], Observation]
@@ -317,21 +316,4 @@ class Team:
         return [a.state() for a in self.agents]
 
     def misalignment(self) -> float:
-        return team_misalignment([a.mapper.belief for a in self.agents])
-
-
-def team_misalignment(beliefs: Sequence[np.ndarray]) -> float:
-    """Mean over pairs ``i < j`` of ``mean |B_i − B_j|`` without forming the pairs.
-
-    Per cell, ``Σ_{i<j} |b_i − b_j| = Σ_k (2k − N + 1) b_(k)`` over the sorted values
-    ``b_(0) ≤ … ≤ b_(N−1)``: one sort instead of ``N(N − 1)/2`` map differences.
-    """
-    n = len(beliefs)
-    if n < 2:
-        return 0.0
-    if n == 2:
-        return float(np.mean(np.abs(beliefs[0] - beliefs[1])))
-    stacked = np.sort(np.stack(beliefs), axis=0)
-    coef = (2.0 * np.arange(n) - n + 1.0).reshape(n, *([1] * (stacked.ndim - 1)))
-    pair_sum = float((coef * stacked).sum())
-    return pair_sum / (n * (n - 1) / 2) / beliefs[0].size
+        return misalignment([a.mapper.belief for a in self.agents])

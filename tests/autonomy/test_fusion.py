@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from autonomy.belief import bayes_update
 from autonomy.fusion import FUSION_RULES, IDENTITY_AT_HALF, FusionParams, NewsLog, fuse
 from autonomy.mapping import BeliefMapper, MappingConfig, build_news
 from autonomy.sensor import Observation, SensorModel
@@ -169,3 +170,25 @@ def test_bs_news_log_resets_for_everyone_bm_only_for_the_receiver():
         bm.mark_sent_to_all()
     with pytest.raises(ValueError):
         bs.mark_sent(1)
+
+
+def test_evidence_mode_fuses_into_the_evidence_and_keeps_it_after_new_photos():
+    sensor = SensorModel()
+    cfg = MappingConfig(lbp="evidence", weights="equal", region="margin", margin_cells=3)
+    rng = np.random.default_rng(3)
+    z = rng.integers(0, 2, (8, 8)).astype(np.uint8)
+    local = BeliefMapper(30, sensor, cfg)
+    local.integrate(Observation(slice(5, 13), slice(5, 13), z, 0, 0, 16.2))
+    sent = Observation(slice(9, 17), slice(9, 17), 1 - z, 0, 0, 10.8)
+    news = build_news([sent], sensor=sensor, config=cfg, sender=1, sender_altitude_m=10.8)
+    expect = fuse("bayes", local.belief[9:17, 9:17], news.belief)
+    local.fuse(news, "bayes")
+    np.testing.assert_allclose(local.belief[9:17, 9:17], expect, atol=1e-9)
+    # The fused information is evidence now: a later photo over part of it is added
+    # to it, not to the photo-only evidence (which a re-solve would otherwise restore).
+    local.integrate(Observation(slice(13, 21), slice(13, 21), z, 0, 0, 16.2))
+    s = sensor.error_rate(16.2)
+    both = bayes_update(expect[4:, 4:], z[:4, :4], false_positive=s, false_negative=s)
+    np.testing.assert_allclose(local.belief[13:17, 13:17], both, atol=1e-9)
+    np.testing.assert_allclose(local.belief[9:13, 9:17], expect[:4], atol=1e-9)
+    assert local.active[9:17, 9:17].all()

@@ -3,12 +3,13 @@ import itertools
 import numpy as np
 import pytest
 
+from autonomy.belief import misalignment
 from autonomy.fusion import FusionParams
 from autonomy.lattice import Field, Lattice, Pose
 from autonomy.mapping import BeliefMapper, MappingConfig, build_news
 from autonomy.planners import IGdPlanner, IGPlanner, footprint_iou
 from autonomy.sensor import Observation, SensorModel
-from autonomy.team import Agent, CommGraph, Sharing, Team, team_misalignment
+from autonomy.team import Agent, CommGraph, Sharing, Team
 
 
 def make_team(n: int, seed: int = 0):
@@ -233,5 +234,5 @@ def test_misalignment_by_sorting_equals_the_pairwise_mean():
     for n in (2, 3, 5):
         maps = [rng.random((7, 9)) for _ in range(n)]
         pairs = [np.mean(np.abs(a - b)) for a, b in itertools.combinations(maps, 2)]
-        assert team_misalignment(maps) == pytest.approx(np.mean(pairs), rel=1e-12)
-    assert team_misalignment([maps[0]]) == 0.0
+        assert misalignment(maps) == pytest.approx(np.mean(pairs), rel=1e-12)
+    assert misalignment([maps[0]]) == 0.0

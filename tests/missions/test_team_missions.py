@@ -23,9 +23,18 @@ def test_team_mission_writes_everything_and_is_deterministic(tmp_path, sharing):
     outs = []
     for k in range(2):
         out = tmp_path / f"{sharing}{k}"
-        res = uavsense("sim", str(TEAM), "--out", str(out), *SMALL,
-                       "--set", f"team.sharing={sharing}", "--seed", "2",
-                       *([] if k == 0 else ["--no-plots"]))
+        res = uavsense(
+            "sim",
+            str(TEAM),
+            "--out",
+            str(out),
+            *SMALL,
+            "--set",
+            f"team.sharing={sharing}",
+            "--seed",
+            "2",
+            *([] if k == 0 else ["--no-plots"]),
+        )
         assert res.returncode == 0, res.stderr
         outs.append(out)
     assert RUN_FILES <= {p.name for p in outs[0].iterdir()}
@@ -48,9 +57,19 @@ def test_sharing_lowers_misalignment_and_mse(tmp_path):
     final = {}
     for sharing in ("none", "bm"):
         out = tmp_path / sharing
-        res = uavsense("sim", str(TEAM), "--out", str(out), "--no-plots",
-                       "--set", "field.cells=80", "--set", "mission.steps=40",
-                       "--set", f"team.sharing={sharing}")
+        res = uavsense(
+            "sim",
+            str(TEAM),
+            "--out",
+            str(out),
+            "--no-plots",
+            "--set",
+            "field.cells=80",
+            "--set",
+            "mission.steps=40",
+            "--set",
+            f"team.sharing={sharing}",
+        )
         assert res.returncode == 0, res.stderr
         final[sharing] = json.loads((out / "summary.json").read_text())["final"]
     assert final["bm"]["misalignment"] < final["none"]["misalignment"]
@@ -61,8 +80,15 @@ def test_resolved_config_records_the_comm_metric_and_every_fusion_rule_loads():
     for metric in ("euclidean", "lattice-box"):
         cfg = load_mission(TEAM, [f"team.comm_metric={metric}"])
         assert cfg.team.comm_metric == metric
-    for rule in ("bayes", "weighted", "consensus", "log_odds", "covariance_intersection",
-                 "confidence_weighted", "dempster_shafer"):
+    for rule in (
+        "bayes",
+        "weighted",
+        "consensus",
+        "log_odds",
+        "covariance_intersection",
+        "confidence_weighted",
+        "dempster_shafer",
+    ):
         for planner in ("ig", "igd"):
             cfg = load_mission(TEAM, [f"team.fusion={rule}", f"planner.kind={planner}"])
             assert (cfg.team.fusion, cfg.planner.kind) == (rule, planner)
