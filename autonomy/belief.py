@@ -72,9 +72,12 @@ def interior_entropy(p: np.ndarray) -> np.ndarray:
     is: two passes fewer than :func:`cell_entropy`, which also accepts 0 and 1."""
     p = np.asarray(p, dtype=np.float64)
     q = 1.0 - p
-    h = p * np.log(p)
-    h += q * np.log(q)
-    return -h
+    h = np.log(p)
+    h *= p
+    t = np.log(q)
+    t *= q
+    h += t
+    return np.negative(h, out=h) if h.ndim else -h
 
 
 def entropy(belief: np.ndarray) -> float:
@@ -152,7 +155,8 @@ class RunningMetrics:
         self._entropy += float(h.sum() - self._cell_h[rows, cols].sum())
         self._cell_h[rows, cols] = h
         if self._sq is not None:
-            sq = (b - self._truth[rows, cols]) ** 2
+            sq = np.subtract(b, self._truth[rows, cols])
+            sq *= sq
             self._sq_sum += float(sq.sum() - self._sq[rows, cols].sum())
             self._sq[rows, cols] = sq
         if newly_observed is None:
