@@ -274,12 +274,13 @@ class BeliefMapper:
 
     # ---- news beliefs and fusion (SPEC §5) ---------------------------------------------
 
-    def news_belief(self) -> np.ndarray:
-        """What this map would send as news: the belief (reference, none) or the
-        per-cell evidence posterior ``σ(E)`` (evidence mode: smoothing stays local)."""
+    def _fusable(self, box: Box) -> np.ndarray:
+        """What fusion combines with news over ``box``: the belief (reference, none) or
+        the per-cell evidence posterior ``σ(E)`` (evidence mode: smoothing stays local,
+        so the pairwise factors are never fused twice)."""
         if self.config.lbp == "evidence":
-            return 0.5 * (1.0 + np.tanh(0.5 * self.evidence))
-        return self.belief
+            return 0.5 * (1.0 + np.tanh(0.5 * self.evidence[box]))
+        return self.belief[box]
 
     def fuse(
         self,
@@ -312,21 +313,21 @@ class BeliefMapper:
             else self.sensor.error_rate(local_altitude_m),
             "sender_error_rate": self.sensor.error_rate(news.sender_altitude_m),
         }
-        target = self.news_belief() if self.config.lbp == "evidence" else self.belief
         whole = not masked and rule not in IDENTITY_AT_HALF
         if whole:
+            everything = (slice(0, self.shape[0]), slice(0, self.shape[1]))
+            target = self._fusable(everything)
             inside = fuse(rule, target[box], news.belief, params=params, **rates)
-            outside = fuse(rule, target, 0.5, params=params, **rates)
-            outside[box] = inside
-            fused, region = outside, (slice(0, self.shape[0]), slice(0, self.shape[1]))
+            fused, region = fuse(rule, target, 0.5, params=params, **rates), everything
+            fused[box] = inside
         elif masked:
-            fused = target[box].copy()
+            fused, region = self._fusable(box).copy(), box
             fused[news.carried] = fuse(
                 rule, fused[news.carried], news.belief[news.carried], params=params, **rates
             )
-            region = box
         else:
-            fused, region = fuse(rule, target[box], news.belief, params=params, **rates), box
+            region = box
+            fused = fuse(rule, self._fusable(box), news.belief, params=params, **rates)
         fresh = news.carried & ~self.observed[box]
         newly = int(np.count_nonzero(fresh))
         self.observed[box] |= news.carried

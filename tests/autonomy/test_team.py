@@ -195,25 +195,23 @@ def test_an_observation_reaches_a_receiver_once_however_often_they_meet():
         np.testing.assert_allclose(once, expect.belief, atol=1e-15)
 
 
-def test_bs_resets_the_senders_news_bm_resets_only_the_pair_exchanged():
-    team, lat, sensor = sharing_team("bm")
+def share_with_only_uav1_in_range(mode: str):
+    """UAV 0 photographs, then meets UAV 1 (in range) but not UAV 2 (far away)."""
+    team, lat, sensor = sharing_team(mode)
     sender = team.agents[0]
     sender.integrate(sender.pose, photo(lat, sensor, sender.pose))
-    for a in team.agents[1:]:
-        a.last_observation = photo(lat, sensor, a.pose, value=0)
-    team.agents[2].last_observation = photo(lat, sensor, Pose(0, 0, 0))
-    team.comm = CommGraph(lat, "euclidean", 5.0)  # only UAV 1 is in range
-    team._share(sender)
-    assert sender.news.pending(1) == [] and len(sender.news.pending(2)) == 1
-    team, lat, sensor = sharing_team("bs")
-    sender = team.agents[0]
-    sender.integrate(sender.pose, photo(lat, sensor, sender.pose))
-    for a in team.agents[1:]:
-        a.last_observation = photo(lat, sensor, a.pose, value=0)
+    team.agents[1].last_observation = photo(lat, sensor, team.agents[1].pose, value=0)
     team.agents[2].last_observation = photo(lat, sensor, Pose(0, 0, 0))
     team.comm = CommGraph(lat, "euclidean", 5.0)
     team._share(sender)
-    assert sender.news.pending(1) == [] and sender.news.pending(2) == []
+    return sender.news
+
+
+def test_bs_resets_the_senders_news_bm_resets_only_the_pair_exchanged():
+    bm = share_with_only_uav1_in_range("bm")
+    assert bm.pending(1) == [] and len(bm.pending(2)) == 1
+    bs = share_with_only_uav1_in_range("bs")
+    assert bs.pending(1) == [] and bs.pending(2) == []
 
 
 def test_no_sharing_keeps_the_maps_apart_and_sharing_brings_them_together():
