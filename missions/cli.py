@@ -153,6 +153,38 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     return 0 if table else 1
 
 
+def _cmd_stub(args: argparse.Namespace) -> int:
+    from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+
+    if args.instances < 1:
+        raise MissionError(f"--instances {args.instances}: must be at least 1")
+    if args.flavour != "px4":
+        raise MissionError(f"--flavour {args.flavour}: only 'px4' is available yet")
+    vehicles = []
+    for i in range(args.instances):
+        connect = tuple(args.connect or ()) if args.instances == 1 else ()
+        endpoints = connect or (f"udpout:127.0.0.1:{14540 + i}",)
+        if args.gcs:
+            endpoints = (*endpoints, f"udpout:127.0.0.1:{14550}")
+        vehicles.append(
+            StubVehicle(StubConfig(instance=i, speedup=args.speedup, connect=endpoints))
+        )
+    try:
+        for v in vehicles:
+            v.start()
+            print(
+                f"stub vehicle: system {v.config.system_id} ({args.flavour}, speed-up "
+                f"{args.speedup:g}x) sending to {', '.join(v.config.endpoints)}",
+                flush=True,
+            )
+        print("Ctrl-C stops", flush=True)
+        while True:
+            time.sleep(0.5)
+    finally:
+        for v in vehicles:
+            v.stop()
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="uavsense", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -187,6 +219,19 @@ def _parser() -> argparse.ArgumentParser:
     exp.add_argument("--plots", action="store_true", help="also plot every run")
     exp.add_argument("--overwrite", action="store_true")
     exp.set_defaults(func=_cmd_experiment)
+
+    stub = sub.add_parser("stub", help="run the bundled MAVLink stub vehicle(s)")
+    stub.add_argument("--instances", type=int, default=1, help="vehicles (system ids 1..N)")
+    stub.add_argument("--flavour", default="px4", choices=("px4", "ardupilot"))
+    stub.add_argument("--speedup", type=float, default=1.0, help="vehicle time / wall time")
+    stub.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="pymavlink endpoint, e.g. udpout:127.0.0.1:14540 (one instance)",
+    )
+    stub.add_argument("--gcs", action="store_true", help="also send to UDP 14550 (QGC)")
+    stub.set_defaults(func=_cmd_stub)
 
     ter = sub.add_parser("terrain", help="preview a terrain as PNG (or save it as .npy)")
     ter.add_argument("--config", help="take the [field] of this mission file")

@@ -1,0 +1,576 @@
+"""The stub vehicle: :class:`Kinematics` behind MAVLink 2 over UDP, like PX4 SITL.
+
+What it speaks (see ``../shared/MAVLINK_NOTES.md``): HEARTBEAT at 1 Hz from system
+``instance + 1``, component 1 (PX4 autopilot type and custom-mode encoding);
+telemetry at vehicle-time rates (GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE
+10 Hz; SYS_STATUS, GPS_RAW_INT, BATTERY_STATUS 2 Hz; EXTENDED_SYS_STATE, SYSTEM_TIME
+1 Hz; HOME_POSITION every 5 s), changeable with SET_MESSAGE_INTERVAL; COMMAND_LONG and
+COMMAND_INT with COMMAND_ACK to the sender; SET_POSITION_TARGET_LOCAL_NED in OFFBOARD;
+TIMESYNC; STATUSTEXT on every mode change and refusal. Time runs ``speedup`` times
+faster than the wall clock, timers included.
+
+Not yet (issue 4 continues): the ArduPilot flavour, parameters, the mission and
+geofence protocols, failsafes, fault injection, SET_POSITION_TARGET_GLOBAL_INT.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink 2 framing
+from pymavlink import mavutil
+
+from lattice_sim.stub_vehicle.kinematics import Kinematics, Limits
+
+__all__ = ["PX4_MODES", "StubConfig", "StubVehicle"]
+
+mav = mavutil.mavlink
+_EARTH_RADIUS_M = 6378137.0
+
+# PX4 custom mode = main << 16 | sub << 24 (MAVLINK_NOTES.md).
+PX4_MODES: dict[str, tuple[int, int]] = {
+    "MANUAL": (1, 0),
+    "ALTCTL": (2, 0),
+    "POSCTL": (3, 0),
+    "OFFBOARD": (6, 0),
+    "STABILIZED": (7, 0),
+    "READY": (4, 1),
+    "TAKEOFF": (4, 2),
+    "HOLD": (4, 3),
+    "MISSION": (4, 4),
+    "RTL": (4, 5),
+    "LAND": (4, 6),
+}
+_PX4_BY_CODE = {v: k for k, v in PX4_MODES.items()}
+
+# Default vehicle-time periods (s) of the streamed messages, by message id.
+_DEFAULT_PERIODS_S = {
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
+    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
+    mav.MAVLINK_MSG_ID_ATTITUDE: 0.1,
+    mav.MAVLINK_MSG_ID_SYS_STATUS: 0.5,
+    mav.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
+    mav.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+    mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    mav.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
+    mav.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
+}
+# Sensors reported present, enabled and healthy in SYS_STATUS.
+_SENSORS = (
+    mav.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mav.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mav.MAV_SYS_STATUS_SENSOR_GPS
+    | mav.MAV_SYS_STATUS_AHRS
+    | mav.MAV_SYS_STATUS_PREARM_CHECK
+)
+_OFFBOARD_TIMEOUT_S = 0.5  # PX4 leaves OFFBOARD when setpoints stop for this long
+_FORCE_DISARM = 21196
+_LANDED_DISARM_S = 2.0
+_PREFLIGHT_DISARM_S = 10.0
+
+
+@dataclass(frozen=True)
+class StubConfig:
+    """How one stub vehicle is set up.
+
+    Parameters
+    ----------
+    instance : int
+        System id is ``instance + 1``; the default link sends to ``14540 + instance``.
+    speedup : float
+        Vehicle time runs this many times faster than wall time.
+    connect : tuple of str
+        pymavlink endpoints (``udpout:HOST:PORT``, ``udpin:HOST:PORT``); empty means
+        ``udpout:127.0.0.1:14540+instance``.
+    home_lat_deg, home_lon_deg, home_alt_amsl_m : float
+        Home (the PX4 SITL default).
+    takeoff_altitude_m, rtl_altitude_m : float
+        PX4's MIS_TAKEOFF_ALT and RTL_RETURN_ALT.
+    limits : Limits
+    tick_s : float
+        Wall-clock period of the loop.
+    """
+
+    instance: int = 0
+    speedup: float = 1.0
+    connect: tuple[str, ...] = ()
+    home_lat_deg: float = 47.397742
+    home_lon_deg: float = 8.545594
+    home_alt_amsl_m: float = 488.0
+    takeoff_altitude_m: float = 2.5
+    rtl_altitude_m: float = 30.0
+    limits: Limits = field(default_factory=Limits)
+    tick_s: float = 0.005
+
+    def __post_init__(self) -> None:
+        if not self.speedup > 0:
+            raise ValueError(f"speedup must be positive, got {self.speedup!r}")
+        if not 0 <= self.instance < 254:
+            raise ValueError(f"instance must be in [0, 253], got {self.instance!r}")
+
+    @property
+    def system_id(self) -> int:
+        return self.instance + 1
+
+    @property
+    def endpoints(self) -> tuple[str, ...]:
+        return self.connect or (f"udpout:127.0.0.1:{14540 + self.instance}",)
+
+
+class StubVehicle:
+    """One simulated multicopter on its MAVLink links; run it with :meth:`start`.
+
+    Use as a context manager (``with StubVehicle(cfg) as v: ...``) so that its thread
+    and sockets are gone when the block ends.
+    """
+
+    def __init__(self, config: StubConfig) -> None:
+        self.config = config
+        self.kin = Kinematics(config.limits)
+        self.armed = False
+        self.mode = "HOLD"
+        self.vehicle_time_s = 0.0
+        self.statustexts: list[str] = []
+        self._periods = dict(_DEFAULT_PERIODS_S)
+        self._next_send: dict[int, float] = dict.fromkeys(self._periods, 0.0)
+        self._next_heartbeat = 0.0
+        self._last_setpoint_s = -math.inf
+        self._landed_since_s: float | None = None
+        self._rtl_phase = "climb"
+        self._links = [
+            mavutil.mavlink_connection(url, source_system=config.system_id, source_component=1)
+            for url in config.endpoints
+        ]
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+
+    # ---- life cycle ---------------------------------------------------------------------
+
+    def start(self) -> StubVehicle:
+        self._thread = threading.Thread(
+            target=self._run, name=f"stub-vehicle-{self.config.system_id}", daemon=True
+        )
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        for link in self._links:
+            link.close()
+
+    def __enter__(self) -> StubVehicle:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _run(self) -> None:
+        last = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            dt = (now - last) * self.config.speedup
+            last = now
+            with self._lock:
+                self._receive()
+                self._advance(dt)
+                self._stream()
+            self._stop.wait(self.config.tick_s)
+
+    # ---- geometry -----------------------------------------------------------------------
+
+    def _geodetic(self, ned: np.ndarray) -> tuple[float, float, float]:
+        c = self.config
+        lat = c.home_lat_deg + math.degrees(ned[0] / _EARTH_RADIUS_M)
+        lon = c.home_lon_deg + math.degrees(
+            ned[1] / (_EARTH_RADIUS_M * math.cos(math.radians(c.home_lat_deg)))
+        )
+        return lat, lon, c.home_alt_amsl_m - float(ned[2])
+
+    def _local(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:
+        c = self.config
+        north = math.radians(lat_deg - c.home_lat_deg) * _EARTH_RADIUS_M
+        east = (
+            math.radians(lon_deg - c.home_lon_deg)
+            * _EARTH_RADIUS_M
+            * math.cos(math.radians(c.home_lat_deg))
+        )
+        return np.array([north, east, -(alt_amsl_m - c.home_alt_amsl_m)])
+
+    # ---- modes --------------------------------------------------------------------------
+
+    def _say(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
+        self.statustexts.append(text)
+        self._send(self._links[0].mav.statustext_encode(severity, text.encode()[:50]))
+
+    def _set_mode(self, mode: str, why: str = "") -> None:
+        if mode != self.mode:
+            self.mode = mode
+            self._say(f"Mode {mode}{': ' + why if why else ''}")
+        k = self.kin
+        if mode == "HOLD":
+            k.hold()
+        elif mode == "LAND":
+            p = k.position_ned_m.copy()
+            p[2] = 0.0
+            k.set_position_target(p)
+        elif mode == "RTL":
+            self._rtl_phase = "climb"
+            p = k.position_ned_m.copy()
+            p[2] = min(p[2], -self.config.rtl_altitude_m)
+            k.set_position_target(p)
+
+    def _advance(self, dt: float) -> None:
+        self.vehicle_time_s += dt
+        k = self.kin
+        if not self.armed:
+            k.set_position_target(np.array([*k.position_ned_m[:2], 0.0]))
+        k.step(dt)
+        target = k.target_position
+        arrived = target is not None and np.linalg.norm(k.position_ned_m - target) < 0.2
+        if self.mode == "TAKEOFF" and arrived:
+            self._set_mode("HOLD", "takeoff complete")
+        elif self.mode == "RTL" and arrived:
+            if self._rtl_phase == "climb":
+                self._rtl_phase = "home"
+                k.set_position_target(np.array([0.0, 0.0, target[2]]))
+            elif self._rtl_phase == "home":
+                self._set_mode("LAND", "returned")
+        elif self.mode == "OFFBOARD" and (
+            self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S
+        ):
+            self._set_mode("HOLD", "offboard setpoints lost")
+        idle_on_ground = k.on_ground and (
+            self.mode == "LAND"
+            or (self.mode == "HOLD" and k.target_position is not None and k.target_position[2] >= 0)
+        )
+        if self.armed and idle_on_ground:
+            # PX4 disarms 2 s after a landing, 10 s after arming with no takeoff.
+            if self._landed_since_s is None:
+                self._landed_since_s = self.vehicle_time_s
+            elif self.vehicle_time_s - self._landed_since_s > (
+                _LANDED_DISARM_S if self.mode == "LAND" else _PREFLIGHT_DISARM_S
+            ):
+                self.armed = False
+                self._say("Disarmed: landed")
+        else:
+            self._landed_since_s = None
+
+    # ---- receiving ----------------------------------------------------------------------
+
+    def _receive(self) -> None:
+        for link in self._links:
+            while True:
+                try:
+                    msg = link.recv_match(blocking=False)
+                except (OSError, ValueError):  # a malformed packet or a closed peer
+                    break
+                if msg is None:
+                    break
+                try:
+                    self._handle(link, msg)
+                except (ValueError, TypeError, AttributeError) as exc:
+                    self._say(f"Ignored bad {msg.get_type()}: {exc}"[:50], mav.MAV_SEVERITY_WARNING)
+
+    def _for_me(self, msg: object) -> bool:
+        target = getattr(msg, "target_system", 0)
+        return target in (0, self.config.system_id)
+
+    def _handle(self, link: mavutil.mavfile, msg: object) -> None:
+        kind = msg.get_type()
+        if kind in ("COMMAND_LONG", "COMMAND_INT") and self._for_me(msg):
+            result = self._command(msg, kind == "COMMAND_INT")
+            self._send(
+                link.mav.command_ack_encode(
+                    msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+                )
+            )
+        elif kind == "SET_POSITION_TARGET_LOCAL_NED" and self._for_me(msg):
+            self._setpoint_local(msg)
+        elif kind == "TIMESYNC" and msg.tc1 == 0:
+            self._send(link.mav.timesync_encode(int(self.vehicle_time_s * 1e9), msg.ts1))
+
+    def _command(self, msg: object, is_int: bool) -> int:  # noqa: C901 - one branch per command
+        c, k = msg.command, self.kin
+        ok, denied = mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_DENIED
+        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            if msg.param1 == 1:
+                if not self.armed:
+                    self.armed = True
+                    self._say("Armed")
+                return ok
+            if not k.on_ground and int(msg.param2) != _FORCE_DISARM:
+                self._say("Disarm refused: in the air", mav.MAV_SEVERITY_WARNING)
+                return denied
+            if self.armed:
+                self.armed = False
+                self._say("Disarmed")
+            return ok
+        if c == mav.MAV_CMD_NAV_TAKEOFF:
+            if not self.armed:
+                self._say("Takeoff denied: disarmed", mav.MAV_SEVERITY_WARNING)
+                return denied
+            alt_amsl = msg.z if is_int else msg.param7
+            rel = (
+                alt_amsl - self.config.home_alt_amsl_m
+                if math.isfinite(alt_amsl)
+                else self.config.takeoff_altitude_m
+            )
+            self._set_mode("TAKEOFF")
+            k.set_position_target(np.array([*k.position_ned_m[:2], -max(rel, 1.0)]))
+            return ok
+        if c == mav.MAV_CMD_NAV_LAND:
+            self._set_mode("LAND")
+            return ok
+        if c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            if not self.armed:
+                return denied
+            self._set_mode("RTL")
+            return ok
+        if c == mav.MAV_CMD_DO_SET_MODE:
+            name = _PX4_BY_CODE.get((int(msg.param2), int(msg.param3)))
+            if name is None:
+                name = _PX4_BY_CODE.get((int(msg.param2), 0))
+            if name is None:
+                self._say(
+                    f"Mode {int(msg.param2)}/{int(msg.param3)} unknown", mav.MAV_SEVERITY_WARNING
+                )
+                return mav.MAV_RESULT_UNSUPPORTED
+            if name == "OFFBOARD" and (
+                self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S
+            ):
+                self._say("Offboard refused: no setpoints", mav.MAV_SEVERITY_WARNING)
+                return denied
+            self._set_mode(name)
+            return ok
+        if c == mav.MAV_CMD_DO_REPOSITION:
+            if not self.armed:
+                return denied
+            if is_int:
+                lat, lon, alt = msg.x / 1e7, msg.y / 1e7, msg.z
+            else:
+                lat, lon, alt = msg.param5, msg.param6, msg.param7
+            here = self._geodetic(k.position_ned_m)
+            target = self._local(
+                lat if math.isfinite(lat) and lat != 0 else here[0],
+                lon if math.isfinite(lon) and lon != 0 else here[1],
+                alt if math.isfinite(alt) else here[2],
+            )
+            yaw = math.degrees(msg.param4) if math.isfinite(msg.param4) else None
+            self.mode = "HOLD" if self.mode != "HOLD" else self.mode
+            k.set_position_target(target, yaw)
+            return ok
+        if c == mav.MAV_CMD_DO_CHANGE_SPEED:
+            k.speed_override_m_s = msg.param2 if msg.param2 > 0 else None
+            return ok
+        if c == mav.MAV_CMD_REQUEST_MESSAGE:
+            return ok if self._send_once(int(msg.param1)) else mav.MAV_RESULT_UNSUPPORTED
+        if c == mav.MAV_CMD_GET_HOME_POSITION:
+            self._send_once(mav.MAVLINK_MSG_ID_HOME_POSITION)
+            return ok
+        if c == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._send_once(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            return ok
+        if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(int(msg.param1), msg.param2)
+        return mav.MAV_RESULT_UNSUPPORTED
+
+    def _set_interval(self, msg_id: int, interval_us: float) -> int:
+        if msg_id not in _DEFAULT_PERIODS_S and msg_id != mav.MAVLINK_MSG_ID_HEARTBEAT:
+            return mav.MAV_RESULT_UNSUPPORTED
+        if msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
+            return mav.MAV_RESULT_ACCEPTED  # always 1 Hz
+        if interval_us == 0:
+            self._periods[msg_id] = _DEFAULT_PERIODS_S[msg_id]
+        elif interval_us < 0:
+            self._periods[msg_id] = math.inf
+        else:
+            self._periods[msg_id] = interval_us / 1e6
+        self._next_send[msg_id] = self.vehicle_time_s
+        return mav.MAV_RESULT_ACCEPTED
+
+    def _setpoint_local(self, msg: object) -> None:
+        if msg.coordinate_frame not in (mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_LOCAL_OFFSET_NED):
+            return
+        self._last_setpoint_s = self.vehicle_time_s
+        if self.mode != "OFFBOARD":
+            return
+        mask = msg.type_mask
+        yaw = None if mask & mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE else math.degrees(msg.yaw)
+        if not mask & 0b111:  # position given
+            target = np.array([msg.x, msg.y, msg.z], dtype=float)
+            if msg.coordinate_frame == mav.MAV_FRAME_LOCAL_OFFSET_NED:
+                target += self.kin.position_ned_m
+            self.kin.set_position_target(target, yaw)
+        elif not mask & 0b111000:  # velocity given
+            self.kin.set_velocity_target(np.array([msg.vx, msg.vy, msg.vz]), yaw)
+
+    # ---- sending ------------------------------------------------------------------------
+
+    def _send(self, msg: object) -> None:
+        for link in self._links:
+            try:
+                link.mav.send(msg)
+            except OSError:
+                pass  # nobody listening on that port yet: UDP drops it, as a radio would
+
+    def _custom_mode(self) -> int:
+        main, sub = PX4_MODES[self.mode]
+        return main << 16 | sub << 24
+
+    def _heartbeat(self) -> object:
+        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.armed:
+            base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        state = mav.MAV_STATE_ACTIVE if self.armed else mav.MAV_STATE_STANDBY
+        return self._links[0].mav.heartbeat_encode(
+            mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, self._custom_mode(), state
+        )
+
+    def _message(self, msg_id: int) -> object | None:
+        m, k = self._links[0].mav, self.kin
+        t_ms = int(self.vehicle_time_s * 1000) & 0xFFFFFFFF
+        lat, lon, alt = self._geodetic(k.position_ned_m)
+        v = k.velocity_ned_m_s
+        c = self.config
+        if msg_id == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            return m.global_position_int_encode(
+                t_ms,
+                int(lat * 1e7),
+                int(lon * 1e7),
+                int(alt * 1000),
+                int(k.altitude_m * 1000),
+                int(v[0] * 100),
+                int(v[1] * 100),
+                int(v[2] * 100),
+                int(k.yaw_deg * 100) % 36000,
+            )
+        if msg_id == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            p = k.position_ned_m
+            return m.local_position_ned_encode(t_ms, p[0], p[1], p[2], v[0], v[1], v[2])
+        if msg_id == mav.MAVLINK_MSG_ID_ATTITUDE:
+            yaw = math.radians(k.yaw_deg)
+            return m.attitude_encode(
+                t_ms, 0.0, 0.0, (yaw + math.pi) % (2 * math.pi) - math.pi, 0.0, 0.0, 0.0
+            )
+        if msg_id == mav.MAVLINK_MSG_ID_SYS_STATUS:
+            return m.sys_status_encode(
+                _SENSORS,
+                _SENSORS,
+                _SENSORS,
+                200,
+                16000,
+                1000,
+                round(100 * k.battery_remaining),
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
+        if msg_id == mav.MAVLINK_MSG_ID_GPS_RAW_INT:
+            speed = math.hypot(v[0], v[1])
+            cog = (math.degrees(math.atan2(v[1], v[0])) % 360) if speed > 0.1 else 0.0
+            return m.gps_raw_int_encode(
+                int(self.vehicle_time_s * 1e6),
+                mav.GPS_FIX_TYPE_3D_FIX,
+                int(lat * 1e7),
+                int(lon * 1e7),
+                int(alt * 1000),
+                80,
+                120,
+                int(speed * 100),
+                int(cog * 100),
+                12,
+            )
+        if msg_id == mav.MAVLINK_MSG_ID_BATTERY_STATUS:
+            cells = [4000] + [65535] * 9
+            return m.battery_status_encode(
+                0,
+                mav.MAV_BATTERY_FUNCTION_ALL,
+                mav.MAV_BATTERY_TYPE_LIPO,
+                2500,
+                cells,
+                1000,
+                -1,
+                -1,
+                round(100 * k.battery_remaining),
+            )
+        if msg_id == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            landed = (
+                mav.MAV_LANDED_STATE_ON_GROUND
+                if k.on_ground
+                else mav.MAV_LANDED_STATE_LANDING
+                if self.mode == "LAND"
+                else mav.MAV_LANDED_STATE_TAKEOFF
+                if self.mode == "TAKEOFF"
+                else mav.MAV_LANDED_STATE_IN_AIR
+            )
+            return m.extended_sys_state_encode(mav.MAV_VTOL_STATE_UNDEFINED, landed)
+        if msg_id == mav.MAVLINK_MSG_ID_SYSTEM_TIME:
+            return m.system_time_encode(int(time.time() * 1e6), t_ms)
+        if msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:
+            return m.home_position_encode(
+                int(c.home_lat_deg * 1e7),
+                int(c.home_lon_deg * 1e7),
+                int(c.home_alt_amsl_m * 1000),
+                0.0,
+                0.0,
+                0.0,
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                0.0,
+                0.0,
+                int(self.vehicle_time_s * 1e6),
+            )
+        if msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            caps = (
+                mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            )
+            return m.autopilot_version_encode(
+                caps,
+                0x010F0000,
+                0,
+                0,
+                0,
+                [0] * 8,
+                [0] * 8,
+                [0] * 8,
+                0,
+                0,
+                c.system_id,
+            )
+        if msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
+            return self._heartbeat()
+        return None
+
+    def _send_once(self, msg_id: int) -> bool:
+        msg = self._message(msg_id)
+        if msg is None:
+            return False
+        self._send(msg)
+        return True
+
+    def _stream(self) -> None:
+        t = self.vehicle_time_s
+        if t >= self._next_heartbeat:
+            self._send(self._heartbeat())
+            self._next_heartbeat = t + 1.0
+        for msg_id, period in self._periods.items():
+            if math.isfinite(period) and t >= self._next_send[msg_id]:
+                self._send_once(msg_id)
+                self._next_send[msg_id] = t + period

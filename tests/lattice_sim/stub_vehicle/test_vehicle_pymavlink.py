@@ -1,0 +1,253 @@
+"""A plain pymavlink ground station flies the stub over real UDP sockets on loopback."""
+
+import math
+import os
+import socket
+import time
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil
+
+from lattice_sim.stub_vehicle.vehicle import PX4_MODES, StubConfig, StubVehicle
+
+mav = mavutil.mavlink
+SPEEDUP = 10.0
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class GroundStation:
+    """A minimal pymavlink client: system 255, component 190, like MAVProxy."""
+
+    def __init__(self, port: int) -> None:
+        self.link = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{port}", source_system=255, source_component=190
+        )
+        self.latest: dict[tuple[int, str], object] = {}
+
+    def close(self) -> None:
+        self.link.close()
+
+    def pump(self, seconds: float, until=None, system: int = 1):
+        """Read messages (keeping the latest per system and type) until ``until()``."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            msg = self.link.recv_match(blocking=True, timeout=0.05)
+            if msg is not None and msg.get_type() != "BAD_DATA":
+                self.latest[(msg.get_srcSystem(), msg.get_type())] = msg
+                if msg.get_type() == "HEARTBEAT":
+                    self.link.mav.heartbeat_send(
+                        mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0
+                    )
+            if until is not None and until():
+                return True
+        return until is None
+
+    def get(self, kind: str, system: int = 1):
+        return self.latest.get((system, kind))
+
+    def command(self, command: int, *params: float, system: int = 1) -> int:
+        p = [*params, *([0.0] * (7 - len(params)))]
+        for _ in range(3):  # MAVSDK-like: 3 tries, 0.5 s each
+            self.latest.pop((system, "COMMAND_ACK"), None)
+            self.link.mav.command_long_send(system, 1, command, 0, *p)
+
+            def acked():
+                ack = self.get("COMMAND_ACK", system)
+                return ack is not None and ack.command == command
+
+            if self.pump(0.5, acked):
+                ack = self.get("COMMAND_ACK", system)
+                assert ack.target_system == 255 and ack.target_component == 190
+                return ack.result
+        raise TimeoutError(f"no COMMAND_ACK for command {command}")
+
+    def mode(self, system: int = 1) -> str | None:
+        hb = self.get("HEARTBEAT", system)
+        if hb is None:
+            return None
+        code = ((hb.custom_mode >> 16) & 0xFF, (hb.custom_mode >> 24) & 0xFF)
+        return {v: k for k, v in PX4_MODES.items()}.get(code)
+
+    def armed(self, system: int = 1) -> bool:
+        hb = self.get("HEARTBEAT", system)
+        return bool(hb and hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def rel_alt_m(self, system: int = 1) -> float:
+        gp = self.get("GLOBAL_POSITION_INT", system)
+        return math.nan if gp is None else gp.relative_alt / 1000.0
+
+    def local(self, system: int = 1):
+        lp = self.get("LOCAL_POSITION_NED", system)
+        return None if lp is None else (lp.x, lp.y, lp.z)
+
+
+@pytest.fixture
+def stub_and_gcs():
+    port = free_udp_port()
+    gcs = GroundStation(port)
+    vehicle = StubVehicle(StubConfig(speedup=SPEEDUP, connect=(f"udpout:127.0.0.1:{port}",)))
+    vehicle.start()
+    try:
+        yield vehicle, gcs
+    finally:
+        vehicle.stop()
+        gcs.close()
+
+
+def test_found_as_a_px4_autopilot_with_health_and_home(stub_and_gcs):
+    _, gcs = stub_and_gcs
+    assert gcs.pump(
+        5, lambda: gcs.get("HEARTBEAT") and gcs.get("SYS_STATUS") and gcs.get("GPS_RAW_INT")
+    )
+    hb = gcs.get("HEARTBEAT")
+    assert hb.get_srcComponent() == 1 and hb.autopilot == mav.MAV_AUTOPILOT_PX4
+    assert hb.type == mav.MAV_TYPE_QUADROTOR and hb.base_mode & 1
+    status = gcs.get("SYS_STATUS")
+    gps_bit = mav.MAV_SYS_STATUS_SENSOR_GPS
+    assert status.onboard_control_sensors_health & gps_bit
+    assert gcs.get("GPS_RAW_INT").fix_type >= 3
+    assert gcs.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0
+    assert gcs.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION) == 0
+    assert gcs.pump(3, lambda: gcs.get("AUTOPILOT_VERSION") and gcs.get("HOME_POSITION"))
+    assert gcs.get("AUTOPILOT_VERSION").capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    assert gcs.get("HOME_POSITION").latitude == int(47.397742 * 1e7)
+    assert gcs.command(60000) == mav.MAV_RESULT_UNSUPPORTED
+
+
+def test_arm_takeoff_offboard_land_disarm(stub_and_gcs):
+    vehicle, gcs = stub_and_gcs
+    gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
+    assert gcs.command(mav.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 6, 498.0) == mav.MAV_RESULT_DENIED
+    assert gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+    assert gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0  # arming twice is fine
+    assert gcs.command(mav.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 6, 498.0) == 0  # 10 m AMSL+
+    assert gcs.pump(10, lambda: gcs.mode() == "TAKEOFF")
+    assert gcs.pump(30, lambda: gcs.mode() == "HOLD" and abs(gcs.rel_alt_m() - 10) < 0.3)
+    assert gcs.armed()
+    # OFFBOARD is refused without setpoints, accepted with a stream of them.
+    main, sub = PX4_MODES["OFFBOARD"]
+    assert gcs.command(mav.MAV_CMD_DO_SET_MODE, 1 | 128, main, sub) == mav.MAV_RESULT_DENIED
+    ignore_vel_acc_yaw = 0b0000_1101_1111_1000
+
+    def setpoint():
+        gcs.link.mav.set_position_target_local_ned_send(
+            0,
+            1,
+            1,
+            mav.MAV_FRAME_LOCAL_NED,
+            ignore_vel_acc_yaw,
+            8.0,
+            -6.0,
+            -12.0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+
+    for _ in range(5):
+        setpoint()
+        gcs.pump(0.01)
+    assert gcs.command(mav.MAV_CMD_DO_SET_MODE, 1 | 128, main, sub) == 0
+
+    def arrived():
+        setpoint()
+        p = gcs.local()
+        return gcs.mode() == "OFFBOARD" and p is not None and math.dist(p, (8, -6, -12)) < 0.3
+
+    assert gcs.pump(30, arrived)
+    # Setpoints stop: PX4 falls back to Hold and says so.
+    assert gcs.pump(10, lambda: gcs.mode() == "HOLD")
+    assert any("setpoints lost" in t for t in vehicle.statustexts)
+    assert gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0) == mav.MAV_RESULT_DENIED  # in air
+    assert gcs.command(mav.MAV_CMD_NAV_LAND) == 0
+    assert gcs.pump(
+        40,
+        lambda: (
+            not gcs.armed()
+            and gcs.get("EXTENDED_SYS_STATE")
+            and gcs.get("EXTENDED_SYS_STATE").landed_state == mav.MAV_LANDED_STATE_ON_GROUND
+        ),
+    )
+    p = gcs.local()
+    assert math.dist(p[:2], (8, -6)) < 0.3 and abs(p[2]) < 0.05
+
+
+def test_reposition_and_return_to_launch(stub_and_gcs):
+    _, gcs = stub_and_gcs
+    gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
+    gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    gcs.command(mav.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 7)  # MIS_TAKEOFF_ALT, 2.5 m
+    assert gcs.pump(20, lambda: gcs.mode() == "HOLD" and abs(gcs.rel_alt_m() - 2.5) < 0.2)
+    lat = 47.397742 + math.degrees(15.0 / 6378137.0)  # 15 m north
+    gcs.link.mav.command_int_send(
+        1,
+        1,
+        mav.MAV_FRAME_GLOBAL,
+        mav.MAV_CMD_DO_REPOSITION,
+        0,
+        0,
+        -1,
+        1,
+        0,
+        math.nan,
+        int(lat * 1e7),
+        int(8.545594 * 1e7),
+        496.0,
+    )
+    assert gcs.pump(30, lambda: gcs.local() and math.dist(gcs.local(), (15, 0, -8)) < 0.3)
+    assert gcs.command(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 0
+    assert gcs.pump(5, lambda: gcs.mode() == "RTL")
+    assert gcs.pump(60, lambda: not gcs.armed())
+    p = gcs.local()
+    assert math.dist(p, (0, 0, 0)) < 0.3
+
+
+def test_two_instances_commands_to_system_2_do_not_move_system_1():
+    port = free_udp_port()
+    gcs = GroundStation(port)
+    stubs = [
+        StubVehicle(StubConfig(instance=i, speedup=SPEEDUP, connect=(f"udpout:127.0.0.1:{port}",)))
+        for i in (0, 1)
+    ]
+    for s in stubs:
+        s.start()
+    try:
+        assert gcs.pump(5, lambda: gcs.get("HEARTBEAT", 1) and gcs.get("HEARTBEAT", 2))
+        assert gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, system=2) == 0
+        assert gcs.command(mav.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 6, 493.0, system=2) == 0
+        assert gcs.pump(20, lambda: abs(gcs.rel_alt_m(2) - 5.0) < 0.2, system=2)
+        assert not gcs.armed(1) and abs(gcs.rel_alt_m(1)) < 0.01
+        assert stubs[0].kin.on_ground and not stubs[0].armed
+    finally:
+        for s in stubs:
+            s.stop()
+        gcs.close()
+
+
+def test_garbage_and_foreign_messages_do_not_crash_it(stub_and_gcs):
+    vehicle, gcs = stub_and_gcs
+    gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
+    vehicle_address = vehicle._links[0].port.getsockname()  # where the stub listens
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        for payload in (b"\xfd\x09garbage", b"\x00" * 300, b"\xfe\x05\x00\x00"):
+            sock.sendto(payload, vehicle_address)
+    finally:
+        sock.close()
+    gcs.link.mav.command_long_send(7, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    gcs.pump(0.5)
+    assert not vehicle.armed  # addressed to system 7: ignored
+    assert gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+    assert vehicle._thread.is_alive()
