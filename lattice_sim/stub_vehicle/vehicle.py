@@ -19,7 +19,7 @@ import math
 import os
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -73,7 +73,15 @@ _SENSORS = (
 )
 _OFFBOARD_TIMEOUT_S = 0.5  # PX4 leaves OFFBOARD when setpoints stop for this long
 _FORCE_DISARM = 21196
-_LANDED_DISARM_S = 2.0
+_PARAM_MESSAGES = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
+# A small real PX4 parameter set (REAL32): name -> default.
+_PX4_PARAMS = {
+    "MIS_TAKEOFF_ALT": 2.5,
+    "RTL_RETURN_ALT": 30.0,
+    "MPC_XY_VEL_MAX": 5.0,
+    "MPC_Z_VEL_MAX_UP": 2.5,
+    "COM_DISARM_LAND": 2.0,
+}
 _PREFLIGHT_DISARM_S = 10.0
 
 
@@ -139,6 +147,9 @@ class StubVehicle:
         self.mode = "HOLD"
         self.vehicle_time_s = 0.0
         self.statustexts: list[str] = []
+        self.params = dict(_PX4_PARAMS)
+        self.params["MIS_TAKEOFF_ALT"] = config.takeoff_altitude_m
+        self.params["RTL_RETURN_ALT"] = config.rtl_altitude_m
         self._periods = dict(_DEFAULT_PERIODS_S)
         self._next_send: dict[int, float] = dict.fromkeys(self._periods, 0.0)
         self._next_heartbeat = 0.0
@@ -227,7 +238,7 @@ class StubVehicle:
         elif mode == "RTL":
             self._rtl_phase = "climb"
             p = k.position_ned_m.copy()
-            p[2] = min(p[2], -self.config.rtl_altitude_m)
+            p[2] = min(p[2], -self.params["RTL_RETURN_ALT"])
             k.set_position_target(p)
 
     def _advance(self, dt: float) -> None:
@@ -259,7 +270,7 @@ class StubVehicle:
             if self._landed_since_s is None:
                 self._landed_since_s = self.vehicle_time_s
             elif self.vehicle_time_s - self._landed_since_s > (
-                _LANDED_DISARM_S if self.mode == "LAND" else _PREFLIGHT_DISARM_S
+                self.params["COM_DISARM_LAND"] if self.mode == "LAND" else _PREFLIGHT_DISARM_S
             ):
                 self.armed = False
                 self._say("Disarmed: landed")
@@ -297,8 +308,46 @@ class StubVehicle:
             )
         elif kind == "SET_POSITION_TARGET_LOCAL_NED" and self._for_me(msg):
             self._setpoint_local(msg)
+        elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") and self._for_me(
+            msg
+        ):
+            self._param(link, msg, kind)
         elif kind == "TIMESYNC" and msg.tc1 == 0:
             self._send(link.mav.timesync_encode(int(self.vehicle_time_s * 1e9), msg.ts1))
+
+    def _param_value(self, name: str) -> object:
+        names = list(self.params)
+        return self._links[0].mav.param_value_encode(
+            name.encode(),
+            float(self.params[name]),
+            mav.MAV_PARAM_TYPE_REAL32,
+            len(names),
+            names.index(name),
+        )
+
+    def _param(self, link: mavutil.mavfile, msg: object, kind: str) -> None:
+        names = list(self.params)
+        if kind == "PARAM_REQUEST_LIST":
+            for name in names:
+                self._send(self._param_value(name))
+            return
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+        name = name.rstrip("\x00")
+        if kind == "PARAM_REQUEST_READ" and msg.param_index >= 0:
+            if msg.param_index >= len(names):
+                return
+            name = names[msg.param_index]
+        if name not in self.params:
+            return  # PX4 stays silent on unknown names; the client times out
+        if kind == "PARAM_SET":
+            if not math.isfinite(msg.param_value):
+                return
+            self.params[name] = float(msg.param_value)
+            if name == "MPC_XY_VEL_MAX":
+                self.kin.limits = replace(
+                    self.kin.limits, horizontal_speed_m_s=max(float(msg.param_value), 0.1)
+                )
+        self._send(self._param_value(name))
 
     def _command(self, msg: object, is_int: bool) -> int:  # noqa: C901 - one branch per command
         c, k = msg.command, self.kin
@@ -324,7 +373,7 @@ class StubVehicle:
             rel = (
                 alt_amsl - self.config.home_alt_amsl_m
                 if math.isfinite(alt_amsl)
-                else self.config.takeoff_altitude_m
+                else self.params["MIS_TAKEOFF_ALT"]
             )
             self._set_mode("TAKEOFF")
             k.set_position_target(np.array([*k.position_ned_m[:2], -max(rel, 1.0)]))

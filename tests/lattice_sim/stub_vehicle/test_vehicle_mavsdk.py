@@ -1,0 +1,116 @@
+"""MAVSDK 4.x, a client no one here wrote, flies the stub over loopback UDP."""
+
+import asyncio
+import math
+import time
+
+import mavsdk.asyncio as mavsdk_asyncio
+import pytest
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
+from mavsdk.asyncio.plugins.param import ParamAsync
+from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
+
+from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+from tests.lattice_sim.stub_vehicle.test_vehicle_pymavlink import free_udp_port
+
+SPEEDUP = 8.0
+HOME = (47.397742, 8.545594, 488.0)
+
+
+async def first(stream, predicate, timeout_s: float):
+    """The first item of an async stream that satisfies ``predicate``, or fail."""
+
+    async def scan():
+        async for item in stream:
+            if predicate(item):
+                return item
+        return None
+
+    return await asyncio.wait_for(scan(), timeout_s)
+
+
+async def connect(port: int):
+    m = mavsdk_asyncio.Mavsdk(
+        mavsdk_asyncio.Configuration.create_with_component_type(
+            mavsdk_asyncio.ComponentType.GROUND_STATION
+        )
+    )
+    await m.add_any_connection(f"udpin://127.0.0.1:{port}")  # loopback only
+    system = await m.first_autopilot(timeout_s=10.0)
+    assert system is not None, "MAVSDK did not find the stub as an autopilot"
+    return m, system
+
+
+def run_with_stub(scenario):
+    port = free_udp_port()
+    vehicle = StubVehicle(StubConfig(speedup=SPEEDUP, connect=(f"udpout:127.0.0.1:{port}",)))
+    vehicle.start()
+    try:
+        asyncio.run(asyncio.wait_for(scenario(port, vehicle), 120))
+    finally:
+        vehicle.stop()
+
+
+def test_mavsdk_health_home_params_arm_takeoff_goto_rtl():
+    async def scenario(port, vehicle):
+        m, system = await connect(port)
+        tel, act, par = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
+        await first(tel.subscribe_health_all_ok(), bool, 15)
+        home = await first(tel.subscribe_home(), lambda h: h.latitude_deg != 0, 10)
+        assert home.latitude_deg == pytest.approx(HOME[0], abs=1e-6)
+        await act.set_takeoff_altitude(6.0)  # MIS_TAKEOFF_ALT through the param protocol
+        assert await act.get_takeoff_altitude() == pytest.approx(6.0)
+        assert await par.get_param_float("RTL_RETURN_ALT") == pytest.approx(30.0)
+        await act.arm()
+        await first(tel.subscribe_armed(), bool, 10)
+        await act.takeoff()
+        await first(tel.subscribe_position(), lambda p: abs(p.relative_altitude_m - 6) < 0.2, 30)
+        await first(tel.subscribe_flight_mode(), lambda f: f == FlightMode.HOLD, 20)
+        north = HOME[0] + math.degrees(20.0 / 6378137.0)
+        await act.goto_location(north, HOME[1], HOME[2] + 10.0, 0.0)
+        reached = await first(
+            tel.subscribe_position(),
+            lambda p: abs(p.latitude_deg - north) < 2e-6 and abs(p.relative_altitude_m - 10) < 0.2,
+            40,
+        )
+        assert abs(reached.longitude_deg - HOME[1]) < 2e-6
+        await act.return_to_launch()
+        await first(tel.subscribe_flight_mode(), lambda f: f == FlightMode.RETURN_TO_LAUNCH, 10)
+        await first(tel.subscribe_armed(), lambda a: not a, 90)
+        p = await first(tel.subscribe_position(), lambda p: True, 5)
+        assert abs(p.latitude_deg - HOME[0]) < 2e-6 and abs(p.relative_altitude_m) < 0.1
+        m.destroy()
+
+    run_with_stub(scenario)
+
+
+def test_mavsdk_offboard_position_control():
+    async def scenario(port, vehicle):
+        m, system = await connect(port)
+        tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+        await first(tel.subscribe_health_all_ok(), bool, 15)
+        await act.arm()
+        await act.takeoff()
+        await first(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.3, 30)
+        await off.set_position_ned(PositionNedYaw(10.0, 5.0, -8.0, 90.0))
+        await off.start()
+        await first(tel.subscribe_flight_mode(), lambda f: f == FlightMode.OFFBOARD, 10)
+        t0 = time.monotonic()
+        pv = await first(
+            tel.subscribe_position_velocity_ned(),
+            lambda s: (
+                math.dist((s.position.north_m, s.position.east_m, s.position.down_m), (10, 5, -8))
+                < 0.3
+            ),
+            40,
+        )
+        assert time.monotonic() - t0 < 40 and pv is not None
+        heading = await first(tel.subscribe_heading(), lambda h: abs(h.heading_deg - 90) < 2, 10)
+        assert heading is not None
+        await off.stop()
+        await act.land()
+        await first(tel.subscribe_armed(), lambda a: not a, 60)
+        m.destroy()
+
+    run_with_stub(scenario)
