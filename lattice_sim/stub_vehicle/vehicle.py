@@ -27,6 +27,7 @@ os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink
 from pymavlink import mavutil
 
 from lattice_sim.stub_vehicle.kinematics import Kinematics, Limits
+from lattice_sim.stub_vehicle.missions import AMSL_FRAMES, GLOBAL_FRAMES, MissionProtocol
 
 __all__ = ["PX4_MODES", "StubConfig", "StubVehicle"]
 
@@ -60,6 +61,7 @@ _DEFAULT_PERIODS_S = {
     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     mav.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     mav.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
+    mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
 }
 # Sensors reported present, enabled and healthy in SYS_STATUS.
 _SENSORS = (
@@ -73,6 +75,13 @@ _SENSORS = (
 )
 _OFFBOARD_TIMEOUT_S = 0.5  # PX4 leaves OFFBOARD when setpoints stop for this long
 _FORCE_DISARM = 21196
+_NAV_COMMANDS = (
+    mav.MAV_CMD_NAV_WAYPOINT,
+    mav.MAV_CMD_NAV_TAKEOFF,
+    mav.MAV_CMD_NAV_LAND,
+    mav.MAV_CMD_NAV_LOITER_UNLIM,
+    mav.MAV_CMD_NAV_LOITER_TIME,
+)
 _PARAM_MESSAGES = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
 # A small real PX4 parameter set (REAL32): name -> default.
 _PX4_PARAMS = {
@@ -160,6 +169,9 @@ class StubVehicle:
             mavutil.mavlink_connection(url, source_system=config.system_id, source_component=1)
             for url in config.endpoints
         ]
+        self.missions = MissionProtocol(self._links[0].mav, self._send, self._mission_changed)
+        self.mission_seq = 0
+        self._mission_active_seq: int | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -194,6 +206,7 @@ class StubVehicle:
             last = now
             with self._lock:
                 self._receive()
+                self.missions.poll()
                 self._advance(dt)
                 self._stream()
             self._stop.wait(self.config.tick_s)
@@ -257,6 +270,8 @@ class StubVehicle:
                 k.set_position_target(np.array([0.0, 0.0, target[2]]))
             elif self._rtl_phase == "home":
                 self._set_mode("LAND", "returned")
+        elif self.mode == "MISSION":
+            self._fly_mission(arrived)
         elif self.mode == "OFFBOARD" and (
             self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S
         ):
@@ -308,9 +323,11 @@ class StubVehicle:
             )
         elif kind == "SET_POSITION_TARGET_LOCAL_NED" and self._for_me(msg):
             self._setpoint_local(msg)
-        elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") and self._for_me(
-            msg
-        ):
+        elif kind == "MISSION_SET_CURRENT" and self._for_me(msg):
+            self._set_mission_current(msg.seq)
+        elif kind.startswith("MISSION_") and self._for_me(msg):
+            self.missions.handle(msg)
+        elif kind in _PARAM_MESSAGES and self._for_me(msg):
             self._param(link, msg, kind)
         elif kind == "TIMESYNC" and msg.tc1 == 0:
             self._send(link.mav.timesync_encode(int(self.vehicle_time_s * 1e9), msg.ts1))
@@ -395,6 +412,9 @@ class StubVehicle:
                     f"Mode {int(msg.param2)}/{int(msg.param3)} unknown", mav.MAV_SEVERITY_WARNING
                 )
                 return mav.MAV_RESULT_UNSUPPORTED
+            if name == "MISSION" and not self.missions.lists[0]:
+                self._say("Mission refused: no mission", mav.MAV_SEVERITY_WARNING)
+                return denied
             if name == "OFFBOARD" and (
                 self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S
             ):
@@ -419,6 +439,16 @@ class StubVehicle:
             self.mode = "HOLD" if self.mode != "HOLD" else self.mode
             k.set_position_target(target, yaw)
             return ok
+        if c == mav.MAV_CMD_MISSION_START:
+            if not self.missions.lists[0]:
+                return denied
+            if math.isfinite(msg.param1) and msg.param1 > 0:
+                self._set_mission_current(int(msg.param1))
+            self._set_mode("MISSION")
+            return ok
+        if c == mav.MAV_CMD_DO_SET_MISSION_CURRENT:
+            self._set_mission_current(int(msg.param1))
+            return ok
         if c == mav.MAV_CMD_DO_CHANGE_SPEED:
             k.speed_override_m_s = msg.param2 if msg.param2 > 0 else None
             return ok
@@ -433,6 +463,65 @@ class StubVehicle:
         if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             return self._set_interval(int(msg.param1), msg.param2)
         return mav.MAV_RESULT_UNSUPPORTED
+
+    # ---- missions -------------------------------------------------------------------
+
+    def _mission_changed(self, mission_type: int) -> None:
+        if mission_type == 0:
+            self._set_mission_current(0)
+
+    def _set_mission_current(self, seq: int) -> None:
+        self.mission_seq = max(0, min(seq, len(self.missions.lists[0])))
+        self._mission_active_seq = None
+        self._send_once(mav.MAVLINK_MSG_ID_MISSION_CURRENT)
+
+    def _item_target(self, item: object) -> np.ndarray:
+        """Local NED target of a global mission item (x, y are degrees × 1e7)."""
+        here = self._geodetic(self.kin.position_ned_m)
+        lat = item.x / 1e7 if item.x else here[0]
+        lon = item.y / 1e7 if item.y else here[1]
+        if item.frame in AMSL_FRAMES:
+            alt = item.z
+        else:
+            alt = self.config.home_alt_amsl_m + item.z
+        return self._local(lat, lon, alt)
+
+    def _fly_mission(self, arrived: bool) -> None:
+        items = self.missions.lists[0]
+        if not self.armed or self.mission_seq >= len(items):
+            return
+        item = items[self.mission_seq]
+        if self._mission_active_seq != self.mission_seq:
+            self._mission_active_seq = self.mission_seq
+            self._start_item(item)
+            return
+        if item.command in _NAV_COMMANDS and not arrived:
+            return
+        self._send(self._links[0].mav.mission_item_reached_encode(item.seq))
+        if self.mission_seq + 1 < len(items):
+            self.mission_seq += 1
+        else:
+            self.mission_seq = len(items)  # done: hold at the last waypoint
+            self._say("Mission finished")
+        self._send_once(mav.MAVLINK_MSG_ID_MISSION_CURRENT)
+
+    def _start_item(self, item: object) -> None:
+        k = self.kin
+        if item.command == mav.MAV_CMD_NAV_TAKEOFF:
+            target = self._item_target(item) if item.frame in GLOBAL_FRAMES else None
+            alt = -target[2] if target is not None else self.params["MIS_TAKEOFF_ALT"]
+            k.set_position_target(np.array([*k.position_ned_m[:2], -alt]))
+        elif item.command == mav.MAV_CMD_NAV_LAND:
+            target = self._item_target(item)
+            target[2] = 0.0
+            k.set_position_target(target)
+        elif item.command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self._set_mode("RTL")
+        elif item.command in _NAV_COMMANDS:
+            yaw = item.param4 if math.isfinite(item.param4) else None
+            k.set_position_target(self._item_target(item), yaw)
+        elif item.command == mav.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
+            k.speed_override_m_s = item.param2
 
     def _set_interval(self, msg_id: int, interval_us: float) -> int:
         if msg_id not in _DEFAULT_PERIODS_S and msg_id != mav.MAVLINK_MSG_ID_HEARTBEAT:
@@ -486,7 +575,7 @@ class StubVehicle:
             mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, self._custom_mode(), state
         )
 
-    def _message(self, msg_id: int) -> object | None:
+    def _message(self, msg_id: int) -> object | None:  # noqa: C901 - a branch per message
         m, k = self._links[0].mav, self.kin
         t_ms = int(self.vehicle_time_s * 1000) & 0xFFFFFFFF
         lat, lon, alt = self._geodetic(k.position_ned_m)
@@ -603,6 +692,18 @@ class StubVehicle:
                 0,
                 c.system_id,
             )
+        if msg_id == mav.MAVLINK_MSG_ID_MISSION_CURRENT:
+            total = len(self.missions.lists[0])
+            state = (
+                mav.MISSION_STATE_NO_MISSION
+                if total == 0
+                else mav.MISSION_STATE_COMPLETE
+                if self.mission_seq >= total
+                else mav.MISSION_STATE_ACTIVE
+                if self.mode == "MISSION"
+                else mav.MISSION_STATE_NOT_STARTED
+            )
+            return m.mission_current_encode(min(self.mission_seq, max(total - 1, 0)), total, state)
         if msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
             return self._heartbeat()
         return None

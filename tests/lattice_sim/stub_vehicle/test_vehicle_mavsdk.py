@@ -7,6 +7,7 @@ import time
 import mavsdk.asyncio as mavsdk_asyncio
 import pytest
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
@@ -111,6 +112,65 @@ def test_mavsdk_offboard_position_control():
         await off.stop()
         await act.land()
         await first(tel.subscribe_armed(), lambda a: not a, 60)
+        m.destroy()
+
+    run_with_stub(scenario)
+
+
+def test_mavsdk_uploads_downloads_and_flies_a_three_waypoint_mission():
+    async def scenario(port, vehicle):
+        m, system = await connect(port)
+        tel, act, mis = TelemetryAsync(system), ActionAsync(system), MissionAsync(system)
+        await first(tel.subscribe_health_all_ok(), bool, 15)
+        metres = 1.0 / 6378137.0
+        coslat = math.cos(math.radians(HOME[0]))
+        wps = [(15.0, 0.0), (15.0, 12.0), (0.0, 12.0)]
+
+        def item(n, e):
+            return MissionItem(
+                HOME[0] + math.degrees(n * metres),
+                HOME[1] + math.degrees(e * metres / coslat),
+                7.0,
+                5.0,
+                True,
+                math.nan,
+                math.nan,
+                MissionItem.CameraAction.NONE,
+                math.nan,
+                math.nan,
+                1.0,
+                math.nan,
+                math.nan,
+                MissionItem.VehicleAction.NONE,
+            )
+
+        plan = MissionPlan([item(n, e) for n, e in wps])
+        await mis.upload_mission(plan)
+        back = await mis.download_mission()
+        assert len(back.mission_items) == 3
+        for got, want in zip(back.mission_items, plan.mission_items, strict=True):
+            assert got.latitude_deg == pytest.approx(want.latitude_deg, abs=1e-7)
+            assert got.relative_altitude_m == pytest.approx(7.0)
+        await act.arm()
+        await act.takeoff()
+        await first(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.3, 30)
+        await mis.start_mission()
+        await first(tel.subscribe_flight_mode(), lambda f: f == FlightMode.MISSION, 10)
+        seen = []
+
+        async def corners():
+            async for s in tel.subscribe_position_velocity_ned():
+                here = (s.position.north_m, s.position.east_m)
+                for i, wp in enumerate(wps):
+                    if i not in seen and math.dist(here, wp) < 1.0:
+                        seen.append(i)
+                if len(seen) == 3 and await mis.is_mission_finished():
+                    return
+
+        await asyncio.wait_for(corners(), 60)
+        assert seen == [0, 1, 2]
+        await act.return_to_launch()
+        await first(tel.subscribe_armed(), lambda a: not a, 90)
         m.destroy()
 
     run_with_stub(scenario)

@@ -251,3 +251,99 @@ def test_garbage_and_foreign_messages_do_not_crash_it(stub_and_gcs):
     assert not vehicle.armed  # addressed to system 7: ignored
     assert gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
     assert vehicle._thread.is_alive()
+
+
+def deg_e7(north_m: float, east_m: float) -> tuple[int, int]:
+    lat = 47.397742 + math.degrees(north_m / 6378137.0)
+    lon = 8.545594 + math.degrees(east_m / (6378137.0 * math.cos(math.radians(47.397742))))
+    return int(lat * 1e7), int(lon * 1e7)
+
+
+def upload(gcs: GroundStation, items: list[tuple], mission_type: int = 0) -> int:
+    """The client side of a mission upload; returns the MISSION_ACK result."""
+    gcs.latest.pop((1, "MISSION_ACK"), None)
+    gcs.link.mav.mission_count_send(1, 1, len(items), mission_type)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        gcs.latest.pop((1, "MISSION_REQUEST_INT"), None)
+        if gcs.pump(0.5, lambda: gcs.get("MISSION_REQUEST_INT") or gcs.get("MISSION_ACK")):
+            ack = gcs.get("MISSION_ACK")
+            if ack is not None:
+                return ack.type
+            seq = gcs.get("MISSION_REQUEST_INT").seq
+            frame, command, x, y, z = items[seq]
+            gcs.link.mav.mission_item_int_send(
+                1, 1, seq, frame, command, 0, 1, 0, 0.5, 0, math.nan, x, y, z, mission_type
+            )
+    raise TimeoutError("mission upload did not finish")
+
+
+def download(gcs: GroundStation, mission_type: int = 0) -> list:
+    gcs.latest.pop((1, "MISSION_COUNT"), None)
+    gcs.link.mav.mission_request_list_send(1, 1, mission_type)
+    assert gcs.pump(3, lambda: gcs.get("MISSION_COUNT"))
+    items = []
+    for seq in range(gcs.get("MISSION_COUNT").count):
+        gcs.latest.pop((1, "MISSION_ITEM_INT"), None)
+        gcs.link.mav.mission_request_int_send(1, 1, seq, mission_type)
+        assert gcs.pump(3, lambda: gcs.get("MISSION_ITEM_INT"))
+        items.append(gcs.get("MISSION_ITEM_INT"))
+    gcs.link.mav.mission_ack_send(1, 1, mav.MAV_MISSION_ACCEPTED, mission_type)
+    return items
+
+
+def test_mission_upload_download_fly_and_clear(stub_and_gcs):
+    _, gcs = stub_and_gcs
+    gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
+    rel, rel_int = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    wps = [(10.0, 0.0), (10.0, 10.0), (0.0, 10.0)]
+    # Both the current frame number (3) and the superseded one (6) are flown the same.
+    items = [(rel, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 8.0)] + [
+        (rel if i % 2 else rel_int, mav.MAV_CMD_NAV_WAYPOINT, *deg_e7(n, e), 8.0)
+        for i, (n, e) in enumerate(wps)
+    ]
+    assert upload(gcs, items) == mav.MAV_MISSION_ACCEPTED
+    back = download(gcs)
+    assert [(it.command, it.x, it.y, it.z) for it in back] == [
+        (c, x, y, z) for _, c, x, y, z in items
+    ]
+    main, sub = PX4_MODES["MISSION"]
+    gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert gcs.command(mav.MAV_CMD_DO_SET_MODE, 1 | 128, main, sub) == 0
+    reached = []
+
+    def watch():
+        msg = gcs.get("MISSION_ITEM_REACHED")
+        if msg is not None and (not reached or reached[-1] != msg.seq):
+            reached.append(msg.seq)
+            if msg.seq >= 1:
+                n, e = wps[msg.seq - 1]
+                p = gcs.local()
+                assert math.dist(p, (n, e, -8.0)) < 1.0
+        return reached[-1:] == [3]
+
+    assert gcs.pump(60, watch)
+    assert reached == [0, 1, 2, 3]
+    assert gcs.pump(
+        3,
+        lambda: (
+            gcs.get("MISSION_CURRENT")
+            and gcs.get("MISSION_CURRENT").mission_state == mav.MISSION_STATE_COMPLETE
+        ),
+    )
+    gcs.link.mav.mission_clear_all_send(1, 1, 0)
+    assert gcs.pump(3, lambda: gcs.get("MISSION_ACK"))
+    assert download(gcs) == []
+    assert gcs.command(mav.MAV_CMD_DO_SET_MODE, 1 | 128, main, sub) == mav.MAV_RESULT_DENIED
+
+
+def test_geofence_is_a_separate_list(stub_and_gcs):
+    _, gcs = stub_and_gcs
+    gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
+    fence = [
+        (mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, *deg_e7(n, e), 0.0)
+        for n, e in ((-50, -50), (50, -50), (50, 50), (-50, 50))
+    ]
+    assert upload(gcs, fence, mission_type=mav.MAV_MISSION_TYPE_FENCE) == 0
+    assert len(download(gcs, mav.MAV_MISSION_TYPE_FENCE)) == 4
+    assert download(gcs, mav.MAV_MISSION_TYPE_MISSION) == []

@@ -1,0 +1,200 @@
+"""The MAVLink mission protocol of the stub vehicle: missions, geofence and rally.
+
+Upload: MISSION_COUNT → (MISSION_REQUEST_INT seq → MISSION_ITEM_INT)… → MISSION_ACK;
+download: MISSION_REQUEST_LIST → MISSION_COUNT → (REQUEST → ITEM)… ← MISSION_ACK;
+MISSION_CLEAR_ALL → MISSION_ACK. The ``mission_type`` field selects the list (0
+mission, 1 geofence, 2 rally). MISSION_ITEM and MISSION_REQUEST (float variants) are
+accepted too. A request the client did not answer is repeated (up to 5 times, every
+0.3 s of wall time: these are link timeouts, not vehicle timers).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pymavlink import mavutil
+
+__all__ = ["GLOBAL_FRAMES", "MissionItem", "MissionProtocol"]
+
+mav = mavutil.mavlink
+# Superseded frames (5, 6, 11) and their replacements (0, 3, 10) mean the same thing.
+AMSL_FRAMES = (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT)
+RELATIVE_FRAMES = (
+    mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+    mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+)
+GLOBAL_FRAMES = AMSL_FRAMES + RELATIVE_FRAMES
+_RETRY_S = 0.3
+_RETRIES = 5
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One stored item, as MISSION_ITEM_INT carries it (``x``, ``y`` in degrees × 1e7
+    for global frames)."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int = 0
+
+    @classmethod
+    def from_message(cls, msg: object) -> MissionItem:
+        x, y = msg.x, msg.y
+        if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
+            x, y = round(x * 1e7), round(y * 1e7)
+        return cls(
+            msg.seq,
+            msg.frame,
+            msg.command,
+            msg.current,
+            msg.autocontinue,
+            msg.param1,
+            msg.param2,
+            msg.param3,
+            msg.param4,
+            int(x),
+            int(y),
+            msg.z,
+            getattr(msg, "mission_type", 0),
+        )
+
+
+@dataclass
+class _Upload:
+    partner: tuple[int, int]
+    mission_type: int
+    count: int
+    items: list
+    asked_at: float
+    retries: int = 0
+
+
+class MissionProtocol:
+    """Mission lists and the transfer state machine of one vehicle.
+
+    Parameters
+    ----------
+    encoder : pymavlink MAVLink object
+        Builds the messages (``link.mav``).
+    send : callable
+        Sends a built message on every link.
+    on_change : callable, optional
+        Called with the mission type after a list changed (upload or clear).
+    """
+
+    def __init__(
+        self,
+        encoder: object,
+        send: Callable[[object], None],
+        on_change: Callable[[int], None] | None = None,
+    ) -> None:
+        self._enc = encoder
+        self._send = send
+        self._on_change = on_change
+        self.lists: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
+        self._upload: _Upload | None = None
+
+    def handle(self, msg: object) -> bool:
+        """Handle a mission-protocol message; False when it is not one."""
+        kind = msg.get_type()
+        partner = (msg.get_srcSystem(), msg.get_srcComponent())
+        mtype = getattr(msg, "mission_type", 0)
+        if kind == "MISSION_COUNT":
+            if mtype not in self.lists:
+                self._ack(partner, mav.MAV_MISSION_UNSUPPORTED, mtype)
+            elif msg.count == 0:
+                self._store(mtype, [], partner)
+            else:
+                self._upload = _Upload(partner, mtype, msg.count, [], time.monotonic())
+                self._request(0)
+        elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            self._item(MissionItem.from_message(msg), partner)
+        elif kind == "MISSION_REQUEST_LIST":
+            items = self.lists.get(mtype, [])
+            self._send(self._enc.mission_count_encode(*partner, len(items), mtype))
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            items = self.lists.get(mtype, [])
+            if 0 <= msg.seq < len(items):
+                it = items[msg.seq]
+                self._send(
+                    self._enc.mission_item_int_encode(
+                        *partner,
+                        it.seq,
+                        it.frame,
+                        it.command,
+                        it.current,
+                        it.autocontinue,
+                        it.param1,
+                        it.param2,
+                        it.param3,
+                        it.param4,
+                        it.x,
+                        it.y,
+                        it.z,
+                        mtype,
+                    )
+                )
+            else:
+                self._ack(partner, mav.MAV_MISSION_INVALID_SEQUENCE, mtype)
+        elif kind == "MISSION_CLEAR_ALL":
+            self._store(mtype, [], partner)
+        elif kind == "MISSION_ACK":
+            pass  # the end of a download: nothing to do
+        else:
+            return False
+        return True
+
+    def poll(self) -> None:
+        """Repeat an unanswered item request; give up after the retries."""
+        up = self._upload
+        if up is None or time.monotonic() - up.asked_at < _RETRY_S:
+            return
+        if up.retries >= _RETRIES:
+            self._ack(up.partner, mav.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
+            self._upload = None
+            return
+        up.retries += 1
+        self._request(len(up.items))
+
+    def _request(self, seq: int) -> None:
+        up = self._upload
+        up.asked_at = time.monotonic()
+        self._send(self._enc.mission_request_int_encode(*up.partner, seq, up.mission_type))
+
+    def _item(self, item: MissionItem, partner: tuple[int, int]) -> None:
+        up = self._upload
+        if up is None or partner != up.partner or item.mission_type != up.mission_type:
+            return  # not part of an upload in progress (a late duplicate)
+        if item.seq != len(up.items):
+            self._request(len(up.items))  # out of order: ask again for the one we need
+            return
+        up.items.append(item)
+        up.retries = 0
+        if len(up.items) < up.count:
+            self._request(len(up.items))
+        else:
+            self._upload = None
+            self._store(up.mission_type, up.items, partner)
+
+    def _store(self, mtype: int, items: list[MissionItem], partner: tuple[int, int]) -> None:
+        self.lists[mtype] = list(items)
+        self._ack(partner, mav.MAV_MISSION_ACCEPTED, mtype)
+        if self._on_change is not None:
+            self._on_change(mtype)
+
+    def _ack(self, partner: tuple[int, int], result: int, mtype: int) -> None:
+        self._send(self._enc.mission_ack_encode(*partner, result, mtype))
