@@ -114,6 +114,13 @@ class StubConfig:
     limits : Limits
     tick_s : float
         Wall-clock period of the loop.
+    gcs_timeout_s, gcs_rtl_after_s : float
+        Data-link failsafe (vehicle time): once a ground station's heartbeat was seen,
+        losing it for ``gcs_timeout_s`` makes an airborne vehicle hold, and
+        ``gcs_rtl_after_s`` later return to launch. Heartbeats come at 1 Hz of wall
+        time, so the timeout is at least three of them: ``max(gcs_timeout_s, 3 speedup)``.
+    low_battery : float
+        Remaining charge (0–1) below which it returns to launch.
     """
 
     instance: int = 0
@@ -126,6 +133,9 @@ class StubConfig:
     rtl_altitude_m: float = 30.0
     limits: Limits = field(default_factory=Limits)
     tick_s: float = 0.005
+    gcs_timeout_s: float = 5.0
+    gcs_rtl_after_s: float = 10.0
+    low_battery: float = 0.15
 
     def __post_init__(self) -> None:
         if not self.speedup > 0:
@@ -140,6 +150,16 @@ class StubConfig:
     @property
     def endpoints(self) -> tuple[str, ...]:
         return self.connect or (f"udpout:127.0.0.1:{14540 + self.instance}",)
+
+
+def _inside(point: np.ndarray, polygon: list[np.ndarray]) -> bool:
+    """Even-odd rule for a point in a polygon (local north/east metres)."""
+    x, y = point
+    inside = False
+    for (x1, y1), (x2, y2) in zip(polygon, polygon[1:] + polygon[:1], strict=True):
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
 
 
 class StubVehicle:
@@ -172,6 +192,9 @@ class StubVehicle:
         self.missions = MissionProtocol(self._links[0].mav, self._send, self._mission_changed)
         self.mission_seq = 0
         self._mission_active_seq: int | None = None
+        self._gcs_seen_s: float | None = None
+        self._failsafe: str | None = None  # "link-hold", "link-rtl", "battery", "fence"
+        self._failsafe_since_s = 0.0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -276,6 +299,7 @@ class StubVehicle:
             self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S
         ):
             self._set_mode("HOLD", "offboard setpoints lost")
+        self._check_failsafes()
         idle_on_ground = k.on_ground and (
             self.mode == "LAND"
             or (self.mode == "HOLD" and k.target_position is not None and k.target_position[2] >= 0)
@@ -329,6 +353,11 @@ class StubVehicle:
             self.missions.handle(msg)
         elif kind in _PARAM_MESSAGES and self._for_me(msg):
             self._param(link, msg, kind)
+        elif kind == "HEARTBEAT" and (msg.type == mav.MAV_TYPE_GCS or msg.get_srcComponent() != 1):
+            if self._failsafe in ("link-hold", "link-rtl"):
+                self._say("Ground station regained")
+                self._failsafe = None
+            self._gcs_seen_s = self.vehicle_time_s
         elif kind == "TIMESYNC" and msg.tc1 == 0:
             self._send(link.mav.timesync_encode(int(self.vehicle_time_s * 1e9), msg.ts1))
 
@@ -463,6 +492,57 @@ class StubVehicle:
         if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             return self._set_interval(int(msg.param1), msg.param2)
         return mav.MAV_RESULT_UNSUPPORTED
+
+    # ---- failsafes ------------------------------------------------------------------
+
+    def _check_failsafes(self) -> None:
+        c, t, k = self.config, self.vehicle_time_s, self.kin
+        flying = self.armed and not k.on_ground
+        if not flying:
+            return
+        if self._failsafe is None and k.battery_remaining < c.low_battery:
+            self._failsafe = "battery"
+            self._say("Failsafe: low battery, returning", mav.MAV_SEVERITY_CRITICAL)
+            self._set_mode("RTL")
+        if self._failsafe is None and self._outside_fence():
+            self._failsafe = "fence"
+            self._say("Failsafe: geofence breached, returning", mav.MAV_SEVERITY_CRITICAL)
+            self._set_mode("RTL")
+        # Ground stations send heartbeats at 1 Hz of *wall* time, i.e. every `speedup`
+        # vehicle seconds: the timeout never drops below three of their periods.
+        timeout = max(c.gcs_timeout_s, 3.0 * c.speedup)
+        lost = self._gcs_seen_s is not None and t - self._gcs_seen_s > timeout
+        if lost and self._failsafe is None:
+            self._failsafe, self._failsafe_since_s = "link-hold", t
+            self._say("Failsafe: ground station lost, holding", mav.MAV_SEVERITY_CRITICAL)
+            self._set_mode("HOLD")
+        elif (
+            lost
+            and self._failsafe == "link-hold"
+            and t - self._failsafe_since_s > c.gcs_rtl_after_s
+        ):
+            self._failsafe = "link-rtl"
+            self._say("Failsafe: ground station lost, returning", mav.MAV_SEVERITY_CRITICAL)
+            self._set_mode("RTL")
+
+    def _outside_fence(self) -> bool:
+        """Outside the inclusion polygon or circle of the uploaded geofence."""
+        fence = self.missions.lists[1]
+        if not fence:
+            return False
+        lat, lon, _ = self._geodetic(self.kin.position_ned_m)
+        here = self._local(lat, lon, 0.0)[:2]
+        polygon = [
+            self._local(it.x / 1e7, it.y / 1e7, 0.0)[:2]
+            for it in fence
+            if it.command == mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+        ]
+        for it in fence:
+            if it.command == mav.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION:
+                centre = self._local(it.x / 1e7, it.y / 1e7, 0.0)[:2]
+                if np.linalg.norm(here - centre) > it.param1:
+                    return True
+        return len(polygon) >= 3 and not _inside(here, polygon)
 
     # ---- missions -------------------------------------------------------------------
 

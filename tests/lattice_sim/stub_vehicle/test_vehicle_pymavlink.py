@@ -30,6 +30,8 @@ class GroundStation:
             f"udpin:127.0.0.1:{port}", source_system=255, source_component=190
         )
         self.latest: dict[tuple[int, str], object] = {}
+        self.send_heartbeats = True
+        self.texts: list[str] = []
 
     def close(self) -> None:
         self.link.close()
@@ -41,7 +43,9 @@ class GroundStation:
             msg = self.link.recv_match(blocking=True, timeout=0.05)
             if msg is not None and msg.get_type() != "BAD_DATA":
                 self.latest[(msg.get_srcSystem(), msg.get_type())] = msg
-                if msg.get_type() == "HEARTBEAT":
+                if msg.get_type() == "STATUSTEXT":
+                    self.texts.append(msg.text)
+                if msg.get_type() == "HEARTBEAT" and self.send_heartbeats:
                     self.link.mav.heartbeat_send(
                         mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0
                     )
@@ -347,3 +351,103 @@ def test_geofence_is_a_separate_list(stub_and_gcs):
     assert upload(gcs, fence, mission_type=mav.MAV_MISSION_TYPE_FENCE) == 0
     assert len(download(gcs, mav.MAV_MISSION_TYPE_FENCE)) == 4
     assert download(gcs, mav.MAV_MISSION_TYPE_MISSION) == []
+
+
+def stub_with(port: int, **cfg) -> StubVehicle:
+    return StubVehicle(StubConfig(connect=(f"udpout:127.0.0.1:{port}",), **cfg)).start()
+
+
+def take_off(gcs: GroundStation, rel_alt_m: float = 10.0) -> None:
+    gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
+    gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    gcs.command(mav.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 6, 488.0 + rel_alt_m)
+    assert gcs.pump(30, lambda: gcs.mode() == "HOLD" and abs(gcs.rel_alt_m() - rel_alt_m) < 0.3)
+
+
+def test_losing_the_ground_station_holds_then_returns_at_20x_speed():
+    port = free_udp_port()
+    gcs = GroundStation(port)
+    vehicle = stub_with(port, speedup=20.0, gcs_timeout_s=5.0, gcs_rtl_after_s=10.0)
+    try:
+        take_off(gcs)
+        t0, v0 = time.monotonic(), vehicle.vehicle_time_s
+        gcs.send_heartbeats = False
+        assert gcs.pump(8, lambda: any("lost, holding" in t for t in gcs.texts))
+        assert gcs.mode() == "HOLD"
+        assert gcs.pump(4, lambda: gcs.mode() == "RTL")
+        wall, flown = time.monotonic() - t0, vehicle.vehicle_time_s - v0
+        # 3 missed heartbeats (60 s of vehicle time at 20x) + 10 s: about 3.5 s of wall time.
+        assert 60.0 <= flown <= 80.0 and 2.5 < wall < 5.0
+        assert flown / wall == pytest.approx(20.0, rel=0.15)
+        assert any("lost, returning" in t for t in gcs.texts)
+        gcs.send_heartbeats = True
+        assert gcs.pump(5, lambda: any("regained" in t for t in gcs.texts))
+    finally:
+        vehicle.stop()
+        gcs.close()
+
+
+def test_low_battery_returns_to_launch():
+    from lattice_sim.stub_vehicle.kinematics import Limits
+
+    port = free_udp_port()
+    gcs = GroundStation(port)
+    vehicle = stub_with(
+        port, speedup=20.0, low_battery=0.8, limits=Limits(battery_endurance_s=100.0)
+    )
+    try:
+        take_off(gcs, 5.0)
+        assert gcs.pump(20, lambda: gcs.mode() == "RTL")
+        assert any("low battery" in t for t in gcs.texts)
+        assert gcs.get("BATTERY_STATUS").battery_remaining <= 80
+        assert gcs.pump(60, lambda: not gcs.armed())
+    finally:
+        vehicle.stop()
+        gcs.close()
+
+
+def test_leaving_the_geofence_returns_to_launch(stub_and_gcs):
+    _, gcs = stub_and_gcs
+    gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
+    circle = [(mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, *deg_e7(0, 0), 0.0)]
+    gcs.link.mav.mission_count_send(1, 1, 1, mav.MAV_MISSION_TYPE_FENCE)
+    assert gcs.pump(3, lambda: gcs.get("MISSION_REQUEST_INT"))
+    gcs.link.mav.mission_item_int_send(
+        1,
+        1,
+        0,
+        mav.MAV_FRAME_GLOBAL,
+        circle[0][1],
+        0,
+        1,
+        12.0,
+        0,
+        0,
+        0,
+        circle[0][2],
+        circle[0][3],
+        0.0,
+        mav.MAV_MISSION_TYPE_FENCE,
+    )
+    assert gcs.pump(3, lambda: gcs.get("MISSION_ACK"))
+    take_off(gcs, 5.0)
+    lat, lon = deg_e7(25.0, 0.0)
+    gcs.link.mav.command_int_send(
+        1,
+        1,
+        mav.MAV_FRAME_GLOBAL,
+        mav.MAV_CMD_DO_REPOSITION,
+        0,
+        0,
+        -1,
+        1,
+        0,
+        math.nan,
+        lat,
+        lon,
+        493.0,
+    )
+    assert gcs.pump(30, lambda: gcs.mode() == "RTL")
+    assert any("geofence" in t for t in gcs.texts)
+    north = gcs.local()[0]
+    assert 11.0 < north < 16.0  # turned back just past the 12 m fence
