@@ -4,8 +4,10 @@ Upload: MISSION_COUNT → (MISSION_REQUEST_INT seq → MISSION_ITEM_INT)… → 
 download: MISSION_REQUEST_LIST → MISSION_COUNT → (REQUEST → ITEM)… ← MISSION_ACK;
 MISSION_CLEAR_ALL → MISSION_ACK. The ``mission_type`` field selects the list (0
 mission, 1 geofence, 2 rally). MISSION_ITEM and MISSION_REQUEST (float variants) are
-accepted too. A request the client did not answer is repeated (up to 5 times, every
-0.3 s of wall time: these are link timeouts, not vehicle timers).
+accepted too. A request the client did not answer is repeated (up to 30 times, every
+0.1 s of wall time: these are link timeouts, not vehicle timers); the completing
+MISSION_ACK is repeated until the client starts another transfer (8 at most), and a
+repeated last item after the upload completed gets it again.
 """
 
 from __future__ import annotations
@@ -28,8 +30,12 @@ RELATIVE_FRAMES = (
     mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
 )
 GLOBAL_FRAMES = AMSL_FRAMES + RELATIVE_FRAMES
-_RETRY_S = 0.3
-_RETRIES = 5
+_RETRY_S = 0.1
+_RETRIES = 30
+# The ACK that completes an upload is sent this many times (the first at once, the rest
+# every _RETRY_S until the client starts another transfer): MAVSDK does not resend its
+# last item, so a lost ACK would leave it waiting until its retries run out.
+_FINAL_ACKS = 8
 
 
 @dataclass(frozen=True)
@@ -107,12 +113,17 @@ class MissionProtocol:
         self._on_change = on_change
         self.lists: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
         self._upload: _Upload | None = None
+        self._done: tuple[tuple[int, int], int, int] | None = None  # partner, type, count
+        self._acks_left = 0
+        self._acked_at = 0.0
 
     def handle(self, msg: object) -> bool:
         """Handle a mission-protocol message; False when it is not one."""
         kind = msg.get_type()
         partner = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = getattr(msg, "mission_type", 0)
+        if kind != "MISSION_ITEM_INT" and kind != "MISSION_ITEM":
+            self._acks_left = 0  # the client moved on: it had the ACK
         if kind == "MISSION_COUNT":
             if mtype not in self.lists:
                 self._ack(partner, mav.MAV_MISSION_UNSUPPORTED, mtype)
@@ -159,7 +170,13 @@ class MissionProtocol:
         return True
 
     def poll(self) -> None:
-        """Repeat an unanswered item request; give up after the retries."""
+        """Repeat an unanswered item request (giving up after the retries), and the
+        completing ACK of the last upload."""
+        if self._acks_left and self._done and time.monotonic() - self._acked_at >= _RETRY_S:
+            partner, mtype, _ = self._done
+            self._ack(partner, mav.MAV_MISSION_ACCEPTED, mtype)
+            self._acks_left -= 1
+            self._acked_at = time.monotonic()
         up = self._upload
         if up is None or time.monotonic() - up.asked_at < _RETRY_S:
             return
@@ -177,6 +194,9 @@ class MissionProtocol:
 
     def _item(self, item: MissionItem, partner: tuple[int, int]) -> None:
         up = self._upload
+        if up is None and self._done == (partner, item.mission_type, item.seq + 1):
+            self._ack(partner, mav.MAV_MISSION_ACCEPTED, item.mission_type)  # ACK was lost
+            return
         if up is None or partner != up.partner or item.mission_type != up.mission_type:
             return  # not part of an upload in progress (a late duplicate)
         if item.seq != len(up.items):
@@ -193,6 +213,8 @@ class MissionProtocol:
     def _store(self, mtype: int, items: list[MissionItem], partner: tuple[int, int]) -> None:
         self.lists[mtype] = list(items)
         self._ack(partner, mav.MAV_MISSION_ACCEPTED, mtype)
+        self._done = (partner, mtype, len(items))
+        self._acks_left, self._acked_at = _FINAL_ACKS - 1, time.monotonic()
         if self._on_change is not None:
             self._on_change(mtype)
 

@@ -29,7 +29,7 @@ from pymavlink import mavutil
 from lattice_sim.stub_vehicle.kinematics import Kinematics, Limits
 from lattice_sim.stub_vehicle.missions import AMSL_FRAMES, GLOBAL_FRAMES, MissionProtocol
 
-__all__ = ["PX4_MODES", "StubConfig", "StubVehicle"]
+__all__ = ["PX4_MODES", "Faults", "StubConfig", "StubVehicle"]
 
 mav = mavutil.mavlink
 _EARTH_RADIUS_M = 6378137.0
@@ -95,6 +95,32 @@ _PREFLIGHT_DISARM_S = 10.0
 
 
 @dataclass(frozen=True)
+class Faults:
+    """Link faults on demand, for tests; every draw comes from ``seed``.
+
+    Parameters
+    ----------
+    loss_in, loss_out : float
+        Probability that a received / sent packet is dropped.
+    latency_s : float
+        Wall-clock delay added to every sent packet.
+    seed : int
+    """
+
+    loss_in: float = 0.0
+    loss_out: float = 0.0
+    latency_s: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("loss_in", "loss_out"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
+        if self.latency_s < 0:
+            raise ValueError(f"latency_s must be >= 0, got {self.latency_s!r}")
+
+
+@dataclass(frozen=True)
 class StubConfig:
     """How one stub vehicle is set up.
 
@@ -121,6 +147,8 @@ class StubConfig:
         time, so the timeout is at least three of them: ``max(gcs_timeout_s, 3 speedup)``.
     low_battery : float
         Remaining charge (0–1) below which it returns to launch.
+    faults : Faults
+        Packet loss and latency to inject; :meth:`StubVehicle.cut_link` cuts the link.
     """
 
     instance: int = 0
@@ -136,6 +164,7 @@ class StubConfig:
     gcs_timeout_s: float = 5.0
     gcs_rtl_after_s: float = 10.0
     low_battery: float = 0.15
+    faults: Faults = field(default_factory=Faults)
 
     def __post_init__(self) -> None:
         if not self.speedup > 0:
@@ -195,6 +224,9 @@ class StubVehicle:
         self._gcs_seen_s: float | None = None
         self._failsafe: str | None = None  # "link-hold", "link-rtl", "battery", "fence"
         self._failsafe_since_s = 0.0
+        self._fault_rng = np.random.default_rng(config.faults.seed)
+        self._outbox: list[tuple[float, object]] = []
+        self._cut_until = -math.inf
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -230,6 +262,7 @@ class StubVehicle:
             with self._lock:
                 self._receive()
                 self.missions.poll()
+                self._flush()
                 self._advance(dt)
                 self._stream()
             self._stop.wait(self.config.tick_s)
@@ -327,6 +360,8 @@ class StubVehicle:
                     break
                 if msg is None:
                     break
+                if self._link_cut() or self._drop(self.config.faults.loss_in):
+                    continue
                 try:
                     self._handle(link, msg)
                 except (ValueError, TypeError, AttributeError) as exc:
@@ -635,7 +670,38 @@ class StubVehicle:
 
     # ---- sending ------------------------------------------------------------------------
 
+    def cut_link(self, duration_s: float) -> None:
+        """Drop every packet, both ways, for ``duration_s`` seconds of wall time."""
+        self._cut_until = time.monotonic() + duration_s
+
+    def _link_cut(self) -> bool:
+        return time.monotonic() < self._cut_until
+
+    def _drop(self, probability: float) -> bool:
+        return probability > 0.0 and self._fault_rng.random() < probability
+
     def _send(self, msg: object) -> None:
+        f = self.config.faults
+        if self._link_cut() or self._drop(f.loss_out):
+            return
+        if f.latency_s > 0:
+            self._outbox.append((time.monotonic() + f.latency_s, msg))
+            return
+        self._transmit(msg)
+
+    def _flush(self) -> None:
+        """Send the delayed packets that are due."""
+        if not self._outbox:
+            return
+        now = time.monotonic()
+        due = [m for t, m in self._outbox if t <= now]
+        self._outbox = [(t, m) for t, m in self._outbox if t > now]
+        for msg in due:
+            self._transmit(msg)
+
+    def _transmit(self, msg: object) -> None:
+        if self._link_cut():
+            return  # also what was queued with latency before the cut
         for link in self._links:
             try:
                 link.mav.send(msg)

@@ -12,7 +12,7 @@ from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
-from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+from lattice_sim.stub_vehicle.vehicle import Faults, StubConfig, StubVehicle
 from tests.lattice_sim.stub_vehicle.test_vehicle_pymavlink import free_udp_port
 
 SPEEDUP = 8.0
@@ -43,9 +43,11 @@ async def connect(port: int):
     return m, system
 
 
-def run_with_stub(scenario):
+def run_with_stub(scenario, **config):
     port = free_udp_port()
-    vehicle = StubVehicle(StubConfig(speedup=SPEEDUP, connect=(f"udpout:127.0.0.1:{port}",)))
+    vehicle = StubVehicle(
+        StubConfig(speedup=SPEEDUP, connect=(f"udpout:127.0.0.1:{port}",), **config)
+    )
     vehicle.start()
     try:
         asyncio.run(asyncio.wait_for(scenario(port, vehicle), 120))
@@ -174,3 +176,36 @@ def test_mavsdk_uploads_downloads_and_flies_a_three_waypoint_mission():
         m.destroy()
 
     run_with_stub(scenario)
+
+
+def test_mavsdk_mission_upload_survives_30_percent_loss_both_ways():
+    async def scenario(port, vehicle):
+        m, system = await connect(port)
+        mis = MissionAsync(system)
+        items = [
+            MissionItem(
+                HOME[0] + 1e-4 * i,
+                HOME[1],
+                10.0,
+                5.0,
+                True,
+                math.nan,
+                math.nan,
+                MissionItem.CameraAction.NONE,
+                math.nan,
+                math.nan,
+                1.0,
+                math.nan,
+                math.nan,
+                MissionItem.VehicleAction.NONE,
+            )
+            for i in range(1, 9)
+        ]
+        await mis.upload_mission(MissionPlan(items))  # MAVSDK's retries carry it through
+        stored = vehicle.missions.lists[0]
+        assert [it.seq for it in stored] == list(range(len(stored)))  # none lost, none twice
+        waypoints = [it for it in stored if it.command == 16]  # MAV_CMD_NAV_WAYPOINT
+        assert [it.x for it in waypoints] == [round(i.latitude_deg * 1e7) for i in items]
+        m.destroy()
+
+    run_with_stub(scenario, faults=Faults(loss_in=0.3, loss_out=0.3, seed=4))

@@ -56,9 +56,9 @@ class GroundStation:
     def get(self, kind: str, system: int = 1):
         return self.latest.get((system, kind))
 
-    def command(self, command: int, *params: float, system: int = 1) -> int:
+    def command(self, command: int, *params: float, system: int = 1, tries: int = 3) -> int:
         p = [*params, *([0.0] * (7 - len(params)))]
-        for _ in range(3):  # MAVSDK-like: 3 tries, 0.5 s each
+        for _ in range(tries):  # MAVSDK-like: 3 tries, 0.5 s each
             self.latest.pop((system, "COMMAND_ACK"), None)
             self.link.mav.command_long_send(system, 1, command, 0, *p)
 
@@ -451,3 +451,30 @@ def test_leaving_the_geofence_returns_to_launch(stub_and_gcs):
     assert any("geofence" in t for t in gcs.texts)
     north = gcs.local()[0]
     assert 11.0 < north < 16.0  # turned back just past the 12 m fence
+
+
+def test_loss_latency_and_a_cut_link():
+    from lattice_sim.stub_vehicle.vehicle import Faults
+
+    port = free_udp_port()
+    gcs = GroundStation(port)
+    vehicle = stub_with(
+        port, speedup=5.0, faults=Faults(loss_in=0.2, loss_out=0.2, latency_s=0.05, seed=1)
+    )
+    try:
+        assert gcs.pump(10, lambda: gcs.get("HEARTBEAT"))
+        t0 = time.monotonic()
+        results = [  # some need their retries: a try gets through with p = 0.8²
+            gcs.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION, tries=8)
+            for _ in range(5)
+        ]
+        assert results == [0] * 5 and time.monotonic() - t0 >= 5 * 0.05
+        vehicle.cut_link(1.2)
+        gcs.pump(0.2)  # what was already on its way
+        gcs.latest.clear()
+        gcs.pump(0.8)
+        assert gcs.get("HEARTBEAT") is None and gcs.get("GLOBAL_POSITION_INT") is None
+        assert gcs.pump(3, lambda: gcs.get("GLOBAL_POSITION_INT"))  # back after the cut
+    finally:
+        vehicle.stop()
+        gcs.close()
