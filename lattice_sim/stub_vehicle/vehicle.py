@@ -5,12 +5,13 @@ What it speaks (see ``../shared/MAVLINK_NOTES.md``): HEARTBEAT at 1 Hz from syst
 telemetry at vehicle-time rates (GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE
 10 Hz; SYS_STATUS, GPS_RAW_INT, BATTERY_STATUS 2 Hz; EXTENDED_SYS_STATE, SYSTEM_TIME
 1 Hz; HOME_POSITION every 5 s), changeable with SET_MESSAGE_INTERVAL; COMMAND_LONG and
-COMMAND_INT with COMMAND_ACK to the sender; SET_POSITION_TARGET_LOCAL_NED in OFFBOARD;
-TIMESYNC; STATUSTEXT on every mode change and refusal. Time runs ``speedup`` times
-faster than the wall clock, timers included.
+COMMAND_INT with COMMAND_ACK to the sender; SET_POSITION_TARGET_LOCAL_NED and _GLOBAL_INT
+in OFFBOARD; parameters; the mission, geofence and rally protocols and AUTO missions;
+failsafes (ground-station loss, low battery, geofence); TIMESYNC; STATUSTEXT on every
+mode change, refusal and failsafe; injected faults (loss, latency, link cuts). Time
+runs ``speedup`` times faster than the wall clock, vehicle timers included.
 
-Not yet (issue 4 continues): the ArduPilot flavour, parameters, the mission and
-geofence protocols, failsafes, fault injection, SET_POSITION_TARGET_GLOBAL_INT.
+Not yet (issue 4 continues): the ArduPilot flavour.
 """
 
 from __future__ import annotations
@@ -382,6 +383,8 @@ class StubVehicle:
             )
         elif kind == "SET_POSITION_TARGET_LOCAL_NED" and self._for_me(msg):
             self._setpoint_local(msg)
+        elif kind == "SET_POSITION_TARGET_GLOBAL_INT" and self._for_me(msg):
+            self._setpoint_global(msg)
         elif kind == "MISSION_SET_CURRENT" and self._for_me(msg):
             self._set_mission_current(msg.seq)
         elif kind.startswith("MISSION_") and self._for_me(msg):
@@ -666,6 +669,26 @@ class StubVehicle:
                 target += self.kin.position_ned_m
             self.kin.set_position_target(target, yaw)
         elif not mask & 0b111000:  # velocity given
+            self.kin.set_velocity_target(np.array([msg.vx, msg.vy, msg.vz]), yaw)
+
+    def _setpoint_global(self, msg: object) -> None:
+        if msg.coordinate_frame not in GLOBAL_FRAMES:
+            return
+        self._last_setpoint_s = self.vehicle_time_s
+        if self.mode != "OFFBOARD":
+            return
+        mask = msg.type_mask
+        yaw = None if mask & mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE else math.degrees(msg.yaw)
+        if not mask & 0b111:
+            alt = (
+                msg.alt
+                if msg.coordinate_frame in AMSL_FRAMES
+                else (self.config.home_alt_amsl_m + msg.alt)
+            )
+            self.kin.set_position_target(
+                self._local(msg.lat_int / 1e7, msg.lon_int / 1e7, alt), yaw
+            )
+        elif not mask & 0b111000:
             self.kin.set_velocity_target(np.array([msg.vx, msg.vy, msg.vz]), yaw)
 
     # ---- sending ------------------------------------------------------------------------

@@ -478,3 +478,31 @@ def test_loss_latency_and_a_cut_link():
     finally:
         vehicle.stop()
         gcs.close()
+
+
+def test_global_setpoints_in_both_frame_numbers(stub_and_gcs):
+    _, gcs = stub_and_gcs
+    take_off(gcs, 5.0)
+    lat, lon = deg_e7(-6.0, 9.0)
+    main, sub = PX4_MODES["OFFBOARD"]
+    targets = {mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: 7.0, mav.MAV_FRAME_GLOBAL: 488.0 + 9.0}
+    for frame, alt in targets.items():
+
+        def setpoint(frame=frame, alt=alt):
+            gcs.link.mav.set_position_target_global_int_send(
+                0, 1, 1, frame, 0b0000_1101_1111_1000, lat, lon, alt, 0, 0, 0, 0, 0, 0, 0, 0
+            )
+
+        for _ in range(5):  # a stream, as PX4 wants before it accepts OFFBOARD
+            setpoint()
+            gcs.pump(0.01)
+        if gcs.mode() != "OFFBOARD":
+            assert gcs.command(mav.MAV_CMD_DO_SET_MODE, 1 | 128, main, sub) == 0
+        up = alt - 488.0 if frame == mav.MAV_FRAME_GLOBAL else alt
+
+        def there(up=up, setpoint=setpoint):
+            setpoint()
+            p = gcs.local()
+            return p is not None and math.dist(p, (-6.0, 9.0, -up)) < 0.3
+
+        assert gcs.pump(30, there)
