@@ -158,17 +158,23 @@ def _cmd_stub(args: argparse.Namespace) -> int:
 
     if args.instances < 1:
         raise MissionError(f"--instances {args.instances}: must be at least 1")
-    if args.flavour != "px4":
-        raise MissionError(f"--flavour {args.flavour}: only 'px4' is available yet")
+    if args.connect and args.instances > 1:
+        raise MissionError(
+            f"--connect with --instances {args.instances}: give endpoints for one instance, "
+            "or let instance i use udpout:127.0.0.1:14540+i"
+        )
     vehicles = []
     for i in range(args.instances):
-        connect = tuple(args.connect or ()) if args.instances == 1 else ()
-        endpoints = connect or (f"udpout:127.0.0.1:{14540 + i}",)
+        endpoints = tuple(args.connect or ()) or (f"udpout:127.0.0.1:{14540 + i}",)
         if args.gcs:
-            endpoints = (*endpoints, f"udpout:127.0.0.1:{14550}")
-        vehicles.append(
-            StubVehicle(StubConfig(instance=i, speedup=args.speedup, connect=endpoints))
-        )
+            endpoints = (*endpoints, "udpout:127.0.0.1:14550")
+        try:
+            config = StubConfig(
+                instance=i, flavour=args.flavour, speedup=args.speedup, connect=endpoints
+            )
+        except ValueError as exc:
+            raise MissionError(f"uavsense stub: {exc}") from None
+        vehicles.append(StubVehicle(config))
     try:
         for v in vehicles:
             v.start()

@@ -30,7 +30,7 @@ from pymavlink import mavutil
 from lattice_sim.stub_vehicle.kinematics import Kinematics, Limits
 from lattice_sim.stub_vehicle.missions import AMSL_FRAMES, GLOBAL_FRAMES, MissionProtocol
 
-__all__ = ["PX4_MODES", "Faults", "StubConfig", "StubVehicle"]
+__all__ = ["ARDUPILOT_MODES", "FLAVOURS", "PX4_MODES", "Faults", "StubConfig", "StubVehicle"]
 
 mav = mavutil.mavlink
 _EARTH_RADIUS_M = 6378137.0
@@ -50,6 +50,44 @@ PX4_MODES: dict[str, tuple[int, int]] = {
     "LAND": (4, 6),
 }
 _PX4_BY_CODE = {v: k for k, v in PX4_MODES.items()}
+FLAVOURS = ("px4", "ardupilot")
+
+# ArduCopter's plain mode numbers, and the behaviour (internal mode) each one gets here.
+ARDUPILOT_MODES: dict[str, int] = {
+    "STABILIZE": 0,
+    "ALT_HOLD": 2,
+    "AUTO": 3,
+    "GUIDED": 4,
+    "LOITER": 5,
+    "RTL": 6,
+    "LAND": 9,
+    "BRAKE": 17,
+}
+_AP_TO_INTERNAL = {
+    0: "STABILIZED",
+    2: "ALTCTL",
+    3: "MISSION",
+    4: "OFFBOARD",
+    5: "HOLD",
+    6: "RTL",
+    9: "LAND",
+    17: "HOLD",
+}
+_INTERNAL_TO_AP = {
+    "STABILIZED": 0,
+    "MANUAL": 0,
+    "ALTCTL": 2,
+    "MISSION": 3,
+    "OFFBOARD": 4,
+    "TAKEOFF": 4,
+    "HOLD": 5,
+    "POSCTL": 5,
+    "READY": 5,
+    "RTL": 6,
+    "LAND": 9,
+}
+# Internal modes in which the kinematic vehicle simply stays where it is.
+_HOLDING = ("HOLD", "POSCTL", "ALTCTL", "MANUAL", "STABILIZED", "READY")
 
 # Default vehicle-time periods (s) of the streamed messages, by message id.
 _DEFAULT_PERIODS_S = {
@@ -129,6 +167,9 @@ class StubConfig:
     ----------
     instance : int
         System id is ``instance + 1``; the default link sends to ``14540 + instance``.
+    flavour : {"px4", "ardupilot"}
+        Heartbeat autopilot type, mode numbers and the autopilot's habits (see
+        :data:`ARDUPILOT_MODES`).
     speedup : float
         Vehicle time runs this many times faster than wall time.
     connect : tuple of str
@@ -153,6 +194,7 @@ class StubConfig:
     """
 
     instance: int = 0
+    flavour: str = "px4"
     speedup: float = 1.0
     connect: tuple[str, ...] = ()
     home_lat_deg: float = 47.397742
@@ -168,6 +210,8 @@ class StubConfig:
     faults: Faults = field(default_factory=Faults)
 
     def __post_init__(self) -> None:
+        if self.flavour not in FLAVOURS:
+            raise ValueError(f"flavour {self.flavour!r} is not one of {', '.join(FLAVOURS)}")
         if not self.speedup > 0:
             raise ValueError(f"speedup must be positive, got {self.speedup!r}")
         if not 0 <= self.instance < 254:
@@ -206,9 +250,20 @@ class StubVehicle:
         self.mode = "HOLD"
         self.vehicle_time_s = 0.0
         self.statustexts: list[str] = []
-        self.params = dict(_PX4_PARAMS)
-        self.params["MIS_TAKEOFF_ALT"] = config.takeoff_altitude_m
-        self.params["RTL_RETURN_ALT"] = config.rtl_altitude_m
+        self.ardupilot = config.flavour == "ardupilot"
+        self._ap_mode_shown: int | None = None  # BRAKE and LOITER both hold
+        if self.ardupilot:
+            self.params = {
+                "RTL_ALT": config.rtl_altitude_m * 100.0,  # cm
+                "WPNAV_SPEED": config.limits.horizontal_speed_m_s * 100.0,  # cm/s
+                "PILOT_TKOFF_ALT": config.takeoff_altitude_m * 100.0,  # cm
+                "DISARM_DELAY": 10.0,
+            }
+            self.mode = "STABILIZED"
+        else:
+            self.params = dict(_PX4_PARAMS)
+            self.params["MIS_TAKEOFF_ALT"] = config.takeoff_altitude_m
+            self.params["RTL_RETURN_ALT"] = config.rtl_altitude_m
         self._periods = dict(_DEFAULT_PERIODS_S)
         self._next_send: dict[int, float] = dict.fromkeys(self._periods, 0.0)
         self._next_heartbeat = 0.0
@@ -288,6 +343,17 @@ class StubVehicle:
         )
         return np.array([north, east, -(alt_amsl_m - c.home_alt_amsl_m)])
 
+    def _takeoff_alt_m(self) -> float:
+        if self.ardupilot:
+            return self.params["PILOT_TKOFF_ALT"] / 100.0
+        return self.params["MIS_TAKEOFF_ALT"]
+
+    def _rtl_alt_m(self) -> float:
+        return self.params["RTL_ALT"] / 100.0 if self.ardupilot else self.params["RTL_RETURN_ALT"]
+
+    def _land_disarm_s(self) -> float:
+        return 1.0 if self.ardupilot else self.params["COM_DISARM_LAND"]
+
     # ---- modes --------------------------------------------------------------------------
 
     def _say(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
@@ -297,9 +363,9 @@ class StubVehicle:
     def _set_mode(self, mode: str, why: str = "") -> None:
         if mode != self.mode:
             self.mode = mode
-            self._say(f"Mode {mode}{': ' + why if why else ''}")
+            self._say(f"Mode {self.mode_name()}{': ' + why if why else ''}")
         k = self.kin
-        if mode == "HOLD":
+        if mode in _HOLDING:
             k.hold()
         elif mode == "LAND":
             p = k.position_ned_m.copy()
@@ -308,7 +374,7 @@ class StubVehicle:
         elif mode == "RTL":
             self._rtl_phase = "climb"
             p = k.position_ned_m.copy()
-            p[2] = min(p[2], -self.params["RTL_RETURN_ALT"])
+            p[2] = min(p[2], -self._rtl_alt_m())
             k.set_position_target(p)
 
     def _advance(self, dt: float) -> None:
@@ -320,7 +386,8 @@ class StubVehicle:
         target = k.target_position
         arrived = target is not None and np.linalg.norm(k.position_ned_m - target) < 0.2
         if self.mode == "TAKEOFF" and arrived:
-            self._set_mode("HOLD", "takeoff complete")
+            # ArduPilot stays in GUIDED, holding; PX4 switches to Hold.
+            self._set_mode("OFFBOARD" if self.ardupilot else "HOLD", "takeoff complete")
         elif self.mode == "RTL" and arrived:
             if self._rtl_phase == "climb":
                 self._rtl_phase = "home"
@@ -329,21 +396,27 @@ class StubVehicle:
                 self._set_mode("LAND", "returned")
         elif self.mode == "MISSION":
             self._fly_mission(arrived)
-        elif self.mode == "OFFBOARD" and (
-            self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S
+        elif (
+            self.mode == "OFFBOARD"
+            and not self.ardupilot
+            and (self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S)
         ):
             self._set_mode("HOLD", "offboard setpoints lost")
         self._check_failsafes()
         idle_on_ground = k.on_ground and (
             self.mode == "LAND"
-            or (self.mode == "HOLD" and k.target_position is not None and k.target_position[2] >= 0)
+            or (
+                self.mode in (*_HOLDING, "OFFBOARD")
+                and k.target_position is not None
+                and k.target_position[2] >= 0
+            )
         )
         if self.armed and idle_on_ground:
             # PX4 disarms 2 s after a landing, 10 s after arming with no takeoff.
             if self._landed_since_s is None:
                 self._landed_since_s = self.vehicle_time_s
             elif self.vehicle_time_s - self._landed_since_s > (
-                self.params["COM_DISARM_LAND"] if self.mode == "LAND" else _PREFLIGHT_DISARM_S
+                self._land_disarm_s() if self.mode == "LAND" else _PREFLIGHT_DISARM_S
             ):
                 self.armed = False
                 self._say("Disarmed: landed")
@@ -385,6 +458,14 @@ class StubVehicle:
             self._setpoint_local(msg)
         elif kind == "SET_POSITION_TARGET_GLOBAL_INT" and self._for_me(msg):
             self._setpoint_global(msg)
+        elif kind == "SET_MODE" and self._for_me(msg):
+            custom = msg.custom_mode
+            if self.ardupilot:
+                self._request_mode(self._mode_from_custom(custom))
+            else:
+                self._request_mode(
+                    self._mode_from_custom((custom >> 16) & 0xFF, (custom >> 24) & 0xFF)
+                )
         elif kind == "MISSION_SET_CURRENT" and self._for_me(msg):
             self._set_mission_current(msg.seq)
         elif kind.startswith("MISSION_") and self._for_me(msg):
@@ -453,12 +534,19 @@ class StubVehicle:
             if not self.armed:
                 self._say("Takeoff denied: disarmed", mav.MAV_SEVERITY_WARNING)
                 return denied
-            alt_amsl = msg.z if is_int else msg.param7
-            rel = (
-                alt_amsl - self.config.home_alt_amsl_m
-                if math.isfinite(alt_amsl)
-                else self.params["MIS_TAKEOFF_ALT"]
-            )
+            alt = msg.z if is_int else msg.param7
+            if self.ardupilot:
+                # ArduCopter takes off only in GUIDED, to p7 metres above home.
+                if self.mode != "OFFBOARD":
+                    self._say("Takeoff denied: not in GUIDED", mav.MAV_SEVERITY_WARNING)
+                    return denied
+                rel = alt if math.isfinite(alt) and alt > 0 else self._takeoff_alt_m()
+            else:  # PX4: p7 is AMSL, NaN means MIS_TAKEOFF_ALT
+                rel = (
+                    alt - self.config.home_alt_amsl_m
+                    if math.isfinite(alt)
+                    else self._takeoff_alt_m()
+                )
             self._set_mode("TAKEOFF")
             k.set_position_target(np.array([*k.position_ned_m[:2], -max(rel, 1.0)]))
             return ok
@@ -471,24 +559,7 @@ class StubVehicle:
             self._set_mode("RTL")
             return ok
         if c == mav.MAV_CMD_DO_SET_MODE:
-            name = _PX4_BY_CODE.get((int(msg.param2), int(msg.param3)))
-            if name is None:
-                name = _PX4_BY_CODE.get((int(msg.param2), 0))
-            if name is None:
-                self._say(
-                    f"Mode {int(msg.param2)}/{int(msg.param3)} unknown", mav.MAV_SEVERITY_WARNING
-                )
-                return mav.MAV_RESULT_UNSUPPORTED
-            if name == "MISSION" and not self.missions.lists[0]:
-                self._say("Mission refused: no mission", mav.MAV_SEVERITY_WARNING)
-                return denied
-            if name == "OFFBOARD" and (
-                self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S
-            ):
-                self._say("Offboard refused: no setpoints", mav.MAV_SEVERITY_WARNING)
-                return denied
-            self._set_mode(name)
-            return ok
+            return self._request_mode(self._mode_from_custom(msg.param2, msg.param3))
         if c == mav.MAV_CMD_DO_REPOSITION:
             if not self.armed:
                 return denied
@@ -503,7 +574,8 @@ class StubVehicle:
                 alt if math.isfinite(alt) else here[2],
             )
             yaw = math.degrees(msg.param4) if math.isfinite(msg.param4) else None
-            self.mode = "HOLD" if self.mode != "HOLD" else self.mode
+            # PX4 flies a reposition in Hold; ArduPilot in GUIDED.
+            self._set_mode("OFFBOARD" if self.ardupilot else "HOLD")
             k.set_position_target(target, yaw)
             return ok
         if c == mav.MAV_CMD_MISSION_START:
@@ -606,6 +678,8 @@ class StubVehicle:
 
     def _fly_mission(self, arrived: bool) -> None:
         items = self.missions.lists[0]
+        if self.ardupilot and self.mission_seq == 0:
+            self.mission_seq = 1  # ArduPilot's item 0 is home: never flown
         if not self.armed or self.mission_seq >= len(items):
             return
         item = items[self.mission_seq]
@@ -627,7 +701,7 @@ class StubVehicle:
         k = self.kin
         if item.command == mav.MAV_CMD_NAV_TAKEOFF:
             target = self._item_target(item) if item.frame in GLOBAL_FRAMES else None
-            alt = -target[2] if target is not None else self.params["MIS_TAKEOFF_ALT"]
+            alt = -target[2] if target is not None else self._takeoff_alt_m()
             k.set_position_target(np.array([*k.position_ned_m[:2], -alt]))
         elif item.command == mav.MAV_CMD_NAV_LAND:
             target = self._item_target(item)
@@ -640,6 +714,46 @@ class StubVehicle:
             k.set_position_target(self._item_target(item), yaw)
         elif item.command == mav.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
             k.speed_override_m_s = item.param2
+
+    def _mode_from_custom(self, custom: float, sub: float = 0.0) -> str | None:
+        """Internal mode of a DO_SET_MODE / SET_MODE request in this flavour's numbers."""
+        if not math.isfinite(custom):
+            return None
+        if self.ardupilot:
+            self._ap_mode_shown = int(custom) if int(custom) in _AP_TO_INTERNAL else None
+            return _AP_TO_INTERNAL.get(int(custom))
+        sub = int(sub) if math.isfinite(sub) else 0
+        return _PX4_BY_CODE.get((int(custom), sub)) or _PX4_BY_CODE.get((int(custom), 0))
+
+    def _request_mode(self, name: str | None) -> int:
+        if name is None:
+            self._say("Mode unknown", mav.MAV_SEVERITY_WARNING)
+            return mav.MAV_RESULT_UNSUPPORTED
+        if name == "MISSION" and not self.missions.lists[0]:
+            self._say("Mission refused: no mission", mav.MAV_SEVERITY_WARNING)
+            return mav.MAV_RESULT_DENIED
+        if (
+            name == "OFFBOARD"
+            and not self.ardupilot
+            and (self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S)
+        ):
+            self._say("Offboard refused: no setpoints", mav.MAV_SEVERITY_WARNING)
+            return mav.MAV_RESULT_DENIED
+        self._set_mode(name)
+        return mav.MAV_RESULT_ACCEPTED
+
+    def mode_name(self) -> str:
+        """The current mode as this flavour calls it."""
+        if not self.ardupilot:
+            return self.mode
+        number = self._ap_custom_mode()
+        return next(n for n, v in ARDUPILOT_MODES.items() if v == number)
+
+    def _ap_custom_mode(self) -> int:
+        shown = self._ap_mode_shown
+        if shown is not None and _AP_TO_INTERNAL.get(shown) == self.mode:
+            return shown  # BRAKE stays BRAKE although it holds like LOITER
+        return _INTERNAL_TO_AP[self.mode]
 
     def _set_interval(self, msg_id: int, interval_us: float) -> int:
         if msg_id not in _DEFAULT_PERIODS_S and msg_id != mav.MAVLINK_MSG_ID_HEARTBEAT:
@@ -732,6 +846,8 @@ class StubVehicle:
                 pass  # nobody listening on that port yet: UDP drops it, as a radio would
 
     def _custom_mode(self) -> int:
+        if self.ardupilot:
+            return self._ap_custom_mode()
         main, sub = PX4_MODES[self.mode]
         return main << 16 | sub << 24
 
@@ -741,7 +857,11 @@ class StubVehicle:
             base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
         state = mav.MAV_STATE_ACTIVE if self.armed else mav.MAV_STATE_STANDBY
         return self._links[0].mav.heartbeat_encode(
-            mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, self._custom_mode(), state
+            mav.MAV_TYPE_QUADROTOR,
+            mav.MAV_AUTOPILOT_ARDUPILOTMEGA if self.ardupilot else mav.MAV_AUTOPILOT_PX4,
+            base,
+            self._custom_mode(),
+            state,
         )
 
     def _message(self, msg_id: int) -> object | None:  # noqa: C901 - a branch per message

@@ -209,3 +209,28 @@ def test_mavsdk_mission_upload_survives_30_percent_loss_both_ways():
         m.destroy()
 
     run_with_stub(scenario, faults=Faults(loss_in=0.3, loss_out=0.3, seed=4))
+
+
+def test_mavsdk_flies_the_ardupilot_flavour():
+    async def scenario(port, vehicle):
+        m, system = await connect(port)
+        tel, act = TelemetryAsync(system), ActionAsync(system)
+        await first(tel.subscribe_health_all_ok(), bool, 15)
+        await act.set_takeoff_altitude(5.0)  # ArduPilot: MAVSDK keeps it and sends it in p7
+        await act.arm()
+        await act.takeoff()  # MAVSDK switches to GUIDED first, as for a real ArduCopter
+        await first(tel.subscribe_position(), lambda p: abs(p.relative_altitude_m - 5) < 0.2, 30)
+        assert vehicle.mode_name() == "GUIDED"
+        north = HOME[0] + math.degrees(12.0 / 6378137.0)
+        await act.goto_location(north, HOME[1], HOME[2] + 8.0, 0.0)
+        await first(
+            tel.subscribe_position(),
+            lambda p: abs(p.latitude_deg - north) < 2e-6 and abs(p.relative_altitude_m - 8) < 0.2,
+            40,
+        )
+        await act.land()
+        await first(tel.subscribe_armed(), lambda a: not a, 60)
+        assert vehicle.mode_name() == "LAND"
+        m.destroy()
+
+    run_with_stub(scenario, flavour="ardupilot")

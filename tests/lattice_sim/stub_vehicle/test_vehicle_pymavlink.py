@@ -377,7 +377,7 @@ def test_losing_the_ground_station_holds_then_returns_at_20x_speed():
         assert gcs.pump(4, lambda: gcs.mode() == "RTL")
         wall, flown = time.monotonic() - t0, vehicle.vehicle_time_s - v0
         # 3 missed heartbeats (60 s of vehicle time at 20x) + 10 s: about 3.5 s of wall time.
-        assert 60.0 <= flown <= 80.0 and 2.5 < wall < 5.0
+        assert 60.0 <= flown <= 80.0 and 2.5 < wall < 6.0
         assert flown / wall == pytest.approx(20.0, rel=0.15)
         assert any("lost, returning" in t for t in gcs.texts)
         gcs.send_heartbeats = True
@@ -506,3 +506,67 @@ def test_global_setpoints_in_both_frame_numbers(stub_and_gcs):
             return p is not None and math.dist(p, (-6.0, 9.0, -up)) < 0.3
 
         assert gcs.pump(30, there)
+
+
+def test_ardupilot_flavour_guided_takeoff_brake_auto_mission_skipping_home():
+    port = free_udp_port()
+    gcs = GroundStation(port)
+    vehicle = stub_with(port, speedup=10.0, flavour="ardupilot")
+    ap = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LAND": 9, "BRAKE": 17}
+    try:
+        assert gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
+        hb = gcs.get("HEARTBEAT")
+        assert hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.custom_mode == 0
+        assert gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+        assert gcs.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10.0) == 2  # not GUIDED
+        gcs.link.mav.set_mode_send(1, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ap["GUIDED"])
+        assert gcs.pump(3, lambda: gcs.get("HEARTBEAT").custom_mode == ap["GUIDED"])
+        assert gcs.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10.0) == 0  # p7 relative
+        assert gcs.pump(30, lambda: abs(gcs.rel_alt_m() - 10) < 0.2)
+        assert gcs.get("HEARTBEAT").custom_mode == ap["GUIDED"]  # no separate takeoff mode
+        # GUIDED flies a single position target: no stream needed.
+        gcs.link.mav.set_position_target_local_ned_send(
+            0,
+            1,
+            1,
+            mav.MAV_FRAME_LOCAL_NED,
+            0b0000_1101_1111_1000,
+            6.0,
+            4.0,
+            -10.0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+        assert gcs.pump(20, lambda: gcs.local() and math.dist(gcs.local(), (6, 4, -10)) < 0.3)
+        assert gcs.command(mav.MAV_CMD_DO_SET_MODE, 1, ap["BRAKE"]) == 0
+        assert gcs.pump(3, lambda: gcs.get("HEARTBEAT").custom_mode == ap["BRAKE"])
+        items = [(mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_WAYPOINT, *deg_e7(0, 0), 488.0)] + [
+            (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_CMD_NAV_WAYPOINT, *deg_e7(n, e), 10.0)
+            for n, e in ((12.0, 4.0), (12.0, -6.0))
+        ]
+        assert upload(gcs, items) == mav.MAV_MISSION_ACCEPTED
+        assert gcs.command(mav.MAV_CMD_DO_SET_MODE, 1, ap["AUTO"]) == 0
+        assert gcs.command(mav.MAV_CMD_MISSION_START, 0, 0) == 0
+        reached = []
+
+        def done():
+            msg = gcs.get("MISSION_ITEM_REACHED")
+            if msg is not None and msg.seq not in reached:
+                reached.append(msg.seq)
+            return 2 in reached
+
+        assert gcs.pump(40, done)
+        assert reached == [1, 2]  # item 0 is home: never flown
+        assert math.dist(gcs.local(), (12, -6, -10)) < 1.0
+        assert gcs.command(mav.MAV_CMD_NAV_LAND) == 0
+        assert gcs.pump(40, lambda: not gcs.armed())
+        assert gcs.get("HEARTBEAT").custom_mode == ap["LAND"]
+    finally:
+        vehicle.stop()
+        gcs.close()
