@@ -164,13 +164,18 @@ def _cmd_stub(args: argparse.Namespace) -> int:
             "or let instance i use udpout:127.0.0.1:14540+i"
         )
     vehicles = []
-    for i in range(args.instances):
+    for i in range(args.first_instance, args.first_instance + args.instances):
         endpoints = tuple(args.connect or ()) or (f"udpout:127.0.0.1:{14540 + i}",)
         if args.gcs:
             endpoints = (*endpoints, "udpout:127.0.0.1:14550")
         try:
             config = StubConfig(
-                instance=i, flavour=args.flavour, speedup=args.speedup, connect=endpoints
+                instance=i,
+                flavour=args.flavour,
+                speedup=args.speedup,
+                connect=endpoints,
+                gps_noise_m=args.gps_noise_m,
+                wind_ned_m_s=(args.wind_north_m_s, args.wind_east_m_s, 0.0),
             )
         except ValueError as exc:
             raise MissionError(f"uavsense stub: {exc}") from None
@@ -228,6 +233,12 @@ def _parser() -> argparse.ArgumentParser:
 
     stub = sub.add_parser("stub", help="run the bundled MAVLink stub vehicle(s)")
     stub.add_argument("--instances", type=int, default=1, help="vehicles (system ids 1..N)")
+    stub.add_argument(
+        "--first-instance",
+        type=int,
+        default=0,
+        help="index of the first instance (one process per vehicle)",
+    )
     stub.add_argument("--flavour", default="px4", choices=("px4", "ardupilot"))
     stub.add_argument("--speedup", type=float, default=1.0, help="vehicle time / wall time")
     stub.add_argument(
@@ -237,6 +248,9 @@ def _parser() -> argparse.ArgumentParser:
         help="pymavlink endpoint, e.g. udpout:127.0.0.1:14540 (one instance)",
     )
     stub.add_argument("--gcs", action="store_true", help="also send to UDP 14550 (QGC)")
+    stub.add_argument("--gps-noise-m", type=float, default=0.0, help="GPS noise (1 sigma)")
+    stub.add_argument("--wind-north-m-s", type=float, default=0.0)
+    stub.add_argument("--wind-east-m-s", type=float, default=0.0)
     stub.set_defaults(func=_cmd_stub)
 
     ter = sub.add_parser("terrain", help="preview a terrain as PNG (or save it as .npy)")

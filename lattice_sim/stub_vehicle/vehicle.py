@@ -191,6 +191,11 @@ class StubConfig:
         Remaining charge (0–1) below which it returns to launch.
     faults : Faults
         Packet loss and latency to inject; :meth:`StubVehicle.cut_link` cuts the link.
+    gps_noise_m : float
+        Standard deviation of the noise on reported positions (the vehicle flies its
+        true position; drawn from ``faults.seed``).
+    wind_ned_m_s : (float, float, float)
+        Constant wind (north, east, down; the vertical part is ignored).
     """
 
     instance: int = 0
@@ -208,12 +213,16 @@ class StubConfig:
     gcs_rtl_after_s: float = 10.0
     low_battery: float = 0.15
     faults: Faults = field(default_factory=Faults)
+    gps_noise_m: float = 0.0
+    wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if self.flavour not in FLAVOURS:
             raise ValueError(f"flavour {self.flavour!r} is not one of {', '.join(FLAVOURS)}")
         if not self.speedup > 0:
             raise ValueError(f"speedup must be positive, got {self.speedup!r}")
+        if self.gps_noise_m < 0:
+            raise ValueError(f"gps_noise_m must be >= 0, got {self.gps_noise_m!r}")
         if not 0 <= self.instance < 254:
             raise ValueError(f"instance must be in [0, 253], got {self.instance!r}")
 
@@ -245,7 +254,7 @@ class StubVehicle:
 
     def __init__(self, config: StubConfig) -> None:
         self.config = config
-        self.kin = Kinematics(config.limits)
+        self.kin = Kinematics(config.limits, wind_ned_m_s=np.array(config.wind_ned_m_s, float))
         self.armed = False
         self.mode = "HOLD"
         self.vehicle_time_s = 0.0
@@ -867,7 +876,7 @@ class StubVehicle:
     def _message(self, msg_id: int) -> object | None:  # noqa: C901 - a branch per message
         m, k = self._links[0].mav, self.kin
         t_ms = int(self.vehicle_time_s * 1000) & 0xFFFFFFFF
-        lat, lon, alt = self._geodetic(k.position_ned_m)
+        lat, lon, alt = self._geodetic(self._reported_position())
         v = k.velocity_ned_m_s
         c = self.config
         if msg_id == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
@@ -883,7 +892,7 @@ class StubVehicle:
                 int(k.yaw_deg * 100) % 36000,
             )
         if msg_id == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            p = k.position_ned_m
+            p = self._reported_position()
             return m.local_position_ned_encode(t_ms, p[0], p[1], p[2], v[0], v[1], v[2])
         if msg_id == mav.MAVLINK_MSG_ID_ATTITUDE:
             yaw = math.radians(k.yaw_deg)
@@ -996,6 +1005,12 @@ class StubVehicle:
         if msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
             return self._heartbeat()
         return None
+
+    def _reported_position(self) -> np.ndarray:
+        """Where the GPS says the vehicle is: the truth plus seeded noise."""
+        sigma = self.config.gps_noise_m
+        p = self.kin.position_ned_m
+        return p if sigma == 0 else p + self._fault_rng.normal(0.0, sigma, 3)
 
     def _send_once(self, msg_id: int) -> bool:
         msg = self._message(msg_id)

@@ -5,6 +5,7 @@ import os
 import socket
 import time
 
+import numpy as np
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -567,6 +568,26 @@ def test_ardupilot_flavour_guided_takeoff_brake_auto_mission_skipping_home():
         assert gcs.command(mav.MAV_CMD_NAV_LAND) == 0
         assert gcs.pump(40, lambda: not gcs.armed())
         assert gcs.get("HEARTBEAT").custom_mode == ap["LAND"]
+    finally:
+        vehicle.stop()
+        gcs.close()
+
+
+def test_gps_noise_is_reported_not_flown_and_wind_is_held_against():
+    port = free_udp_port()
+    gcs = GroundStation(port)
+    vehicle = stub_with(port, speedup=10.0, gps_noise_m=0.5, wind_ned_m_s=(0.0, 3.0, 0.0))
+    try:
+        gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
+        gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        gcs.command(mav.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 6, 498.0)
+        assert gcs.pump(30, lambda: abs(-vehicle.kin.position_ned_m[2] - 10) < 0.2)
+        gcs.pump(3)  # hold against a 3 m/s crosswind
+        assert abs(vehicle.kin.position_ned_m[1]) < 0.3
+        norths = []
+        gcs.pump(3, lambda: norths.append(gcs.local()[0]) and False)
+        spread = float(np.std(norths))
+        assert 0.2 < spread < 1.0  # noisy reports around a steady vehicle
     finally:
         vehicle.stop()
         gcs.close()
