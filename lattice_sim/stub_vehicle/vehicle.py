@@ -352,6 +352,11 @@ class StubVehicle:
         )
         return np.array([north, east, -(alt_amsl_m - c.home_alt_amsl_m)])
 
+    def _setpoint_timeout_s(self) -> float:
+        """PX4's 0.5 s without setpoints, but at least 0.5 s of wall time: clients stream
+        setpoints by the wall clock (MAVSDK at 20 Hz), which a speed-up stretches."""
+        return _OFFBOARD_TIMEOUT_S * max(1.0, self.config.speedup)
+
     def _takeoff_alt_m(self) -> float:
         if self.ardupilot:
             return self.params["PILOT_TKOFF_ALT"] / 100.0
@@ -408,7 +413,7 @@ class StubVehicle:
         elif (
             self.mode == "OFFBOARD"
             and not self.ardupilot
-            and (self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S)
+            and (self.vehicle_time_s - self._last_setpoint_s > self._setpoint_timeout_s())
         ):
             self._set_mode("HOLD", "offboard setpoints lost")
         self._check_failsafes()
@@ -744,7 +749,7 @@ class StubVehicle:
         if (
             name == "OFFBOARD"
             and not self.ardupilot
-            and (self.vehicle_time_s - self._last_setpoint_s > _OFFBOARD_TIMEOUT_S)
+            and (self.vehicle_time_s - self._last_setpoint_s > self._setpoint_timeout_s())
         ):
             self._say("Offboard refused: no setpoints", mav.MAV_SEVERITY_WARNING)
             return mav.MAV_RESULT_DENIED
