@@ -20,6 +20,7 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -786,37 +787,37 @@ class StubVehicle:
     def _setpoint_local(self, msg: object) -> None:
         if msg.coordinate_frame not in (mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_LOCAL_OFFSET_NED):
             return
+
+        def position() -> np.ndarray:
+            target = np.array([msg.x, msg.y, msg.z], dtype=float)
+            if msg.coordinate_frame == mav.MAV_FRAME_LOCAL_OFFSET_NED:
+                target += self.kin.position_ned_m
+            return target
+
+        self._setpoint(msg, position)
+
+    def _setpoint_global(self, msg: object) -> None:
+        if msg.coordinate_frame not in GLOBAL_FRAMES:
+            return
+
+        def position() -> np.ndarray:
+            alt = msg.alt
+            if msg.coordinate_frame not in AMSL_FRAMES:
+                alt += self.config.home_alt_amsl_m
+            return self._local(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
+
+        self._setpoint(msg, position)
+
+    def _setpoint(self, msg: object, position: Callable[[], np.ndarray]) -> None:
+        """A position or velocity setpoint (by type mask), flown in OFFBOARD / GUIDED."""
         self._last_setpoint_s = self.vehicle_time_s
         if self.mode != "OFFBOARD":
             return
         mask = msg.type_mask
         yaw = None if mask & mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE else math.degrees(msg.yaw)
         if not mask & 0b111:  # position given
-            target = np.array([msg.x, msg.y, msg.z], dtype=float)
-            if msg.coordinate_frame == mav.MAV_FRAME_LOCAL_OFFSET_NED:
-                target += self.kin.position_ned_m
-            self.kin.set_position_target(target, yaw)
+            self.kin.set_position_target(position(), yaw)
         elif not mask & 0b111000:  # velocity given
-            self.kin.set_velocity_target(np.array([msg.vx, msg.vy, msg.vz]), yaw)
-
-    def _setpoint_global(self, msg: object) -> None:
-        if msg.coordinate_frame not in GLOBAL_FRAMES:
-            return
-        self._last_setpoint_s = self.vehicle_time_s
-        if self.mode != "OFFBOARD":
-            return
-        mask = msg.type_mask
-        yaw = None if mask & mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE else math.degrees(msg.yaw)
-        if not mask & 0b111:
-            alt = (
-                msg.alt
-                if msg.coordinate_frame in AMSL_FRAMES
-                else (self.config.home_alt_amsl_m + msg.alt)
-            )
-            self.kin.set_position_target(
-                self._local(msg.lat_int / 1e7, msg.lon_int / 1e7, alt), yaw
-            )
-        elif not mask & 0b111000:
             self.kin.set_velocity_target(np.array([msg.vx, msg.vy, msg.vz]), yaw)
 
     # ---- sending ------------------------------------------------------------------------

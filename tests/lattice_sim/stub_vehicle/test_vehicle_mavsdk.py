@@ -19,6 +19,27 @@ SPEEDUP = 8.0
 HOME = (47.397742, 8.545594, 488.0)
 
 
+def mission_item(lat_deg: float, lon_deg: float, rel_alt_m: float) -> MissionItem:
+    """A fly-through waypoint at 5 m/s with a 1 m acceptance radius and no actions."""
+    nan = math.nan
+    return MissionItem(
+        lat_deg,
+        lon_deg,
+        rel_alt_m,
+        5.0,
+        True,
+        nan,
+        nan,
+        MissionItem.CameraAction.NONE,
+        nan,
+        nan,
+        1.0,
+        nan,
+        nan,
+        MissionItem.VehicleAction.NONE,
+    )
+
+
 async def first(stream, predicate, timeout_s: float):
     """The first item of an async stream that satisfies ``predicate``, or fail."""
 
@@ -129,21 +150,8 @@ def test_mavsdk_uploads_downloads_and_flies_a_three_waypoint_mission():
         wps = [(15.0, 0.0), (15.0, 12.0), (0.0, 12.0)]
 
         def item(n, e):
-            return MissionItem(
-                HOME[0] + math.degrees(n * metres),
-                HOME[1] + math.degrees(e * metres / coslat),
-                7.0,
-                5.0,
-                True,
-                math.nan,
-                math.nan,
-                MissionItem.CameraAction.NONE,
-                math.nan,
-                math.nan,
-                1.0,
-                math.nan,
-                math.nan,
-                MissionItem.VehicleAction.NONE,
+            return mission_item(
+                HOME[0] + math.degrees(n * metres), HOME[1] + math.degrees(e * metres / coslat), 7.0
             )
 
         plan = MissionPlan([item(n, e) for n, e in wps])
@@ -182,25 +190,7 @@ def test_mavsdk_mission_upload_survives_30_percent_loss_both_ways():
     async def scenario(port, vehicle):
         m, system = await connect(port)
         mis = MissionAsync(system)
-        items = [
-            MissionItem(
-                HOME[0] + 1e-4 * i,
-                HOME[1],
-                10.0,
-                5.0,
-                True,
-                math.nan,
-                math.nan,
-                MissionItem.CameraAction.NONE,
-                math.nan,
-                math.nan,
-                1.0,
-                math.nan,
-                math.nan,
-                MissionItem.VehicleAction.NONE,
-            )
-            for i in range(1, 9)
-        ]
+        items = [mission_item(HOME[0] + 1e-4 * i, HOME[1], 10.0) for i in range(1, 9)]
         await mis.upload_mission(MissionPlan(items))  # MAVSDK's retries carry it through
         stored = vehicle.missions.lists[0]
         assert [it.seq for it in stored] == list(range(len(stored)))  # none lost, none twice
