@@ -12,7 +12,6 @@ from __future__ import annotations
 import csv
 import itertools
 import json
-import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
@@ -187,5 +186,4 @@ def run_experiment(
     finally:
         if own:
             pool.shutdown(wait=True, cancel_futures=True)
-    table = _aggregate(rows, conditions)
-    return [e for e in table if not math.isnan(e["mse"])]
+    return _aggregate(rows, conditions)

@@ -20,6 +20,7 @@ import math
 import os
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -259,7 +260,7 @@ class StubVehicle:
         self.armed = False
         self.mode = "HOLD"
         self.vehicle_time_s = 0.0
-        self.statustexts: list[str] = []
+        self.statustexts: deque[str] = deque(maxlen=200)  # the latest, for tests and logs
         self.ardupilot = config.flavour == "ardupilot"
         self._ap_mode_shown: int | None = None  # BRAKE and LOITER both hold
         if self.ardupilot:
