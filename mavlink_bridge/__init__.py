@@ -1,5 +1,7 @@
 """Fly the planner's waypoints on a MAVLink vehicle (MAVSDK or pymavlink backends).
 
-Empty for now: the vehicle interface arrives with the bridge issue. The package is
-importable so that the layout of ARCHITECTURE.md holds from the first commit.
+So far: ``frames`` (field NED ↔ geodetic through pymap3d, connection URLs in both
+spellings). The ``Vehicle`` interface and its backends arrive with the bridge issue.
+This package never imports :mod:`autonomy` or :mod:`lattice_sim`: it speaks poses in
+metres and degrees.
 """
