@@ -196,6 +196,18 @@ def _cmd_stub(args: argparse.Namespace) -> int:
             v.stop()
 
 
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from mavlink_bridge.doctor import diagnose
+    from mavlink_bridge.errors import ConnectionTimeout
+
+    try:
+        report = diagnose(args.url, listen_s=args.listen_s, timeout_s=args.timeout_s)
+    except (ConnectionTimeout, ValueError) as exc:
+        raise MissionError(str(exc)) from None
+    print("\n".join(report.lines()))
+    return 0 if not report.missing else 1
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="uavsense", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -252,6 +264,12 @@ def _parser() -> argparse.ArgumentParser:
     stub.add_argument("--wind-north-m-s", type=float, default=0.0)
     stub.add_argument("--wind-east-m-s", type=float, default=0.0)
     stub.set_defaults(func=_cmd_stub)
+
+    doc = sub.add_parser("doctor", help="report what a vehicle on a link says and lacks")
+    doc.add_argument("url", help="e.g. udpin://0.0.0.0:14540, tcp:127.0.0.1:5760")
+    doc.add_argument("--listen-s", type=float, default=3.0, help="listen after the heartbeat")
+    doc.add_argument("--timeout-s", type=float, default=10.0, help="wait for a heartbeat")
+    doc.set_defaults(func=_cmd_doctor)
 
     ter = sub.add_parser("terrain", help="preview a terrain as PNG (or save it as .npy)")
     ter.add_argument("--config", help="take the [field] of this mission file")

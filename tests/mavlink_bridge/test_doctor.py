@@ -1,0 +1,64 @@
+"""``uavsense doctor`` against the real stub over loopback UDP."""
+
+import shutil
+import subprocess
+import sys
+import time
+
+import pytest
+
+from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+from mavlink_bridge.doctor import diagnose
+from mavlink_bridge.errors import ConnectionTimeout
+from tests.lattice_sim.stub_vehicle.test_vehicle_pymavlink import free_udp_port
+
+
+@pytest.mark.parametrize(("flavour", "mode"), [("px4", "HOLD"), ("ardupilot", "STABILIZE")])
+def test_doctor_reports_a_healthy_stub(flavour, mode):
+    port = free_udp_port()
+    stub = StubVehicle(
+        StubConfig(flavour=flavour, speedup=5.0, connect=(f"udpout:127.0.0.1:{port}",))
+    ).start()
+    try:
+        report = diagnose(f"udpin://127.0.0.1:{port}", listen_s=1.0, timeout_s=5.0)
+    finally:
+        stub.stop()
+    assert (report.system, report.flavour, report.mode, report.armed) == (1, flavour, mode, False)
+    assert report.home == pytest.approx((47.397742, 8.545594, 488.0), abs=1e-6)
+    assert report.gps_fix_type == 3 and report.battery_percent == 100
+    assert report.missing == ()
+    assert any("heard system 1 component 1" in line for line in report.lines())
+
+
+def test_nothing_on_the_port_is_a_connection_timeout_with_a_hint():
+    port = free_udp_port()
+    t0 = time.monotonic()
+    with pytest.raises(ConnectionTimeout) as info:
+        diagnose(f"udpin:127.0.0.1:{port}", timeout_s=1.0)
+    assert time.monotonic() - t0 < 3.0
+    assert str(port) in str(info.value) and "14540" in info.value.hint
+
+
+def test_doctor_command_line():
+    exe = shutil.which("uavsense")
+    cmd = [exe] if exe else [sys.executable, "-m", "missions.cli"]
+    port = free_udp_port()
+    res = subprocess.run(
+        [*cmd, "doctor", f"udpin://127.0.0.1:{port}", "--timeout-s", "1"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert res.returncode == 2 and "no autopilot heartbeat" in res.stderr
+    stub = StubVehicle(StubConfig(connect=(f"udpout:127.0.0.1:{port}",))).start()
+    try:
+        res = subprocess.run(
+            [*cmd, "doctor", f"udpin:127.0.0.1:{port}", "--listen-s", "1"],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+    finally:
+        stub.stop()
+    assert res.returncode == 0, res.stderr
+    assert "mode HOLD" in res.stdout and "nothing missing" in res.stdout
