@@ -191,6 +191,9 @@ def _cmd_stub(args: argparse.Namespace) -> int:
         print("Ctrl-C stops", flush=True)
         while True:
             time.sleep(0.5)
+    except KeyboardInterrupt:
+        print("uavsense: stub vehicles stopped", file=sys.stderr)
+        return 130
     finally:
         for v in vehicles:
             v.stop()

@@ -32,7 +32,7 @@ def test_stub_command_serves_a_vehicle_and_stops_cleanly_on_sigterm():
         if proc.poll() is None:
             proc.kill()
         gcs.close()
-    assert proc.returncode == 130, err
+    assert proc.returncode == 130 and "stub vehicles stopped" in err, err
     assert f"udpout:127.0.0.1:{port}" in out and "system 1" in out
 
 
