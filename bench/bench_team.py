@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import time
 import tracemalloc
 from pathlib import Path
 
@@ -69,11 +68,9 @@ def main() -> None:
         runs = [run_once(n, args.steps, seed, args.sharing) for seed in range(args.repeat)]
         loops = [r[0] for r in runs]
         tracemalloc.start()
-        t0 = time.perf_counter()
         run_once(n, args.steps, 0, args.sharing)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        _ = time.perf_counter() - t0
         mean = statistics.mean(loops)
         print(
             f"{n:4d} {1e3 * mean / args.steps:9.2f} {mean:7.3f} {min(loops):7.3f} "

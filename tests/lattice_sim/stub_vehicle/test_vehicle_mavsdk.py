@@ -64,6 +64,14 @@ async def connect(port: int):
     return m, system
 
 
+async def arm_and_take_off(tel: TelemetryAsync, act: ActionAsync) -> None:
+    """Healthy, armed and above 2.3 m (PX4's default MIS_TAKEOFF_ALT is 2.5 m)."""
+    await first(tel.subscribe_health_all_ok(), bool, 15)
+    await act.arm()
+    await act.takeoff()
+    await first(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.3, 30)
+
+
 def run_with_stub(scenario, **config):
     port = free_udp_port()
     vehicle = StubVehicle(
@@ -113,10 +121,7 @@ def test_mavsdk_offboard_position_control():
     async def scenario(port, vehicle):
         m, system = await connect(port)
         tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
-        await first(tel.subscribe_health_all_ok(), bool, 15)
-        await act.arm()
-        await act.takeoff()
-        await first(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.3, 30)
+        await arm_and_take_off(tel, act)
         await off.set_position_ned(PositionNedYaw(10.0, 5.0, -8.0, 90.0))
         await off.start()
         await first(tel.subscribe_flight_mode(), lambda f: f == FlightMode.OFFBOARD, 10)
@@ -161,9 +166,7 @@ def test_mavsdk_uploads_downloads_and_flies_a_three_waypoint_mission():
         for got, want in zip(back.mission_items, plan.mission_items, strict=True):
             assert got.latitude_deg == pytest.approx(want.latitude_deg, abs=1e-7)
             assert got.relative_altitude_m == pytest.approx(7.0)
-        await act.arm()
-        await act.takeoff()
-        await first(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.3, 30)
+        await arm_and_take_off(tel, act)
         await mis.start_mission()
         await first(tel.subscribe_flight_mode(), lambda f: f == FlightMode.MISSION, 10)
         seen = []
