@@ -175,7 +175,7 @@ def _report(
         heard=heard,
         system=ap.system,
         flavour=flavour_of(ap.autopilot),
-        mode=mode_name(ap.autopilot, hb.custom_mode) if hb else "UNKNOWN",
+        mode=mode_name(flavour_of(ap.autopilot), hb.custom_mode) if hb else "UNKNOWN",
         armed=bool(hb and hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED),
         home=None
         if home is None

@@ -47,7 +47,14 @@ from mavlink_bridge.errors import (
 )
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.link import Link
-from mavlink_bridge.modes import GUIDED_MODE, HOLD_MODES, flavour_of, mode_name, mode_request
+from mavlink_bridge.modes import (
+    GUIDED_MODE,
+    HOLD_MODES,
+    Flavour,
+    flavour_of,
+    mode_name,
+    mode_request,
+)
 
 __all__ = ["BACKENDS", "Sample", "Vehicle", "VehiclePose", "connect"]
 
@@ -153,7 +160,7 @@ class Vehicle(abc.ABC):
         self.link = Link(url, tlog=tlog)
         self.anchor = anchor
         self.link_timeout_s = link_timeout_s
-        self.flavour = ""  # "px4" or "ardupilot", from the heartbeat
+        self.flavour: Flavour = "px4"  # until the heartbeat says
         self.system_id = 0
         self.home: Anchor | None = None
         self.origin: Anchor | None = None  # of the vehicle's local NED frame
@@ -235,7 +242,7 @@ class Vehicle(abc.ABC):
             return
         self._last_vehicle_s = time.monotonic()  # only our vehicle counts as alive
         if kind == "HEARTBEAT":
-            self.mode = mode_name(self._autopilot, msg.custom_mode)
+            self.mode = mode_name(self.flavour, msg.custom_mode)
             self.armed = bool(msg.base_mode & _MAV_MODE_FLAG_SAFETY_ARMED)
         elif kind == "STATUSTEXT":
             self._say(msg.text)
@@ -434,7 +441,7 @@ class Vehicle(abc.ABC):
     @property
     def guided_mode(self) -> str:
         """The mode in which the vehicle flies our targets (PX4 OFFBOARD, ArduPilot GUIDED)."""
-        return GUIDED_MODE[self.flavour or "px4"]
+        return GUIDED_MODE[self.flavour]
 
     async def hold(self, *, timeout_s: float = 3.0) -> None:
         """Stop and hover where it is; returns once the heartbeat shows a hold mode.

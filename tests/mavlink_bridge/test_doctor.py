@@ -10,11 +10,10 @@ import pytest
 from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
 from mavlink_bridge.doctor import diagnose
 from mavlink_bridge.errors import ConnectionTimeout
-from tests.lattice_sim.stub_vehicle.test_vehicle_pymavlink import free_udp_port
 
 
 @pytest.mark.parametrize(("flavour", "mode"), [("px4", "HOLD"), ("ardupilot", "STABILIZE")])
-def test_doctor_reports_a_healthy_stub(flavour, mode):
+def test_doctor_reports_a_healthy_stub(flavour, mode, free_udp_port):
     port = free_udp_port()
     stub = StubVehicle(
         StubConfig(flavour=flavour, speedup=5.0, connect=(f"udpout:127.0.0.1:{port}",))
@@ -30,7 +29,7 @@ def test_doctor_reports_a_healthy_stub(flavour, mode):
     assert any("heard system 1 component 1" in line for line in report.lines())
 
 
-def test_nothing_on_the_port_is_a_connection_timeout_with_a_hint():
+def test_nothing_on_the_port_is_a_connection_timeout_with_a_hint(free_udp_port):
     port = free_udp_port()
     t0 = time.monotonic()
     with pytest.raises(ConnectionTimeout) as info:
@@ -39,7 +38,7 @@ def test_nothing_on_the_port_is_a_connection_timeout_with_a_hint():
     assert str(port) in str(info.value) and "14540" in info.value.hint
 
 
-def test_doctor_command_line():
+def test_doctor_command_line(free_udp_port):
     exe = shutil.which("uavsense")
     cmd = [exe] if exe else [sys.executable, "-m", "missions.cli"]
     port = free_udp_port()

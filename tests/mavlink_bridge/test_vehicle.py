@@ -11,40 +11,47 @@ from mavlink_bridge.errors import CommandRejected, ConnectionTimeout, LinkLost, 
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.logs import read_tlog
 from mavlink_bridge.vehicle import BACKENDS, connect
-from tests.lattice_sim.stub_vehicle.test_vehicle_pymavlink import free_udp_port
 
 SPEEDUP = 20.0
 HOME = (47.397742, 8.545594, 488.0)
 FLYING_MODE = {"px4": "OFFBOARD", "ardupilot": "GUIDED"}
 
 
-def run(scenario, *, flavour="px4", backend="pymavlink", anchor=None, tlog=None, **stub_kwargs):
-    """Run ``scenario(vehicle, stub)`` with a stub on a fresh port; the stub is stopped."""
-    port = free_udp_port()
-    stub = StubVehicle(
-        StubConfig(
-            flavour=flavour,
-            speedup=stub_kwargs.pop("speedup", SPEEDUP),
-            connect=(f"udpout:127.0.0.1:{port}",),
-            **stub_kwargs,
-        )
-    ).start()
+@pytest.fixture
+def run(free_udp_port):
+    """``run(scenario, ...)``: ``scenario(vehicle, stub)`` with a stub on a fresh port;
+    the stub is stopped afterwards."""
 
-    async def main():
-        async with connect(
-            f"udpin://127.0.0.1:{port}", backend=backend, timeout_s=10, anchor=anchor, tlog=tlog
-        ) as v:
-            return await scenario(v, stub)
+    def run_scenario(
+        scenario, *, flavour="px4", backend="pymavlink", anchor=None, tlog=None, **stub_kwargs
+    ):
+        port = free_udp_port()
+        stub = StubVehicle(
+            StubConfig(
+                flavour=flavour,
+                speedup=stub_kwargs.pop("speedup", SPEEDUP),
+                connect=(f"udpout:127.0.0.1:{port}",),
+                **stub_kwargs,
+            )
+        ).start()
 
-    try:
-        return asyncio.run(main())
-    finally:
-        stub.stop()
+        async def main():
+            async with connect(
+                f"udpin://127.0.0.1:{port}", backend=backend, timeout_s=10, anchor=anchor, tlog=tlog
+            ) as v:
+                return await scenario(v, stub)
+
+        try:
+            return asyncio.run(main())
+        finally:
+            stub.stop()
+
+    return run_scenario
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_each_backend_flies_each_flavour_to_the_targets_and_home(backend, flavour, tmp_path):
+def test_each_backend_flies_each_flavour_to_the_targets_and_home(backend, flavour, tmp_path, run):
     targets = [(3.125, 0.0, 5.41), (3.125, 3.125, 10.83), (-6.25, 3.125, 16.24)]
 
     async def scenario(v, stub):
@@ -81,7 +88,7 @@ def test_each_backend_flies_each_flavour_to_the_targets_and_home(backend, flavou
     assert track.alt_rel_m.max() > 15.0
 
 
-def test_exact_arrival_on_a_noiseless_stub_is_micrometres_from_the_target():
+def test_exact_arrival_on_a_noiseless_stub_is_micrometres_from_the_target(run):
     async def scenario(v, stub):
         await v.wait_ready(10)
         await v.arm()
@@ -94,7 +101,7 @@ def test_exact_arrival_on_a_noiseless_stub_is_micrometres_from_the_target():
     assert math.dist((p.north_m, p.east_m, p.up_m), (12.5, -9.375, 21.650635)) < 1e-4
 
 
-def test_goto_geodetic_reaches_the_point():
+def test_goto_geodetic_reaches_the_point(run):
     target = Anchor(*HOME).to_geodetic(-5.0, 7.5, 8.0)
 
     async def scenario(v, stub):
@@ -110,7 +117,9 @@ def test_goto_geodetic_reaches_the_point():
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_nothing_behind_the_url_raises_connection_timeout_with_the_port_hint(backend):
+def test_nothing_behind_the_url_raises_connection_timeout_with_the_port_hint(
+    backend, free_udp_port
+):
     port = free_udp_port()
 
     async def main():
@@ -125,7 +134,7 @@ def test_nothing_behind_the_url_raises_connection_timeout_with_the_port_hint(bac
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_arm_refusal_surfaces_the_vehicle_reason(backend):
+def test_arm_refusal_surfaces_the_vehicle_reason(backend, run):
     async def scenario(v, stub):
         await v.wait_ready(10)
         with pytest.raises(CommandRejected) as info:
@@ -137,7 +146,7 @@ def test_arm_refusal_surfaces_the_vehicle_reason(backend):
     assert "uavsense doctor" in str(err)
 
 
-def test_waits_for_the_gps_fix_says_what_is_missing_then_arms():
+def test_waits_for_the_gps_fix_says_what_is_missing_then_arms(run):
     async def scenario(v, stub):
         with pytest.raises(NotReady) as info:
             await v.wait_ready(0.3)
@@ -150,7 +159,7 @@ def test_waits_for_the_gps_fix_says_what_is_missing_then_arms():
     assert armed
 
 
-def test_retries_arming_until_the_estimator_is_ready_and_shows_no_error():
+def test_retries_arming_until_the_estimator_is_ready_and_shows_no_error(run):
     async def scenario(v, stub):
         await asyncio.sleep(0.2)  # connected, but the GPS has no fix yet
         v.home = v.origin = v.anchor = Anchor(*HOME)  # skip wait_ready on purpose
@@ -162,7 +171,7 @@ def test_retries_arming_until_the_estimator_is_ready_and_shows_no_error():
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_older_ardupilot_without_do_set_mode_gets_the_set_mode_message(backend):
+def test_older_ardupilot_without_do_set_mode_gets_the_set_mode_message(backend, run):
     async def scenario(v, stub):
         await v.wait_ready(10)
         await v.arm()
@@ -177,7 +186,7 @@ def test_older_ardupilot_without_do_set_mode_gets_the_set_mode_message(backend):
     assert mode == "LOITER"
 
 
-def test_a_cut_link_raises_link_lost_while_waiting():
+def test_a_cut_link_raises_link_lost_while_waiting(run):
     async def scenario(v, stub):
         await v.wait_ready(10)
         await v.arm()
@@ -195,7 +204,7 @@ def test_a_cut_link_raises_link_lost_while_waiting():
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_an_uploaded_geofence_is_the_vehicles_and_it_enforces_it(backend):
+def test_an_uploaded_geofence_is_the_vehicles_and_it_enforces_it(backend, run):
     square = [(-10.0, -10.0), (60.0, -10.0), (60.0, 60.0), (-10.0, 60.0)]
 
     async def scenario(v, stub):

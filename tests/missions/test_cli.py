@@ -16,30 +16,10 @@ from missions.sim import run_sim
 
 ROOT = Path(__file__).parents[2]
 SMALL = ["--set", "field.cells=80", "--set", "mission.steps=40"]
-RUN_FILES = {
-    "config.resolved.toml",
-    "metrics.csv",
-    "trajectory.csv",
-    "summary.json",
-    "belief_final.npz",
-    "belief_final.png",
-    "ground_truth.png",
-    "entropy.png",
-    "mse.png",
-    "altitude.png",
-    "coverage.png",
-    "trajectory3d.png",
-}
-
-
-def uavsense(*args, cwd=None):
-    exe = shutil.which("uavsense")
-    cmd = [exe] if exe else [sys.executable, "-m", "missions.cli"]
-    return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=120, cwd=cwd)
 
 
 @pytest.fixture(scope="module")
-def small_run(tmp_path_factory):
+def small_run(tmp_path_factory, uavsense):
     out = tmp_path_factory.mktemp("runs") / "small"
     res = uavsense(
         "sim",
@@ -54,9 +34,9 @@ def small_run(tmp_path_factory):
     return out, res
 
 
-def test_sim_writes_every_output_file(small_run):
+def test_sim_writes_every_output_file(small_run, run_files):
     out, res = small_run
-    assert RUN_FILES <= {p.name for p in out.iterdir()}
+    assert run_files <= {p.name for p in out.iterdir()}
     assert "run folder" in res.stdout and res.stderr == ""  # no progress bar off a terminal
     for png in out.glob("*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -94,7 +74,7 @@ def test_metrics_summary_and_belief_are_consistent(small_run):
     assert entropies[-1] < entropies[0] < 80 * 80 * np.log(2)
 
 
-def test_resolved_config_reruns_to_the_same_metrics(small_run, tmp_path):
+def test_resolved_config_reruns_to_the_same_metrics(small_run, tmp_path, uavsense):
     out, _ = small_run
     resolved = out / "config.resolved.toml"
     cfg = parse_mission(tomllib.loads(resolved.read_text()))
@@ -104,7 +84,7 @@ def test_resolved_config_reruns_to_the_same_metrics(small_run, tmp_path):
     assert (tmp_path / "again" / "metrics.csv").read_text() == (out / "metrics.csv").read_text()
 
 
-def test_other_seed_gives_another_run(small_run, tmp_path):
+def test_other_seed_gives_another_run(small_run, tmp_path, uavsense):
     out, _ = small_run
     res = uavsense(
         "sim",
@@ -128,7 +108,9 @@ def test_other_seed_gives_another_run(small_run, tmp_path):
         ('[field]\nterrain = "image"\nimage = "missing.tif"\n', "field.image = 'missing.tif'"),
     ],
 )
-def test_bad_mission_exits_nonzero_with_one_line_and_writes_nothing(tmp_path, text, needle):
+def test_bad_mission_exits_nonzero_with_one_line_and_writes_nothing(
+    tmp_path, text, needle, uavsense
+):
     mission = tmp_path / "bad.toml"
     mission.write_text(text)
     out = tmp_path / "out"
@@ -139,7 +121,7 @@ def test_bad_mission_exits_nonzero_with_one_line_and_writes_nothing(tmp_path, te
     assert not out.exists()
 
 
-def test_an_unreadable_image_is_reported_before_any_output(tmp_path):
+def test_an_unreadable_image_is_reported_before_any_output(tmp_path, uavsense):
     (tmp_path / "fake.tif").write_text("not a tiff")
     mission = tmp_path / "m.toml"
     mission.write_text('[field]\nterrain = "image"\nimage = "fake.tif"\n')
@@ -148,7 +130,7 @@ def test_an_unreadable_image_is_reported_before_any_output(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_refuses_to_overwrite_a_run_folder(small_run):
+def test_refuses_to_overwrite_a_run_folder(small_run, uavsense):
     out, _ = small_run
     res = uavsense("sim", str(ROOT / "missions/configs/quickstart.toml"), "--out", str(out), *SMALL)
     assert res.returncode == 2 and "--overwrite" in res.stderr
@@ -170,7 +152,7 @@ def test_interrupted_run_keeps_what_was_done(tmp_path):
     assert (tmp_path / "cut" / "belief_final.npz").is_file()
 
 
-def test_real_terrain_mission_on_the_shipped_image(tmp_path):
+def test_real_terrain_mission_on_the_shipped_image(tmp_path, uavsense):
     res = uavsense(
         "sim",
         str(ROOT / "missions/configs/table1-real-46.toml"),
@@ -188,7 +170,7 @@ def test_real_terrain_mission_on_the_shipped_image(tmp_path):
     assert summary["sweep_level"] == 3
 
 
-def test_terrain_preview(tmp_path):
+def test_terrain_preview(tmp_path, uavsense):
     res = uavsense(
         "terrain", "--radius", "2", "--cells", "64", "--seed", "1", "--out", str(tmp_path / "t.npy")
     )

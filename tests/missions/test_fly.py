@@ -21,7 +21,6 @@ from mavlink_bridge.logs import read_tlog
 from missions.build import build_world
 from missions.cli import main
 from missions.config import load_mission
-from tests.lattice_sim.stub_vehicle.test_vehicle_pymavlink import free_udp_port
 
 MISSION = """
 [mission]
@@ -145,7 +144,9 @@ def test_fly_on_noiseless_stubs_makes_the_same_decisions_as_sim(uavs, sharing, t
         assert float(b["mse"]) == pytest.approx(float(a["mse"]), rel=1e-6, abs=1e-9)
 
 
-def test_a_url_with_nothing_behind_it_fails_fast_with_the_port_hint(tmp_path, capsys):
+def test_a_url_with_nothing_behind_it_fails_fast_with_the_port_hint(
+    tmp_path, capsys, free_udp_port
+):
     port = free_udp_port()
     t0 = time.monotonic()
     code = run_cli(
@@ -166,13 +167,20 @@ def test_one_url_per_uav_is_required(tmp_path, capsys):
     assert "team.uavs" in capsys.readouterr().err
 
 
-def with_stub(**config):
-    port = free_udp_port()
-    stub = StubVehicle(StubConfig(connect=(f"udpout:127.0.0.1:{port}",), **config)).start()
-    return stub, f"udpin://127.0.0.1:{port}"
+@pytest.fixture
+def with_stub(free_udp_port):
+    """``with_stub(**config)``: a started stub on a fresh port and its URL (the test
+    stops it)."""
+
+    def start(**config):
+        port = free_udp_port()
+        stub = StubVehicle(StubConfig(connect=(f"udpout:127.0.0.1:{port}",), **config)).start()
+        return stub, f"udpin://127.0.0.1:{port}"
+
+    return start
 
 
-def test_fly_fences_the_field_before_arming(tmp_path):
+def test_fly_fences_the_field_before_arming(tmp_path, with_stub):
     stub, url = with_stub(speedup=20.0)
     try:
         code = run_cli("fly", mission(tmp_path, steps=2), "--vehicle", url, "--out",
@@ -190,7 +198,7 @@ def test_fly_fences_the_field_before_arming(tmp_path):
     assert got == pytest.approx([d for v in expected for d in v], abs=1e-7)
 
 
-def test_a_refused_arming_stops_the_mission_with_the_vehicles_words(tmp_path, capsys):
+def test_a_refused_arming_stops_the_mission_with_the_vehicles_words(tmp_path, capsys, with_stub):
     stub, url = with_stub(speedup=20.0, arm_refusal="PreArm: Compass not calibrated")
     try:
         code = run_cli(
@@ -205,7 +213,7 @@ def test_a_refused_arming_stops_the_mission_with_the_vehicles_words(tmp_path, ca
     assert not stub.armed
 
 
-def test_a_vehicle_away_from_the_field_is_refused_before_arming(tmp_path, capsys):
+def test_a_vehicle_away_from_the_field_is_refused_before_arming(tmp_path, capsys, with_stub):
     stub, url = with_stub(speedup=20.0)  # at PX4 SITL's home
     try:
         code = run_cli(
@@ -219,7 +227,9 @@ def test_a_vehicle_away_from_the_field_is_refused_before_arming(tmp_path, capsys
     assert not any(t.startswith("Armed") for t in stub.statustexts)
 
 
-def test_a_failsafe_mid_mission_aborts_and_leaves_that_vehicle_to_its_failsafe(tmp_path, capsys):
+def test_a_failsafe_mid_mission_aborts_and_leaves_that_vehicle_to_its_failsafe(
+    tmp_path, capsys, with_stub
+):
     # A battery for 40 s of flight: the stub returns home on its own mid-mission.
     stub, url = with_stub(speedup=20.0, limits=Limits(battery_endurance_s=40.0))
     try:
@@ -240,7 +250,7 @@ def test_a_failsafe_mid_mission_aborts_and_leaves_that_vehicle_to_its_failsafe(t
 
 @pytest.mark.parametrize(("on_abort", "expected"), [("rtl", "RTL"), ("hold", "HOLD")])
 def test_sigint_mid_mission_sends_the_vehicle_home_and_keeps_the_outputs(
-    on_abort, expected, tmp_path
+    on_abort, expected, tmp_path, with_stub
 ):
     stub, url = with_stub(speedup=5.0)
     out = tmp_path / "run"

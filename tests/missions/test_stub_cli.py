@@ -9,10 +9,8 @@ import sys
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil
 
-from tests.lattice_sim.stub_vehicle.test_vehicle_pymavlink import free_udp_port
 
-
-def test_stub_command_serves_a_vehicle_and_stops_cleanly_on_sigterm():
+def test_stub_command_serves_a_vehicle_and_stops_cleanly_on_sigterm(free_udp_port):
     port = free_udp_port()
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
     exe = shutil.which("uavsense")
@@ -48,7 +46,7 @@ def test_stub_bad_arguments_get_one_line_errors():
         assert res.returncode == 2 and needle in res.stderr and "Traceback" not in res.stderr
 
 
-def test_the_readme_mavsdk_script_flies_two_stub_vehicles():
+def test_the_readme_mavsdk_script_flies_two_stub_vehicles(free_udp_port):
     from pathlib import Path
 
     from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from missions.config import load_mission
-from tests.missions.test_cli import RUN_FILES, uavsense
 
 TEAM = Path(__file__).parents[2] / "missions" / "configs" / "table2-real-team.toml"
 SMALL = ["--set", "field.cells=80", "--set", "mission.steps=15"]
@@ -19,7 +18,9 @@ def rows_of(path: Path) -> list[dict]:
 
 
 @pytest.mark.parametrize("sharing", ["none", "bs", "bm"])
-def test_team_mission_writes_everything_and_is_deterministic(tmp_path, sharing):
+def test_team_mission_writes_everything_and_is_deterministic(
+    tmp_path, sharing, uavsense, run_files
+):
     outs = []
     for k in range(2):
         out = tmp_path / f"{sharing}{k}"
@@ -37,7 +38,7 @@ def test_team_mission_writes_everything_and_is_deterministic(tmp_path, sharing):
         )
         assert res.returncode == 0, res.stderr
         outs.append(out)
-    assert RUN_FILES <= {p.name for p in outs[0].iterdir()}
+    assert run_files <= {p.name for p in outs[0].iterdir()}
     assert (outs[0] / "metrics.csv").read_text() == (outs[1] / "metrics.csv").read_text()
     rows = rows_of(outs[0] / "metrics.csv")
     assert len(rows) == 16 * 5  # 4 UAV rows and one team row per step
@@ -53,7 +54,7 @@ def test_team_mission_writes_everything_and_is_deterministic(tmp_path, sharing):
     assert belief.shape == (4, 80, 80)
 
 
-def test_sharing_lowers_misalignment_and_mse(tmp_path):
+def test_sharing_lowers_misalignment_and_mse(tmp_path, uavsense):
     final = {}
     for sharing in ("none", "bm"):
         out = tmp_path / sharing

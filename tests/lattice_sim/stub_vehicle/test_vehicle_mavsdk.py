@@ -13,7 +13,6 @@ from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
 from lattice_sim.stub_vehicle.vehicle import Faults, StubConfig, StubVehicle
-from tests.lattice_sim.stub_vehicle.test_vehicle_pymavlink import free_udp_port
 
 SPEEDUP = 8.0
 HOME = (47.397742, 8.545594, 488.0)
@@ -72,19 +71,26 @@ async def arm_and_take_off(tel: TelemetryAsync, act: ActionAsync) -> None:
     await first(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.3, 30)
 
 
-def run_with_stub(scenario, **config):
-    port = free_udp_port()
-    vehicle = StubVehicle(
-        StubConfig(speedup=SPEEDUP, connect=(f"udpout:127.0.0.1:{port}",), **config)
-    )
-    vehicle.start()
-    try:
-        asyncio.run(asyncio.wait_for(scenario(port, vehicle), 120))
-    finally:
-        vehicle.stop()
+@pytest.fixture
+def run_with_stub(free_udp_port):
+    """``run_with_stub(scenario, **config)``: ``scenario(port, vehicle)`` against a
+    stub on a fresh port, stopped afterwards."""
+
+    def run(scenario, **config):
+        port = free_udp_port()
+        vehicle = StubVehicle(
+            StubConfig(speedup=SPEEDUP, connect=(f"udpout:127.0.0.1:{port}",), **config)
+        )
+        vehicle.start()
+        try:
+            asyncio.run(asyncio.wait_for(scenario(port, vehicle), 120))
+        finally:
+            vehicle.stop()
+
+    return run
 
 
-def test_mavsdk_health_home_params_arm_takeoff_goto_rtl():
+def test_mavsdk_health_home_params_arm_takeoff_goto_rtl(run_with_stub):
     async def scenario(port, vehicle):
         m, system = await connect(port)
         tel, act, par = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
@@ -117,7 +123,7 @@ def test_mavsdk_health_home_params_arm_takeoff_goto_rtl():
     run_with_stub(scenario)
 
 
-def test_mavsdk_offboard_position_control():
+def test_mavsdk_offboard_position_control(run_with_stub):
     async def scenario(port, vehicle):
         m, system = await connect(port)
         tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
@@ -145,7 +151,7 @@ def test_mavsdk_offboard_position_control():
     run_with_stub(scenario)
 
 
-def test_mavsdk_uploads_downloads_and_flies_a_three_waypoint_mission():
+def test_mavsdk_uploads_downloads_and_flies_a_three_waypoint_mission(run_with_stub):
     async def scenario(port, vehicle):
         m, system = await connect(port)
         tel, act, mis = TelemetryAsync(system), ActionAsync(system), MissionAsync(system)
@@ -189,7 +195,7 @@ def test_mavsdk_uploads_downloads_and_flies_a_three_waypoint_mission():
     run_with_stub(scenario)
 
 
-def test_mavsdk_mission_upload_survives_30_percent_loss_both_ways():
+def test_mavsdk_mission_upload_survives_30_percent_loss_both_ways(run_with_stub):
     async def scenario(port, vehicle):
         m, system = await connect(port)
         mis = MissionAsync(system)
@@ -204,7 +210,7 @@ def test_mavsdk_mission_upload_survives_30_percent_loss_both_ways():
     run_with_stub(scenario, faults=Faults(loss_in=0.3, loss_out=0.3, seed=4))
 
 
-def test_mavsdk_flies_the_ardupilot_flavour():
+def test_mavsdk_flies_the_ardupilot_flavour(run_with_stub):
     async def scenario(port, vehicle):
         m, system = await connect(port)
         tel, act = TelemetryAsync(system), ActionAsync(system)

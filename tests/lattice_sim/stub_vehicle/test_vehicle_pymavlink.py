@@ -17,12 +17,6 @@ mav = mavutil.mavlink
 SPEEDUP = 10.0
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 class GroundStation:
     """A minimal pymavlink client: system 255, component 190, like MAVProxy."""
 
@@ -94,7 +88,7 @@ class GroundStation:
 
 
 @pytest.fixture
-def stub_and_gcs():
+def stub_and_gcs(free_udp_port):
     port = free_udp_port()
     gcs = GroundStation(port)
     vehicle = StubVehicle(StubConfig(speedup=SPEEDUP, connect=(f"udpout:127.0.0.1:{port}",)))
@@ -224,7 +218,7 @@ def test_reposition_and_return_to_launch(stub_and_gcs):
     assert math.dist(p, (0, 0, 0)) < 0.3
 
 
-def test_two_instances_commands_to_system_2_do_not_move_system_1():
+def test_two_instances_commands_to_system_2_do_not_move_system_1(free_udp_port):
     port = free_udp_port()
     gcs = GroundStation(port)
     stubs = [
@@ -370,7 +364,7 @@ def take_off(gcs: GroundStation, rel_alt_m: float = 10.0) -> None:
     assert gcs.pump(30, lambda: gcs.mode() == "HOLD" and abs(gcs.rel_alt_m() - rel_alt_m) < 0.3)
 
 
-def test_losing_the_ground_station_holds_then_returns_at_20x_speed():
+def test_losing_the_ground_station_holds_then_returns_at_20x_speed(free_udp_port):
     port = free_udp_port()
     gcs = GroundStation(port)
     vehicle = stub_with(port, speedup=20.0, gcs_timeout_s=5.0, gcs_rtl_after_s=10.0)
@@ -393,7 +387,7 @@ def test_losing_the_ground_station_holds_then_returns_at_20x_speed():
         gcs.close()
 
 
-def test_low_battery_returns_to_launch():
+def test_low_battery_returns_to_launch(free_udp_port):
     from lattice_sim.stub_vehicle.kinematics import Limits
 
     port = free_udp_port()
@@ -459,7 +453,7 @@ def test_leaving_the_geofence_returns_to_launch(stub_and_gcs):
     assert 11.0 < north < 16.0  # turned back just past the 12 m fence
 
 
-def test_loss_latency_and_a_cut_link():
+def test_loss_latency_and_a_cut_link(free_udp_port):
     from lattice_sim.stub_vehicle.vehicle import Faults
 
     port = free_udp_port()
@@ -514,7 +508,7 @@ def test_global_setpoints_in_both_frame_numbers(stub_and_gcs):
         assert gcs.pump(30, there)
 
 
-def test_ardupilot_flavour_guided_takeoff_brake_auto_mission_skipping_home():
+def test_ardupilot_flavour_guided_takeoff_brake_auto_mission_skipping_home(free_udp_port):
     port = free_udp_port()
     gcs = GroundStation(port)
     vehicle = stub_with(port, speedup=10.0, flavour="ardupilot")
@@ -578,7 +572,7 @@ def test_ardupilot_flavour_guided_takeoff_brake_auto_mission_skipping_home():
         gcs.close()
 
 
-def test_gps_noise_is_reported_not_flown_and_wind_is_held_against():
+def test_gps_noise_is_reported_not_flown_and_wind_is_held_against(free_udp_port):
     port = free_udp_port()
     gcs = GroundStation(port)
     vehicle = stub_with(port, speedup=10.0, gps_noise_m=0.5, wind_ned_m_s=(0.0, 3.0, 0.0))
