@@ -1,4 +1,4 @@
-"""Belief map update and the map metrics (SPEC.md §3, §6).
+"""Belief map update and the map metrics (docs/method.md §3, §6).
 
 Beliefs are float64 ``P(m = 1)`` kept inside ``[BELIEF_EPS, 1 − BELIEF_EPS]`` so that
 log-odds stay finite however many observations a cell receives. Entropies are in nats.
@@ -154,7 +154,7 @@ class RunningMetrics:
         h = interior_entropy(b)  # the mappers keep beliefs in [BELIEF_EPS, 1 - BELIEF_EPS]
         self._entropy += float(h.sum() - self._cell_h[rows, cols].sum())
         self._cell_h[rows, cols] = h
-        if self._sq is not None:
+        if self._sq is not None and self._truth is not None:
             sq = np.subtract(b, self._truth[rows, cols])
             sq *= sq
             self._sq_sum += float(sq.sum() - self._sq[rows, cols].sum())

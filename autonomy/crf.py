@@ -1,4 +1,4 @@
-"""Pairwise CRF weights and vectorised loopy belief propagation (SPEC.md §3).
+"""Pairwise CRF weights and vectorised loopy belief propagation (docs/method.md §3).
 
 Binary states make every message a single positive number: the ratio
 ``r = μ(1) / μ(0)``. A message from cell ``j`` to its neighbour ``i`` is
@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autonomy.boxes import mask_box, whole
+
 __all__ = [
     "EAST",
     "NORMALISATIONS",
@@ -55,6 +57,13 @@ _W_EPS = 1e-6
 _ODDS_MAX = 1e30
 
 _SOFT_K = 0.5
+
+# A message changes in a sweep only if its sender's marginal changed in the sweep
+# before, so the next sweep can skip every cell farther than one step from a cell that
+# moved by more than tol (exact for tol = 0). Convergence is only declared after a
+# sweep over the whole array, so skipping never hides an unconverged cell. Two cells
+# of margin keep the wavefront of change inside the box.
+_BOX_MARGIN = 2
 
 
 def _sigmoid(x: float) -> float:
@@ -102,7 +111,7 @@ def block_correlation(observation: np.ndarray) -> float:
 
 
 def adaptive_weight(observation: np.ndarray, normalisation: str, *, k: float = _SOFT_K) -> float:
-    """Adaptive ``w_same = f(ρ)`` of SPEC.md §3 for a binary observation patch."""
+    """Adaptive ``w_same = f(ρ)`` of docs/method.md §3 for a binary observation patch."""
     try:
         f = NORMALISATIONS[normalisation]
     except KeyError:
@@ -291,7 +300,7 @@ def loopy_bp(
     p = _odds_to_p(msgs.total(odds))
     residual = math.inf
     iterations = 0
-    full = (slice(0, u.shape[0]), slice(0, u.shape[1]))
+    full = whole(u.shape)
     box = full
     converged = False
     while iterations < max_iterations:
@@ -308,33 +317,10 @@ def loopy_bp(
             break
         # Sweep next only where cells still move; a box that empties is followed by one
         # sweep over the whole array before convergence is declared.
-        box = _changed_box(diff > tol, box, u.shape) or full
+        box = mask_box(diff > tol, box, _BOX_MARGIN, u.shape) or full
     if active is not None:
         p = np.where(active, p, _odds_to_p(odds))
     return LBPResult(p, converged, iterations, residual)
-
-
-# A message changes in a sweep only if its sender's marginal changed in the sweep
-# before, so the next sweep can skip every cell farther than one step from a cell that
-# moved by more than tol (exact for tol = 0). Convergence is only declared after a
-# sweep over the whole array, so skipping never hides an unconverged cell. Two cells
-# of margin keep the wavefront of change inside the box.
-_BOX_MARGIN = 2
-
-
-def _changed_box(
-    moved: np.ndarray, box: tuple[slice, slice], shape: tuple[int, ...]
-) -> tuple[slice, slice] | None:
-    """Bounding box (absolute) of the moved cells of ``box`` plus a margin; None if none."""
-    rows = np.flatnonzero(moved.any(axis=1))
-    if rows.size == 0:
-        return None
-    cols = np.flatnonzero(moved.any(axis=0))
-    r0, c0 = box[0].start, box[1].start
-    return (
-        slice(max(r0 + rows[0] - _BOX_MARGIN, 0), min(r0 + rows[-1] + 1 + _BOX_MARGIN, shape[0])),
-        slice(max(c0 + cols[0] - _BOX_MARGIN, 0), min(c0 + cols[-1] + 1 + _BOX_MARGIN, shape[1])),
-    )
 
 
 def grid_marginals(

@@ -1,4 +1,4 @@
-"""Field raster, configuration lattice, poses and actions (SPEC.md §1–2).
+"""Field raster, configuration lattice, poses and actions (docs/method.md §1–2).
 
 The field is a square of ``size_m`` metres split into ``cells × cells`` raster cells;
 raster row 0 is the field's north edge. The local frame is NED with its origin at
@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
+
+from autonomy.params import check_settings, setting
 
 __all__ = ["ACTIONS", "Action", "Field", "Lattice", "Pose"]
 
@@ -113,7 +115,7 @@ class Pose:
 
 @dataclass(frozen=True)
 class Lattice:
-    """The configuration lattice over a field (SPEC.md §2).
+    """The configuration lattice over a field (docs/method.md §2).
 
     Parameters
     ----------
@@ -128,19 +130,22 @@ class Lattice:
     """
 
     field: Field = Field()
-    horizontal: int = 17
-    levels: int = 6
-    level_angle_deg: float = 30.0
+    horizontal: int = setting(
+        17, kind=int, lo=2, hi=1000, help="waypoints per horizontal axis, edge to edge"
+    )
+    levels: int = setting(6, kind=int, lo=1, hi=100, help="altitude levels")
+    level_angle_deg: float = setting(
+        30.0,
+        kind=float,
+        lo=0.0,
+        hi=90.0,
+        lo_open=True,
+        hi_open=True,
+        help="level spacing Δv = Δh / tan(angle)",
+    )
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.horizontal, int) and self.horizontal >= 2):
-            raise ValueError(f"horizontal must be an integer >= 2, got {self.horizontal!r}")
-        if not (isinstance(self.levels, int) and self.levels >= 1):
-            raise ValueError(f"levels must be an integer >= 1, got {self.levels!r}")
-        if not (0.0 < self.level_angle_deg < 90.0):
-            raise ValueError(
-                f"level_angle_deg must be in (0, 90) degrees, got {self.level_angle_deg!r}"
-            )
+        check_settings(self)
 
     @property
     def spacing_m(self) -> float:

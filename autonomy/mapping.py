@@ -1,51 +1,61 @@
-"""A UAV's belief map: Bayes update plus CRF refinement, in one of three modes (SPEC.md §3).
+"""A UAV's belief map and the rule that updates it, one class per mode (docs/method.md §3).
 
-- ``"none"``: per-cell Bayes update only.
-- ``"reference"``: Bayes-update the footprint, run LBP over the region (footprint,
-  footprint plus ``margin_cells``, or the whole map) from uniform messages with the
-  updated beliefs as node potentials, and overwrite the region with the marginals.
-  Revisits re-apply the pairwise factors: this is the reference simulator's scheme.
-- ``"evidence"``: keep the log-odds sum of all observations separate from the
-  marginals; after each observation, re-solve LBP with warm-started messages over the
-  window footprint ± ``margin_cells`` until no marginal changes by more than ``tol``
-  (or ``max_iterations``), restricted to cells that carry evidence plus
-  ``active_margin_cells``. Solving again without new data changes nothing.
-  ``region = "map"`` solves over the whole evidence-carrying area instead of a window.
+- ``"none"`` (:class:`BayesMapper`): per-cell Bayes update only.
+- ``"reference"`` (:class:`ReferenceMapper`): Bayes-update the footprint, run LBP over
+  the region (footprint, footprint plus ``margin_cells``, or the whole map) from
+  uniform messages with the updated beliefs as node potentials, and overwrite the
+  region with the marginals. Revisits re-apply the pairwise factors: this is the
+  reference simulator's scheme.
+- ``"evidence"`` (:class:`autonomy.evidence.EvidenceMapper`): the log-odds sum of all
+  observations kept apart from the marginals, which are re-solved with warm-started
+  messages until converged; solving again without new data changes nothing.
+
+Every mapper offers the :class:`Mapper` protocol; :func:`make_mapper` builds the one a
+:class:`MappingConfig` asks for. The arithmetic lives in pure functions
+(:func:`update_belief`, :func:`refine_reference`, :func:`fused_values`) that the
+mappers and the tests call.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
-from scipy import ndimage
 
 from autonomy import crf
 from autonomy.belief import BELIEF_EPS, bayes_update
-from autonomy.fusion import IDENTITY_AT_HALF, FusionParams, NewsBelief, fuse
+from autonomy.boxes import Box, grow, shape_of, whole
+from autonomy.fusion import IDENTITY_AT_HALF, FusionParams, fuse
+from autonomy.params import check_settings, setting
 from autonomy.sensor import Observation, SensorModel
+
+if TYPE_CHECKING:
+    from autonomy.news import NewsBelief
 
 __all__ = [
     "LBP_MODES",
     "REGIONS",
     "WEIGHTS",
-    "BeliefMapper",
+    "BayesMapper",
+    "Mapper",
     "MappingConfig",
-    "build_news",
+    "ReferenceMapper",
+    "fused_values",
+    "make_mapper",
+    "refine_reference",
+    "update_belief",
 ]
 
 LBP_MODES = ("reference", "evidence", "none")
 WEIGHTS = ("equal", "biased", "adaptive")
 REGIONS = ("footprint", "margin", "map")
 
-# Evidence beyond this log-odds is indistinguishable from certainty once the belief
-# is clipped to BELIEF_EPS; clipping keeps exp() finite.
-_EVIDENCE_CLIP = 40.0
-
 
 @dataclass(frozen=True)
 class MappingConfig:
-    """How observations become a belief map.
+    """How observations become a belief map (the mission file's ``[mapping]``).
 
     Parameters
     ----------
@@ -71,64 +81,177 @@ class MappingConfig:
         ``k`` of the soft normalisations.
     """
 
-    lbp: str = "reference"
-    weights: str = "equal"
-    normalisation: str = "sigmoid"
-    iterations: int = 1
-    region: str = "footprint"
-    margin_cells: int = 16
-    active_margin_cells: int = 2
-    tol: float = 1e-6
-    max_iterations: int = 100
-    biased_w: float = 0.7
-    soft_k: float = 0.5
+    lbp: str = setting(
+        "reference", kind=str, choices=LBP_MODES, help="belief refinement (docs/method.md §3)"
+    )
+    weights: str = setting("equal", kind=str, choices=WEIGHTS, help="pairwise CRF weights")
+    normalisation: str = setting(
+        "sigmoid",
+        kind=str,
+        choices=tuple(crf.NORMALISATIONS),
+        help="map from correlation to weight (adaptive weights)",
+    )
+    iterations: int = setting(1, kind=int, lo=1, hi=10000, help="LBP sweeps (reference mode)")
+    region: str = setting(
+        "footprint", kind=str, choices=REGIONS, help="where LBP runs / the solve window"
+    )
+    margin_cells: int = setting(16, kind=int, lo=0, help="margin of the region, cells")
+    active_margin_cells: int = setting(
+        2, kind=int, lo=0, help="evidence mode: cells near evidence that take part"
+    )
+    tol: float = setting(
+        1e-6, kind=float, lo=0.0, lo_open=True, help="evidence mode: largest marginal change"
+    )
+    max_iterations: int = setting(
+        100, kind=int, lo=1, hi=100000, help="evidence mode: cap on sweeps per solve"
+    )
+    biased_w: float = setting(0.7, kind=float, lo=0.0, hi=1.0, help="w_same of biased weights")
+    soft_k: float = setting(
+        0.5, kind=float, lo=0.0, lo_open=True, help="k of the soft normalisations"
+    )
 
     def __post_init__(self) -> None:
-        for name, value, allowed in (
-            ("lbp", self.lbp, LBP_MODES),
-            ("weights", self.weights, WEIGHTS),
-            ("normalisation", self.normalisation, tuple(crf.NORMALISATIONS)),
-            ("region", self.region, REGIONS),
-        ):
-            if value not in allowed:
-                raise ValueError(f"{name} = {value!r} is not one of {', '.join(allowed)}")
-        for name in ("iterations", "max_iterations"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
-        for name in ("margin_cells", "active_margin_cells"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if not 0.0 <= self.biased_w <= 1.0:
-            raise ValueError(f"biased_w must be in [0, 1], got {self.biased_w!r}")
-        if not self.tol > 0.0:
-            raise ValueError(f"tol must be positive, got {self.tol!r}")
+        check_settings(self)
 
 
-Box = tuple[slice, slice]
-
-
-def _grow(rows: slice, cols: slice, by: int, shape: tuple[int, int]) -> Box:
-    return (
-        slice(max(rows.start - by, 0), min(rows.stop + by, shape[0])),
-        slice(max(cols.start - by, 0), min(cols.stop + by, shape[1])),
-    )
-
-
-def _union(a: Box | None, b: Box) -> Box:
-    if a is None:
-        return b
-    return (
-        slice(min(a[0].start, b[0].start), max(a[0].stop, b[0].stop)),
-        slice(min(a[1].start, b[1].start), max(a[1].stop, b[1].stop)),
-    )
-
-
-def _logit(p: np.ndarray) -> np.ndarray:
-    return np.log(p) - np.log1p(-p)
-
-
-class BeliefMapper:
+class Mapper(Protocol):
     """The belief map of one UAV and the rule that updates it.
+
+    Attributes
+    ----------
+    shape : (int, int)
+    sensor : SensorModel
+    config : MappingConfig
+    belief : ndarray, shape (rows, cols)
+        ``P(m = 1)``; the planner reads it.
+    observed : ndarray of bool, shape (rows, cols)
+        Cells the map has information on: seen by this UAV or carried by news it fused.
+    last_solve : crf.LBPResult or None
+        What the latest LBP solve did (None when no LBP ran).
+    """
+
+    shape: tuple[int, int]
+    sensor: SensorModel
+    config: MappingConfig
+    belief: np.ndarray
+    observed: np.ndarray
+    last_solve: crf.LBPResult | None
+
+    def integrate(self, obs: Observation) -> Box:
+        """Fold one observation into the map; returns the region of ``belief`` that
+        changed."""
+        ...
+
+    def fuse(
+        self,
+        news: NewsBelief,
+        rule: str,
+        *,
+        masked: bool = False,
+        params: FusionParams | None = None,
+        local_altitude_m: float | None = None,
+    ) -> tuple[Box, int]:
+        """Fuse a neighbour's news belief into this map; returns the region of
+        ``belief`` that changed and how many cells it had no information on before."""
+        ...
+
+
+def update_belief(belief: np.ndarray, obs: Observation, *, sensor: SensorModel) -> np.ndarray:
+    """Per-cell Bayes posterior of the cells ``obs`` saw (``belief`` is not written).
+
+    Parameters
+    ----------
+    belief : ndarray, shape (rows, cols)
+        The whole map.
+    obs : Observation
+    sensor : SensorModel
+
+    Returns
+    -------
+    ndarray, shape of ``obs.z``
+    """
+    fp, fn = sensor.rates(obs.altitude_m)
+    return bayes_update(belief[obs.rows, obs.cols], obs.z, false_positive=fp, false_negative=fn)
+
+
+def refine_reference(
+    belief: np.ndarray, w_same: float, *, iterations: int
+) -> tuple[np.ndarray, crf.LBPResult]:
+    """The reference simulator's refinement of a region: LBP from uniform messages
+    with the beliefs as node potentials, ``iterations`` synchronous sweeps.
+
+    Parameters
+    ----------
+    belief : ndarray, shape (rows, cols)
+        The region's (Bayes-updated) beliefs.
+    w_same : float
+    iterations : int
+
+    Returns
+    -------
+    marginals : ndarray, shape (rows, cols)
+        Clipped to ``[BELIEF_EPS, 1 − BELIEF_EPS]``, to overwrite the region with.
+    result : crf.LBPResult
+    """
+    res = crf.loopy_bp(belief, w_same, max_iterations=iterations, tol=0.0)
+    return np.clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS), res
+
+
+def fused_values(
+    values: Callable[[Box], np.ndarray],
+    shape: tuple[int, int],
+    news: NewsBelief,
+    rule: str,
+    *,
+    masked: bool,
+    params: FusionParams | None,
+    rates: dict[str, float],
+) -> tuple[np.ndarray, Box]:
+    """What fusing ``news`` makes of a map, and where.
+
+    Unmasked (the paper's scheme), the news is a whole map that is 0.5 outside its
+    bounding box: under the Bayes-family rules that changes nothing there, so only the
+    box is fused; the averaging rules also pull every other cell toward 0.5, so the
+    whole map is. Masked, only the cells the news carries are fused.
+
+    Parameters
+    ----------
+    values : callable
+        ``values(box)``: the receiver's fusable values over a box (its belief, or its
+        per-cell evidence posterior); not written.
+    shape : (int, int)
+        The map's shape.
+    news : NewsBelief
+    rule : str
+    masked : bool
+    params : FusionParams, optional
+    rates : dict
+        ``local_error_rate`` and ``sender_error_rate`` (confidence-weighted fusion).
+
+    Returns
+    -------
+    fused : ndarray
+        The fused values of ``region``.
+    region : Box
+    """
+    box = (news.rows, news.cols)
+    if not masked and rule not in IDENTITY_AT_HALF:
+        everything = whole(shape)
+        target = values(everything)
+        inside = fuse(rule, target[box], news.belief, params=params, **rates)
+        fused = fuse(rule, target, 0.5, params=params, **rates)
+        fused[box] = inside
+        return fused, everything
+    if masked:
+        fused = values(box).copy()
+        c = news.carried
+        fused[c] = fuse(rule, fused[c], news.belief[c], params=params, **rates)
+        return fused, box
+    return fuse(rule, values(box), news.belief, params=params, **rates), box
+
+
+class BayesMapper:
+    """``mapping.lbp = "none"``: per-cell Bayes update, no spatial refinement.
 
     Parameters
     ----------
@@ -139,12 +262,7 @@ class BeliefMapper:
 
     Attributes
     ----------
-    belief : ndarray, shape (rows, cols)
-        ``P(m = 1)``; the planner reads it.
-    observed : ndarray of bool, shape (rows, cols)
-        Cells the map has information on: seen by this UAV or carried by news it fused.
-    last_solve : crf.LBPResult or None
-        What the latest LBP solve did (None when no LBP ran).
+    See :class:`Mapper`.
     """
 
     def __init__(
@@ -157,129 +275,40 @@ class BeliefMapper:
         self.belief = np.full(self.shape, 0.5)
         self.observed = np.zeros(self.shape, dtype=bool)
         self.last_solve: crf.LBPResult | None = None
-        self._last_w = crf.pairwise_weight(
-            config.weights, observation=np.zeros((1, 1)), biased_w=config.biased_w
-        )
-        if config.lbp == "evidence":
-            self.evidence = np.zeros(self.shape)
-            self.active = np.zeros(self.shape, dtype=bool)
-            self.messages = crf.Messages.uniform(self.shape)
-            self._active_box: Box | None = None
 
     @property
     def cells(self) -> int:
         return self.shape[0]
 
     def weight(self, z: np.ndarray) -> float:
+        """``w_same`` of the pairwise factors for an observation patch."""
         c = self.config
         return crf.pairwise_weight(
-            c.weights,
-            observation=z,
-            normalisation=c.normalisation,
-            biased_w=c.biased_w,
-            k=c.soft_k,
+            c.weights, observation=z, normalisation=c.normalisation, biased_w=c.biased_w, k=c.soft_k
         )
+
+    def _observe(self, obs: Observation) -> bool:
+        """Check the observation's shape and mark its cells; False if it saw none."""
+        rows, cols = obs.rows, obs.cols
+        if obs.z.shape != shape_of((rows, cols)):
+            r, c = shape_of((rows, cols))
+            raise ValueError(f"observation z has shape {obs.z.shape}, footprint is {r}x{c}")
+        self.observed[rows, cols] = True
+        return obs.z.size > 0
 
     def integrate(self, obs: Observation) -> Box:
-        """Fold one observation into the map.
+        """Fold one observation into the map; returns the region that changed."""
+        if self._observe(obs):
+            self.belief[obs.rows, obs.cols] = update_belief(self.belief, obs, sensor=self.sensor)
+            return self._refine(obs)
+        return obs.rows, obs.cols
 
-        Returns
-        -------
-        rows, cols : slice
-            The region of ``belief`` that changed.
-        """
-        rows, cols = obs.rows, obs.cols
-        if obs.z.shape != (rows.stop - rows.start, cols.stop - cols.start):
-            raise ValueError(
-                f"observation z has shape {obs.z.shape}, footprint is "
-                f"{rows.stop - rows.start}x{cols.stop - cols.start}"
-            )
-        self.observed[rows, cols] = True
-        if obs.z.size == 0:
-            return rows, cols
-        self._last_w = w = self.weight(obs.z)
-        if self.config.lbp == "evidence":
-            self.evidence[rows, cols] += self.sensor.log_likelihood_ratio(obs.z, obs.altitude_m)
-            self._activate((rows, cols))
-            return self.solve(w, rows, cols)
-        fp, fn = self.sensor.rates(obs.altitude_m)
-        self.belief[rows, cols] = bayes_update(
-            self.belief[rows, cols], obs.z, false_positive=fp, false_negative=fn
-        )
-        return self._refine(rows, cols, w)
-
-    def _refine(self, rows: slice, cols: slice, w: float) -> Box:
-        """Reference mode: LBP over the region of a footprint, overwriting it."""
-        if self.config.lbp == "none" or w == 0.5:
-            self.last_solve = None
-            return rows, cols
-        region = self._region(rows, cols)
-        res = crf.loopy_bp(self.belief[region], w, max_iterations=self.config.iterations, tol=0.0)
-        self.belief[region] = np.clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS)
-        self.last_solve = res
-        return region
-
-    def _region(self, rows: slice, cols: slice) -> Box:
-        region = self.config.region
-        if region == "footprint":
-            return rows, cols
-        if region == "margin":
-            return _grow(rows, cols, self.config.margin_cells, self.shape)
-        return slice(0, self.shape[0]), slice(0, self.shape[1])
-
-    def _activate(self, box: Box, cells: np.ndarray | None = None) -> None:
-        """Evidence mode: cells of ``box`` (all, or where ``cells``) take part in LBP."""
-        m = self.config.active_margin_cells
-        grown = _grow(*box, m, self.shape)
-        if cells is None:
-            self.active[grown] = True
-        else:
-            pad = np.zeros((grown[0].stop - grown[0].start, grown[1].stop - grown[1].start), bool)
-            r, c = box[0].start - grown[0].start, box[1].start - grown[1].start
-            pad[r : r + cells.shape[0], c : c + cells.shape[1]] = cells
-            if m:
-                pad = ndimage.binary_dilation(pad, np.ones((2 * m + 1, 2 * m + 1), bool))
-            self.active[grown] |= pad
-        self._active_box = _union(self._active_box, grown)
-
-    def solve(self, w_same: float, rows: slice, cols: slice) -> Box:
-        """Evidence mode: re-solve the marginals around a footprint (no new data).
-
-        Returns the region of ``belief`` rewritten.
-        """
-        if self.config.lbp != "evidence":
-            raise ValueError("solve() is for mapping.lbp = 'evidence'")
-        c = self.config
-        if c.region == "map":
-            if self._active_box is None:
-                return slice(0, 0), slice(0, 0)
-            win = self._active_box
-        elif c.region == "margin":
-            win = _grow(rows, cols, c.margin_cells, self.shape)
-        else:
-            win = rows, cols
-        odds = np.exp(np.clip(self.evidence[win], -_EVIDENCE_CLIP, _EVIDENCE_CLIP))
-        res = crf.loopy_bp(
-            odds,
-            w_same,
-            messages=self.messages.window(*win),
-            active=self.active[win],
-            max_iterations=c.max_iterations,
-            tol=c.tol,
-            unary_is_odds=True,
-        )
-        self.belief[win] = np.clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS)
-        self.last_solve = res
-        return win
-
-    # ---- news beliefs and fusion (SPEC §5) ---------------------------------------------
+    def _refine(self, obs: Observation) -> Box:
+        self.last_solve = None
+        return obs.rows, obs.cols
 
     def _fusable(self, box: Box) -> np.ndarray:
-        """What fusion combines with news over ``box``: the belief (reference, none) or
-        the per-cell evidence posterior ``σ(E)`` (evidence mode: smoothing stays local,
-        so the pairwise factors are never fused twice)."""
-        if self.config.lbp == "evidence":
-            return 0.5 * (1.0 + np.tanh(0.5 * self.evidence[box]))
+        """What fusion combines with news over ``box``: the belief itself."""
         return self.belief[box]
 
     def fuse(
@@ -291,101 +320,71 @@ class BeliefMapper:
         params: FusionParams | None = None,
         local_altitude_m: float | None = None,
     ) -> tuple[Box, int]:
-        """Fuse a neighbour's news belief into this map.
-
-        Unmasked (the paper's scheme), the news is a whole map that is 0.5 outside
-        its bounding box: under the Bayes-family rules that changes nothing there, so
-        only the box is touched; the averaging rules also pull every other cell
-        toward 0.5, so the whole map changes. Masked, only the cells the news carries
-        are fused.
+        """Fuse a neighbour's news belief into this map (see :func:`fused_values`).
 
         Returns
         -------
-        region : (slice, slice)
+        region : Box
             The region of ``belief`` that changed.
         newly_known : int
             Cells this map had no information on before.
         """
-        box = (news.rows, news.cols)
         rates = {
             "local_error_rate": 0.0
             if local_altitude_m is None
             else self.sensor.error_rate(local_altitude_m),
             "sender_error_rate": self.sensor.error_rate(news.sender_altitude_m),
         }
-        whole = not masked and rule not in IDENTITY_AT_HALF
-        if whole:
-            everything = (slice(0, self.shape[0]), slice(0, self.shape[1]))
-            target = self._fusable(everything)
-            inside = fuse(rule, target[box], news.belief, params=params, **rates)
-            fused, region = fuse(rule, target, 0.5, params=params, **rates), everything
-            fused[box] = inside
-        elif masked:
-            fused, region = self._fusable(box).copy(), box
-            fused[news.carried] = fuse(
-                rule, fused[news.carried], news.belief[news.carried], params=params, **rates
-            )
-        else:
-            region = box
-            fused = fuse(rule, self._fusable(box), news.belief, params=params, **rates)
-        fresh = news.carried & ~self.observed[box]
-        newly = int(np.count_nonzero(fresh))
-        self.observed[box] |= news.carried
-        if self.config.lbp != "evidence":
-            # fuse() clips to [eps, 1 - eps]; BELIEF_EPS is only needed below a smaller eps.
-            p = params or FusionParams()
-            self.belief[region] = (
-                fused if p.eps >= BELIEF_EPS else np.clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
-            )
-            return region, newly
-        self.evidence[region] = np.clip(_logit(fused), -_EVIDENCE_CLIP, _EVIDENCE_CLIP)
-        self._activate(box, news.carried)
-        return self.solve(self._last_w, *region), newly
-
-
-def build_news(
-    observations: list[Observation],
-    *,
-    sensor: SensorModel,
-    config: MappingConfig,
-    sender: int,
-    sender_altitude_m: float,
-) -> NewsBelief | None:
-    """The news belief of a list of observations: each applied, in order, with the
-    same update as the sender's own belief, to a map that starts at 0.5, over the
-    bounding box of the observations. ``None`` when there is nothing to send."""
-    obs = [o for o in observations if o.z.size]
-    if not obs:
-        return None
-    r0 = min(o.rows.start for o in obs)
-    r1 = max(o.rows.stop for o in obs)
-    c0 = min(o.cols.start for o in obs)
-    c1 = max(o.cols.stop for o in obs)
-    box = (slice(r0, r1), slice(c0, c1))
-    if config.lbp != "reference" or config.weights == "equal":
-        # No reference-mode smoothing: the update is per-cell Bayes (or evidence), whose
-        # result from 0.5 is the logistic of the summed log-likelihood ratios.
-        llr = np.zeros((r1 - r0, c1 - c0))
-        carried = np.zeros(llr.shape, dtype=bool)
-        for o in obs:
-            rows = slice(o.rows.start - r0, o.rows.stop - r0)
-            cols = slice(o.cols.start - c0, o.cols.stop - c0)
-            llr[rows, cols] += sensor.log_likelihood_ratio(o.z, o.altitude_m)
-            carried[rows, cols] = True
-        belief = 0.5 * (1.0 + np.tanh(0.5 * llr))
-        if config.lbp != "evidence":
-            belief = np.clip(belief, BELIEF_EPS, 1.0 - BELIEF_EPS, out=belief)
-        return NewsBelief(*box, belief, carried, sender, sender_altitude_m)
-    local = BeliefMapper((r1 - r0, c1 - c0), sensor, config)
-    for o in obs:
-        local.integrate(
-            Observation(
-                slice(o.rows.start - r0, o.rows.stop - r0),
-                slice(o.cols.start - c0, o.cols.stop - c0),
-                o.z,
-                o.north_m,
-                o.east_m,
-                o.altitude_m,
-            )
+        fused, region = fused_values(
+            self._fusable, self.shape, news, rule, masked=masked, params=params, rates=rates
         )
-    return NewsBelief(*box, local.belief.copy(), local.observed.copy(), sender, sender_altitude_m)
+        box = (news.rows, news.cols)
+        newly = int(np.count_nonzero(news.carried & ~self.observed[box]))
+        self.observed[box] |= news.carried
+        return self._write_fused(fused, region, news, params), newly
+
+    def _write_fused(
+        self, fused: np.ndarray, region: Box, news: NewsBelief, params: FusionParams | None
+    ) -> Box:
+        # fuse() clips to [eps, 1 - eps]; BELIEF_EPS is only needed below a smaller eps.
+        eps = (params or FusionParams()).eps
+        self.belief[region] = (
+            fused if eps >= BELIEF_EPS else np.clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
+        )
+        return region
+
+
+class ReferenceMapper(BayesMapper):
+    """``mapping.lbp = "reference"``: Bayes update, then :func:`refine_reference` over
+    the footprint's region (footprint, footprint ± ``margin_cells``, or the map)."""
+
+    def _refine(self, obs: Observation) -> Box:
+        w = self.weight(obs.z)
+        if w == 0.5:  # equal weights: LBP would leave the Bayes posterior unchanged
+            self.last_solve = None
+            return obs.rows, obs.cols
+        region = self._region(obs.rows, obs.cols)
+        self.belief[region], self.last_solve = refine_reference(
+            self.belief[region], w, iterations=self.config.iterations
+        )
+        return region
+
+    def _region(self, rows: slice, cols: slice) -> Box:
+        region = self.config.region
+        if region == "footprint":
+            return rows, cols
+        if region == "margin":
+            return grow((rows, cols), self.config.margin_cells, self.shape)
+        return whole(self.shape)
+
+
+def make_mapper(cells: int | tuple[int, int], sensor: SensorModel, config: MappingConfig) -> Mapper:
+    """The mapper of ``config.lbp``: :class:`BayesMapper`, :class:`ReferenceMapper` or
+    :class:`~autonomy.evidence.EvidenceMapper`, on a ``(cells, cells)`` raster."""
+    if config.lbp == "evidence":
+        from autonomy.evidence import EvidenceMapper  # it builds on this module
+
+        return EvidenceMapper(cells, sensor, config)
+    if config.lbp == "reference":
+        return ReferenceMapper(cells, sensor, config)
+    return BayesMapper(cells, sensor, config)

@@ -1,4 +1,5 @@
-"""Planners: information gain (IG), Random and Sweep behind one protocol (SPEC.md §4).
+"""Planners: information gain (IG), IGd, Random and Sweep behind one protocol
+(docs/method.md §4–5).
 
 The expected information gain of one cell is the mutual information between the
 cell and its next observation, ``IG = H(p) − Σ_z P(z) H(p⁺(z)) = H(z) − H(z | m)``,
@@ -16,6 +17,7 @@ from typing import Protocol
 import numpy as np
 
 from autonomy.belief import cell_entropy, interior_entropy
+from autonomy.boxes import Box, bounding_box, iou, relative
 from autonomy.lattice import Action, Lattice, Pose
 from autonomy.sensor import SensorModel
 
@@ -27,7 +29,6 @@ __all__ = [
     "SweepPlanner",
     "best_sweep_level",
     "choose_best",
-    "footprint_iou",
     "information_gain",
 ]
 
@@ -117,12 +118,12 @@ class IGPlanner:
         self.lattice = lattice
         self.sensor = sensor
         self._rates = [sensor.rates(h) for h in lattice.altitudes_m()]
-        self._footprints: dict[Pose, tuple[slice, slice]] = {}
+        self._footprints: dict[Pose, Box] = {}
 
     def reset(self) -> None:
         """IG keeps no memory between decisions."""
 
-    def footprint(self, pose: Pose) -> tuple[slice, slice]:
+    def footprint(self, pose: Pose) -> Box:
         """Footprint cells of a lattice pose (cached: poses repeat all mission long)."""
         fp = self._footprints.get(pose)
         if fp is None:
@@ -132,23 +133,20 @@ class IGPlanner:
 
     def gains(self, belief: np.ndarray, pose: Pose) -> dict[Action, float]:
         """``IG_a`` of every admissible action (nats)."""
-        by_level: dict[int, list[tuple[Action, tuple[slice, slice]]]] = {}
+        by_level: dict[int, list[tuple[Action, Box]]] = {}
         for a in self.lattice.admissible(pose):
             target = pose.moved(a)
             by_level.setdefault(target.level, []).append((a, self.footprint(target)))
         out: dict[Action, float] = {}
         for level, cands in by_level.items():
             # Same-level candidates overlap heavily: evaluate IG once on their union.
-            r0 = min(fp[0].start for _, fp in cands)
-            r1 = max(fp[0].stop for _, fp in cands)
-            c0 = min(fp[1].start for _, fp in cands)
-            c1 = max(fp[1].stop for _, fp in cands)
+            box = bounding_box(fp for _, fp in cands)
+            if box is None:
+                continue
             fpr, fnr = self._rates[level]
-            ig = information_gain(belief[r0:r1, c0:c1], false_positive=fpr, false_negative=fnr)
-            for a, (rows, cols) in cands:
-                out[a] = float(
-                    ig[rows.start - r0 : rows.stop - r0, cols.start - c0 : cols.stop - c0].sum()
-                )
+            ig = information_gain(belief[box], false_positive=fpr, false_negative=fnr)
+            for a, fp in cands:
+                out[a] = float(ig[relative(fp, box)].sum())
         return out
 
     def plan(
@@ -162,21 +160,8 @@ class IGPlanner:
         return choose_best(self.gains(belief, pose), rng)
 
 
-def footprint_iou(a: tuple[slice, slice], b: tuple[slice, slice]) -> float:
-    """Intersection over union of two cell rectangles (0 when both are empty)."""
-
-    def length(s: slice) -> int:
-        return max(s.stop - s.start, 0)
-
-    inter = max(min(a[0].stop, b[0].stop) - max(a[0].start, b[0].start), 0) * max(
-        min(a[1].stop, b[1].stop) - max(a[1].start, b[1].start), 0
-    )
-    union = length(a[0]) * length(a[1]) + length(b[0]) * length(b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 class IGdPlanner(IGPlanner):
-    """IG with position sharing (SPEC §5): each candidate's gain is discounted by
+    """IG with position sharing (docs/method.md §5): each candidate's gain is discounted by
     ``Π_j (1 − IoU(fp(x̂_a), fp(x_j)))`` over the neighbours' footprints."""
 
     def plan(
@@ -193,7 +178,7 @@ class IGdPlanner(IGPlanner):
             for a in gains:
                 mine = self.footprint(pose.moved(a))
                 for fp in others:
-                    gains[a] *= 1.0 - footprint_iou(mine, fp)
+                    gains[a] *= 1.0 - iou(mine, fp)
         return choose_best(gains, rng)
 
 

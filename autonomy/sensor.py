@@ -1,4 +1,4 @@
-"""Altitude-dependent binary sensor and its footprint (SPEC.md §2).
+"""Altitude-dependent binary sensor and its footprint (docs/method.md §2).
 
 Per cell of the footprint the sensor reports ``z = m`` with probability ``1 − σ(h)``
 and the flipped value otherwise, independently across cells, with
@@ -10,24 +10,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from autonomy.lattice import Field
+from autonomy.params import InvalidSetting, check_settings, setting
 
 __all__ = ["Observation", "SensorModel", "binary_index"]
 
 _MIN_RATE = 1e-9
-
-
-def _check_rates(name: str, rates: tuple[float, ...] | None, levels: int | None) -> None:
-    if rates is None:
-        return
-    if levels is not None and len(rates) != levels:
-        raise ValueError(f"{name} must list one rate per level ({levels}), got {len(rates)}")
-    for r in rates:
-        if not (isinstance(r, int | float) and 0.0 < r <= 0.5):
-            raise ValueError(f"{name} entries must be in (0, 0.5], got {r!r}")
+# Every entry of a rate table: an error rate in (0, 0.5].
+_RATES: dict[str, Any] = {"kind": "floats", "lo": 0.0, "hi": 0.5, "lo_open": True, "optional": True}
 
 
 def binary_index(z: np.ndarray) -> np.ndarray:
@@ -59,31 +53,58 @@ class SensorModel:
         neither; they exclude ``error_rates``.
     """
 
-    fov_deg: float = 30.0
-    a: float = 1.0
-    b: float = 0.015
+    fov_deg: float = setting(
+        30.0,
+        kind=float,
+        lo=0.0,
+        hi=180.0,
+        lo_open=True,
+        hi_open=True,
+        help="full field of view of the square footprint, degrees",
+    )
+    a: float = setting(1.0, kind=float, lo=0.0, lo_open=True, help="a of σ(h) = a(1 − e^(−bh))")
+    b: float = setting(
+        0.015, kind=float, lo=0.0, lo_open=True, help="b of σ(h) = a(1 − e^(−bh)), 1/m"
+    )
     level_altitudes_m: tuple[float, ...] | None = None
-    error_rates: tuple[float, ...] | None = None
-    false_positive_rates: tuple[float, ...] | None = None
-    false_negative_rates: tuple[float, ...] | None = None
+    error_rates: tuple[float, ...] | None = setting(
+        None, help="symmetric error rate per level", **_RATES
+    )
+    false_positive_rates: tuple[float, ...] | None = setting(
+        None, help="p(z=1 | m=0) per level (with false_negative_rates)", **_RATES
+    )
+    false_negative_rates: tuple[float, ...] | None = setting(
+        None, help="p(z=0 | m=1) per level (with false_positive_rates)", **_RATES
+    )
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.fov_deg, int | float) and 0.0 < self.fov_deg < 180.0):
-            raise ValueError(f"fov_deg must be in (0, 180) degrees, got {self.fov_deg!r}")
-        if not (self.a > 0 and self.b > 0):
-            raise ValueError(f"a and b must be positive, got a={self.a!r}, b={self.b!r}")
+        check_settings(self)
         fp, fn = self.false_positive_rates, self.false_negative_rates
         if (fp is None) != (fn is None):
-            raise ValueError("false_positive_rates and false_negative_rates go together")
+            raise InvalidSetting(
+                "false_positive_rates" if fn is None else "false_negative_rates",
+                fp if fn is None else fn,
+                "give false_positive_rates and false_negative_rates together",
+            )
         if fp is not None and self.error_rates is not None:
-            raise ValueError("give error_rates or the false_positive/negative tables, not both")
-        has_table = fp is not None or self.error_rates is not None
-        if has_table and self.level_altitudes_m is None:
-            raise ValueError("a rate table needs level_altitudes_m (one altitude per level)")
-        levels = None if self.level_altitudes_m is None else len(self.level_altitudes_m)
-        _check_rates("error_rates", self.error_rates, levels)
-        _check_rates("false_positive_rates", fp, levels)
-        _check_rates("false_negative_rates", fn, levels)
+            raise InvalidSetting(
+                "error_rates",
+                self.error_rates,
+                "give it or the false_positive/negative tables, not both",
+            )
+        tables = {
+            "error_rates": self.error_rates,
+            "false_positive_rates": fp,
+            "false_negative_rates": fn,
+        }
+        for name, rates in tables.items():
+            if rates is None:
+                continue
+            if self.level_altitudes_m is None:
+                raise InvalidSetting(name, rates, "a rate table needs level_altitudes_m")
+            if len(rates) != len(self.level_altitudes_m):
+                levels = len(self.level_altitudes_m)
+                raise InvalidSetting(name, rates, f"needs one rate per lattice level ({levels})")
 
     @property
     def symmetric(self) -> bool:
@@ -95,9 +116,10 @@ class SensorModel:
 
     def rates(self, altitude_m: float) -> tuple[float, float]:
         """``(false_positive, false_negative)`` error rates at an altitude."""
-        if self.false_positive_rates is not None:
+        fp, fn = self.false_positive_rates, self.false_negative_rates
+        if fp is not None and fn is not None:
             i = self._level_index(altitude_m)
-            return float(self.false_positive_rates[i]), float(self.false_negative_rates[i])
+            return float(fp[i]), float(fn[i])
         if self.error_rates is not None:
             s = float(self.error_rates[self._level_index(altitude_m)])
             return s, s

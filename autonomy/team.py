@@ -1,103 +1,50 @@
-"""Agents, the communication graph and the team round (SPEC.md §5–6).
-
-One :class:`Team` runs the decision loop in every mode: offline, in flight and in
-replay the code is the same; only the ``sense`` callable differs. ``sense(uav_id,
-target)`` brings UAV ``uav_id`` to the lattice pose ``target`` (at once, offline; by
-flying there, in flight) and returns the :class:`~autonomy.sensor.Observation` taken
-from the pose actually reached. The loop itself is a generator
-(:meth:`Team.round_steps`) that yields each photo request, so that the flight runner
-can fly a vehicle (asynchronously) between the request and the answer without a
-second copy of the loop; :meth:`Team.round` drives it with ``sense``.
+"""Agents and the team round (docs/method.md §5–6).
 
 A team step is one round: every UAV acts once — plan (IGd discounts by the footprints
 of the neighbours in range), move, sense, update, communicate — in an order shuffled
 afresh each round, so a UAV acting later sees the new poses of those before it. When
 sharing is on, the acting UAV then sends its news to every UAV in range of its new
 pose, and each receiver fuses it into its own map.
+
+A round is a generator (:meth:`Team.round_steps`) that yields each photo request and
+is sent the observation, so that how a photo is taken — at once offline, by flying in
+flight, from a log in replay — stays outside; :mod:`autonomy.loop` runs the mission's
+rounds.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Generator, Sequence
+from collections.abc import Generator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from autonomy.belief import RunningMetrics, misalignment
-from autonomy.fusion import FUSION_RULES, FusionParams, NewsLog
-from autonomy.lattice import Lattice, Pose
-from autonomy.mapping import BeliefMapper, build_news
+from autonomy.comm import CommGraph
+from autonomy.fusion import FUSION_RULES, FusionParams
+from autonomy.lattice import Pose
+from autonomy.mapping import Mapper
+from autonomy.news import NewsBelief, NewsLog, build_news
 from autonomy.planners import Planner
 from autonomy.sensor import Observation
 
 __all__ = [
-    "COMM_METRICS",
     "SHARING_MODES",
     "Agent",
     "AgentState",
-    "CommGraph",
-    "Sense",
+    "PhotoRequest",
     "Sharing",
     "Team",
     "TeamSteps",
-    "drive",
 ]
 
-Sense = Callable[[int, Pose], Observation]
-COMM_METRICS = ("euclidean", "lattice-box")
 SHARING_MODES = ("none", "bs", "bm")
-# Distances equal to the range, up to float noise, are in range.
-_RANGE_TOL = 1e-9
-
-
-@dataclass(frozen=True)
-class CommGraph:
-    """Who can talk to whom, from the UAVs' positions.
-
-    Parameters
-    ----------
-    lattice : Lattice
-    metric : {"euclidean", "lattice-box"}
-        ``"euclidean"``: 3-D distance ≤ ``range_m``. ``"lattice-box"`` (the reference
-        simulator): ``|Δnorth|, |Δeast| ≤ range_steps·Δh`` and ``|Δalt| ≤ range_steps·Δv``.
-    range_m : float
-    range_steps : float
-    """
-
-    lattice: Lattice
-    metric: str = "euclidean"
-    range_m: float = 25.0
-    range_steps: float = 5.0
-
-    def __post_init__(self) -> None:
-        if self.metric not in COMM_METRICS:
-            raise ValueError(f"metric {self.metric!r} is not one of {', '.join(COMM_METRICS)}")
-        if self.range_m < 0 or self.range_steps < 0:
-            raise ValueError("communication ranges must be >= 0")
-
-    def in_range(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
-        """Whether two positions ``(north_m, east_m, altitude_m)`` are neighbours."""
-        d = [abs(x - y) for x, y in zip(a, b, strict=True)]
-        if self.metric == "euclidean":
-            return math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2) <= self.range_m + _RANGE_TOL
-        h = self.range_steps * self.lattice.spacing_m + _RANGE_TOL
-        v = self.range_steps * self.lattice.level_spacing_m + _RANGE_TOL
-        return d[0] <= h and d[1] <= h and d[2] <= v
-
-    def adjacency(self, positions: Sequence[tuple[float, float, float]]) -> np.ndarray:
-        """Symmetric boolean matrix of neighbours (no self-loops)."""
-        n = len(positions)
-        adj = np.zeros((n, n), dtype=bool)
-        for i in range(n):
-            for j in range(i + 1, n):
-                adj[i, j] = adj[j, i] = self.in_range(positions[i], positions[j])
-        return adj
 
 
 @dataclass(frozen=True)
 class Sharing:
-    """Belief sharing of a team (SPEC §5).
+    """Belief sharing of a team (docs/method.md §5).
 
     Parameters
     ----------
@@ -136,6 +83,24 @@ class AgentState:
     coverage: float
 
 
+@dataclass(frozen=True)
+class PhotoRequest:
+    """The loop asks for a photo: UAV ``uav`` is to photograph from lattice ``pose``.
+
+    Attributes
+    ----------
+    step : int
+        Mission step (0: the first photo from the start pose).
+    uav : int
+    pose : Pose
+        Where the planner sent it (the photo is taken from wherever it got to).
+    """
+
+    step: int
+    uav: int
+    pose: Pose
+
+
 class Agent:
     """One UAV: its pose, belief map, planner, random stream and news log.
 
@@ -144,7 +109,7 @@ class Agent:
     uav_id : int
     pose : Pose
         Start pose.
-    mapper : BeliefMapper
+    mapper : Mapper
     planner : Planner
     rng : numpy.random.Generator
         The agent's own stream (tie-breaking, random actions).
@@ -156,7 +121,7 @@ class Agent:
         self,
         uav_id: int,
         pose: Pose,
-        mapper: BeliefMapper,
+        mapper: Mapper,
         planner: Planner,
         rng: np.random.Generator,
         truth: np.ndarray | None = None,
@@ -188,6 +153,7 @@ class Agent:
             self.news.append(obs)
 
     def position_m(self) -> tuple[float, float, float]:
+        """Where the last photo was taken from (NaN before the first)."""
         obs = self.last_observation
         if obs is None:
             return (math.nan,) * 3
@@ -205,6 +171,9 @@ class Agent:
             self.metrics.mse,
             self.metrics.coverage,
         )
+
+
+TeamSteps = Generator[PhotoRequest, Observation, list[AgentState]]
 
 
 class Team:
@@ -244,49 +213,41 @@ class Team:
 
     def neighbours(self, agent: Agent) -> list[Agent]:
         """Teammates in communication range of ``agent``'s current position."""
-        if self.comm is None or len(self.agents) == 1:
+        comm = self.comm
+        if comm is None or len(self.agents) == 1:
             return []
-        here = self.agents_position(agent)
+        here = self._position(comm, agent)
         return [
             b
             for b in self.agents
-            if b is not agent and self.comm.in_range(here, self.agents_position(b))
+            if b is not agent and comm.in_range(here, self._position(comm, b))
         ]
 
-    def agents_position(self, agent: Agent) -> tuple[float, float, float]:
+    @staticmethod
+    def _position(comm: CommGraph, agent: Agent) -> tuple[float, float, float]:
         pos = agent.position_m()
-        if math.isnan(pos[0]):
-            assert self.comm is not None
-            return self.comm.lattice.to_metres(agent.pose)
-        return pos
-
-    def start(self, sense: Sense) -> list[AgentState]:
-        """Step 0: every UAV observes from its start pose (and shares, if on)."""
-        return drive(self.start_steps(), sense)
-
-    def round(self, sense: Sense) -> list[AgentState]:
-        """One decision step of the whole team, in a freshly shuffled order."""
-        return drive(self.round_steps(), sense)
+        return comm.lattice.to_metres(agent.pose) if math.isnan(pos[0]) else pos
 
     def start_steps(self) -> TeamSteps:
-        """Step 0 as a generator: yields ``(uav_id, pose)`` photo requests and is sent
-        the observation of each; returns the states. :meth:`start` drives it with a
-        function; the flight runner drives it with a vehicle in between."""
+        """Step 0: every UAV photographs from its start pose (and shares, if on).
+
+        A generator: yields a :class:`PhotoRequest` per UAV, is sent its observation,
+        returns the states."""
         for agent in self.agents:
-            obs = yield agent.uav_id, agent.pose
+            obs = yield PhotoRequest(0, agent.uav_id, agent.pose)
             agent.integrate(agent.pose, obs)
         for agent in self.agents:
             self._share(agent)
         return self.states()
 
-    def round_steps(self) -> TeamSteps:
-        """One round as a generator (see :meth:`start_steps`): plan, then yield the
-        target for the photo from wherever the UAV got to, update, share."""
+    def round_steps(self, step: int) -> TeamSteps:
+        """One round as a generator (see :meth:`start_steps`): in a freshly shuffled
+        order each UAV plans, asks for the photo from its target, updates, shares."""
         order = self.rng.permutation(len(self.agents)) if len(self.agents) > 1 else (0,)
         for i in order:
             agent = self.agents[int(i)]
             target = agent.decide([b.pose for b in self.neighbours(agent)])
-            obs = yield agent.uav_id, target
+            obs = yield PhotoRequest(step, agent.uav_id, target)
             agent.integrate(target, obs)
             self._share(agent)
         return self.states()
@@ -299,7 +260,7 @@ class Team:
         if not receivers:
             return
         altitude = sender.position_m()[2]
-        cache: dict[int, object] = {}
+        cache: dict[int, NewsBelief | None] = {}
         for receiver in receivers:
             pending = sender.news.pending(receiver.uav_id)
             key = len(pending)
@@ -335,17 +296,3 @@ class Team:
 
     def misalignment(self) -> float:
         return misalignment([a.mapper.belief for a in self.agents])
-
-
-TeamSteps = Generator[tuple[int, Pose], Observation, list[AgentState]]
-
-
-def drive(steps: TeamSteps, sense: Sense) -> list[AgentState]:
-    """Run a :meth:`Team.start_steps` / :meth:`Team.round_steps` generator to its end,
-    answering each ``(uav_id, pose)`` request with ``sense(uav_id, pose)``."""
-    try:
-        request = next(steps)
-        while True:
-            request = steps.send(sense(*request))
-    except StopIteration as done:
-        return done.value

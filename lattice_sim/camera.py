@@ -1,4 +1,4 @@
-"""Virtual downward camera over a terrain raster (SPEC.md §2, sensor).
+"""Virtual downward camera over a terrain raster (docs/method.md §2, sensor).
 
 The camera turns a position in field metres, from any source (the lattice offline,
 telemetry in flight, a log in replay), into the footprint cells and a noisy binary

@@ -1,9 +1,9 @@
-"""The offline simulator: the team's decision loop with poses reached at once.
+"""The offline simulator: the mission's decision loop with poses reached at once.
 
-The loop itself is :meth:`autonomy.team.Team.round`; this module only supplies the
-``sense`` callable (the commanded lattice pose is the pose reached, and the virtual
-camera photographs the ground truth from it) and times the decision loop apart from
-whatever the caller does with each step's results.
+The loop is :class:`autonomy.loop.Mission`; offline a photo request is answered at
+once: the commanded lattice pose is the pose reached, and the virtual camera
+photographs the ground truth from it. :func:`simulate` also times the decision loop
+apart from whatever the caller does with each step's results.
 """
 
 from __future__ import annotations
@@ -14,14 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autonomy.lattice import Lattice, Pose
+from autonomy.lattice import Lattice
+from autonomy.loop import StepDone, run_mission
 from autonomy.sensor import Observation
-from autonomy.team import AgentState, Team
+from autonomy.team import PhotoRequest, Team
 from lattice_sim.camera import VirtualCamera
 
-__all__ = ["SimulationResult", "simulate"]
-
-StepCallback = Callable[[int, list[AgentState]], None]
+__all__ = ["SimulationResult", "simulate", "virtual_sense"]
 
 
 @dataclass(frozen=True)
@@ -33,7 +32,8 @@ class SimulationResult:
     steps : int
         Decision steps (rounds) completed after step 0.
     loop_s : float
-        Time spent in the decision loop (plan, sense, update), excluding the callback.
+        Time spent in the decision loop (plan, sense, update, metrics), excluding the
+        callback.
     """
 
     steps: int
@@ -44,6 +44,19 @@ class SimulationResult:
         return 1e3 * self.loop_s / max(self.steps, 1)
 
 
+def virtual_sense(
+    camera: VirtualCamera, lattice: Lattice, camera_rngs: Sequence[np.random.Generator]
+) -> Callable[[PhotoRequest], Observation]:
+    """Answer a photo request offline: the photo from the commanded lattice pose,
+    with UAV ``uav``'s own noise stream ``camera_rngs[uav]``."""
+
+    def sense(request: PhotoRequest) -> Observation:
+        pose_m = lattice.to_metres(request.pose)
+        return camera.observe(*pose_m, rng=camera_rngs[request.uav])
+
+    return sense
+
+
 def simulate(
     team: Team,
     camera: VirtualCamera,
@@ -51,7 +64,7 @@ def simulate(
     steps: int,
     *,
     camera_rngs: Sequence[np.random.Generator],
-    on_step: StepCallback | None = None,
+    on_step: Callable[[StepDone], None] | None = None,
 ) -> SimulationResult:
     """Run step 0 (the first photo) and ``steps`` team rounds.
 
@@ -66,24 +79,22 @@ def simulate(
         One noise stream per UAV (indexed by ``uav_id``), so that one UAV's photos
         do not depend on how many others fly.
     on_step : callable, optional
-        ``on_step(step, states)`` after every step, untimed (file output goes here).
-        An exception from it, or KeyboardInterrupt, ends the run after that step.
+        ``on_step(done)`` after every step, untimed (file output goes here). An
+        exception from it, or KeyboardInterrupt, ends the run after that step.
     """
-
-    def sense(uav_id: int, pose: Pose) -> Observation:
-        return camera.observe(*lattice.to_metres(pose), rng=camera_rngs[uav_id])
-
-    t0 = time.perf_counter()
-    states = team.start(sense)
-    loop_s = time.perf_counter() - t0
-    if on_step is not None:
-        on_step(0, states)
+    outside_s = 0.0
     done = 0
-    for step in range(1, steps + 1):
+
+    def timed_on_step(item: StepDone) -> None:
+        nonlocal outside_s, done
         t0 = time.perf_counter()
-        states = team.round(sense)
-        loop_s += time.perf_counter() - t0
-        done = step
-        if on_step is not None:
-            on_step(step, states)
-    return SimulationResult(done, loop_s)
+        done = item.step
+        try:
+            if on_step is not None:
+                on_step(item)
+        finally:
+            outside_s += time.perf_counter() - t0
+
+    t_start = time.perf_counter()
+    run_mission(team, steps, virtual_sense(camera, lattice, camera_rngs), timed_on_step)
+    return SimulationResult(done, time.perf_counter() - t_start - outside_s)

@@ -1,4 +1,4 @@
-"""Ground-truth terrain rasters: synthetic random fields and real imagery (SPEC.md §1).
+"""Ground-truth terrain rasters: synthetic random fields and real imagery (docs/method.md §1).
 
 Rasters are ``(row, col)`` with row 0 at the field's north edge, dtype uint8, values
 0 (no vegetation) and 1 (vegetation).
@@ -149,7 +149,7 @@ def _valid_square(valid: np.ndarray, side_px: int | None) -> tuple[slice, slice]
 def terrain_from_image(
     rgb: np.ndarray, cells: int, options: ImageTerrainOptions | None = None
 ) -> np.ndarray:
-    """Binary vegetation map of an RGB orthophoto (SPEC.md §1, real terrain).
+    """Binary vegetation map of an RGB orthophoto (docs/method.md §1, real terrain).
 
     Background removal, square crop of the valid region (about ``field_size_m``
     metres when the ground sampling distance is known), resize to ``cells × cells``,
@@ -175,7 +175,7 @@ def terrain_from_image(
     rows, cols = _valid_square(valid, side_px)
     crop = np.where(valid[rows, cols, None], rgb[rows, cols], 0).astype(np.uint8)
     resized = cv2.resize(crop, (cells, cells), interpolation=cv2.INTER_AREA)
-    binary = (excess_green(resized) > opts.exg_threshold).astype(np.float64)
+    binary: np.ndarray = (excess_green(resized) > opts.exg_threshold).astype(np.float64)
     if opts.smoothing_sigma_cells > 0:
         binary = cv2.GaussianBlur(
             binary, (0, 0), sigmaX=opts.smoothing_sigma_cells, borderType=cv2.BORDER_REFLECT

@@ -11,9 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autonomy.comm import CommGraph
 from autonomy.fusion import FusionParams
 from autonomy.lattice import Field, Lattice, Pose
-from autonomy.mapping import BeliefMapper
+from autonomy.mapping import make_mapper
 from autonomy.planners import (
     IGdPlanner,
     IGPlanner,
@@ -23,7 +24,7 @@ from autonomy.planners import (
     best_sweep_level,
 )
 from autonomy.sensor import SensorModel
-from autonomy.team import Agent, CommGraph, Sharing, Team
+from autonomy.team import Agent, Sharing, Team
 from lattice_sim.camera import VirtualCamera
 from lattice_sim.terrain import (
     ImageTerrainOptions,
@@ -34,7 +35,7 @@ from lattice_sim.terrain import (
 )
 from missions.config import MissionConfig, MissionError
 
-__all__ = ["World", "build_sensor", "build_terrain", "build_world", "start_poses"]
+__all__ = ["Streams", "World", "build_terrain", "build_world", "start_poses"]
 
 
 @dataclass(frozen=True)
@@ -70,20 +71,6 @@ class World:
     camera: VirtualCamera
     streams: Streams
     sweep_level: int
-
-
-def build_sensor(cfg: MissionConfig, lattice: Lattice) -> SensorModel:
-    s = cfg.sensor
-    tables = s.error_rates is not None or s.false_positive_rates is not None
-    return SensorModel(
-        fov_deg=s.fov_deg,
-        a=s.a,
-        b=s.b,
-        level_altitudes_m=tuple(float(h) for h in lattice.altitudes_m()) if tables else None,
-        error_rates=s.error_rates,
-        false_positive_rates=s.false_positive_rates,
-        false_negative_rates=s.false_negative_rates,
-    )
 
 
 def build_terrain(cfg: MissionConfig, rng: np.random.Generator) -> np.ndarray:
@@ -145,9 +132,8 @@ def _planner(cfg: MissionConfig, lattice: Lattice, sensor: SensorModel, sweep: i
 
 def build_world(cfg: MissionConfig) -> World:
     """Build terrain, sensor, lattice, camera and team; raises MissionError on bad input."""
-    fld = Field(cfg.field.size_m, cfg.field.cells)
-    lattice = Lattice(fld, cfg.lattice.horizontal, cfg.lattice.levels, cfg.lattice.level_angle_deg)
-    sensor = build_sensor(cfg, lattice)
+    lattice, sensor = cfg.lattice, cfg.sensor
+    fld = lattice.field
     streams = Streams.from_seed(cfg.mission.seed, cfg.team.uavs)
     terrain = build_terrain(cfg, streams.terrain)
     sweep = (
@@ -159,7 +145,7 @@ def build_world(cfg: MissionConfig) -> World:
         Agent(
             i,
             pose,
-            BeliefMapper(fld.cells, sensor, cfg.mapping),
+            make_mapper(fld.cells, sensor, cfg.mapping),
             _planner(cfg, lattice, sensor, sweep),
             streams.planners[i],
             truth=terrain,

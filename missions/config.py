@@ -1,31 +1,51 @@
-"""Mission files (TOML) loaded into frozen dataclasses, with validation.
+"""Mission files (TOML): every key declared once, loaded into frozen dataclasses.
 
-Every key of ARCHITECTURE.md "Mission files" is here; unknown sections or keys are
-errors, and every error names the key, the bad value and what is allowed. Relative
-paths (``field.image``) resolve against the mission file's folder.
+Each section is a dataclass whose fields are declared with
+:func:`autonomy.params.setting` (type, range, help): the mission file's keys, their
+checks and the resolved-config writer all come from those declarations. Where the
+core has a settings type the section *is* that type — ``[lattice]`` is
+:class:`~autonomy.lattice.Lattice`, ``[sensor]`` :class:`~autonomy.sensor.SensorModel`,
+``[mapping]`` :class:`~autonomy.mapping.MappingConfig` — with the fields other sections
+determine (the lattice's field, the sensor's level altitudes) filled in here.
+
+Unknown sections or keys are errors, and every error names the key, the bad value and
+what is allowed. Relative paths (``field.image``) resolve against the mission file's
+folder.
 """
 
 from __future__ import annotations
 
-import math
+import dataclasses
 import tomllib
-from dataclasses import asdict, dataclass, fields, replace
-from dataclasses import field as dc_field
+from collections.abc import Sequence
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
-from autonomy.crf import NORMALISATIONS
-from autonomy.fusion import FUSION_RULES
-from autonomy.mapping import LBP_MODES, REGIONS, WEIGHTS, MappingConfig
-from autonomy.team import COMM_METRICS, SHARING_MODES
+import tomli_w
+
+from autonomy.lattice import Field, Lattice
+from autonomy.mapping import MappingConfig
+from autonomy.params import InvalidSetting, Spec, format_value, settings_of
+from autonomy.sensor import SensorModel
+from missions.sections import (
+    FieldSection,
+    MissionSection,
+    PlannerSection,
+    TeamSection,
+    VehicleSection,
+)
 
 __all__ = [
+    "SCHEMA",
     "MissionConfig",
     "MissionError",
+    "Override",
     "apply_overrides",
     "dumps_toml",
     "load_mission",
     "parse_mission",
+    "parse_override",
 ]
 
 
@@ -34,384 +54,154 @@ class MissionError(ValueError):
 
 
 @dataclass(frozen=True)
-class Key:
-    """How one mission-file key is checked."""
-
-    kind: type | str  # int, float, str, bool, "floats" (list of numbers), "path"
-    choices: tuple[str, ...] | None = None
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    hi_open: bool = False
-    optional: bool = False
-
-    def describe(self) -> str:
-        if self.choices:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        kind = {
-            int: "an integer",
-            float: "a number",
-            str: "a string",
-            bool: "true or false",
-            "floats": "a list of numbers",
-            "path": "a file path",
-        }[self.kind]
-        if self.lo is not None or self.hi is not None:
-            lo = "-inf" if self.lo is None else f"{self.lo:g}"
-            hi = "inf" if self.hi is None else f"{self.hi:g}"
-            lb = "(" if self.lo_open or self.lo is None else "["
-            rb = ")" if self.hi_open or self.hi is None else "]"
-            kind += f" in {lb}{lo}, {hi}{rb}"
-        return kind
-
-
-@dataclass(frozen=True)
-class MissionSection:
-    name: str = "mission"
-    steps: int = 300
-    seed: int = 0
-
-
-@dataclass(frozen=True)
-class FieldSection:
-    size_m: float = 50.0
-    cells: int = 400
-    terrain: str = "synthetic"
-    cluster_radius: float = 5.0
-    image: str = ""
-    image_gsd_m: float | None = None
-    background_threshold: int = 8
-    exg_threshold: float = 0.08
-    smoothing_sigma_cells: float = 1.0
-    origin_lat_deg: float = 47.397742
-    origin_lon_deg: float = 8.545594
-    origin_alt_amsl_m: float = 488.0
-
-
-@dataclass(frozen=True)
-class LatticeSection:
-    horizontal: int = 17
-    levels: int = 6
-    level_angle_deg: float = 30.0
-
-
-@dataclass(frozen=True)
-class SensorSection:
-    fov_deg: float = 30.0
-    a: float = 1.0
-    b: float = 0.015
-    error_rates: tuple[float, ...] | None = None
-    false_positive_rates: tuple[float, ...] | None = None
-    false_negative_rates: tuple[float, ...] | None = None
-
-
-# The [mapping] section is the core's own settings type: one definition of its keys.
-MappingSection = MappingConfig
-
-
-@dataclass(frozen=True)
-class PlannerSection:
-    kind: str = "ig"
-    sweep_level: int | None = None
-
-
-@dataclass(frozen=True)
-class TeamSection:
-    uavs: int = 1
-    comm_range_m: float = 25.0
-    comm_range_steps: float = 5.0
-    comm_metric: str = "euclidean"
-    sharing: str = "none"
-    fusion: str = "bayes"
-    masked: bool = False
-    fusion_alpha: float = 0.5
-    fusion_consensus_eps: float = 0.5
-    fusion_omega: float = 0.5
-    fusion_clip: float = 1e-6
-    start: str = "auto"
-    start_level: int = 0
-
-
-@dataclass(frozen=True)
-class VehicleSection:
-    """How ``uavsense fly`` flies (``sim`` ignores this section)."""
-
-    backend: str = "mavsdk"
-    connect: str = "stub"  # "stub", or one URL per UAV separated by commas
-    speedup: float = 40.0  # stubs started by fly: vehicle time / wall time
-    stub_flavour: str = "px4"
-    stub_gps_noise_m: float = 0.0
-    stub_wind_north_m_s: float = 0.0
-    stub_wind_east_m_s: float = 0.0
-    # Rounds are sequential (SPEC §5): each UAV hovers while the others move.
-    stub_battery_endurance_s: float = 3600.0
-    arrival_tolerance_m: float = 0.3  # a real vehicle's hover is good to a few dm
-    stub_arrival_tolerance_m: float = 0.001  # stubs arrive exactly: fly = sim
-    settle_s: float = 0.0  # vehicle seconds inside the tolerance before "arrived"
-    connect_timeout_s: float = 10.0
-    ready_timeout_s: float = 60.0
-    arm_timeout_s: float = 30.0
-    goto_timeout_s: float = 60.0  # vehicle seconds per decision step
-    link_timeout_s: float = 3.0
-    on_abort: str = "rtl"
-    on_finish: str = "rtl"
-    max_altitude_m: float = 120.0
-    # Before arming, the vehicle's geofence becomes the field ± this margin (0: keep it).
-    geofence_margin_m: float = 10.0
-
-    def urls(self) -> list[str] | None:
-        """The vehicles' URLs, or None for stubs."""
-        if self.connect.strip() == "stub":
-            return None
-        return [u.strip() for u in self.connect.split(",") if u.strip()]
-
-
-@dataclass(frozen=True)
 class MissionConfig:
-    """A whole mission; ``source`` is the file it came from (for relative paths)."""
+    """A whole mission, one attribute per section of the mission file."""
 
-    mission: MissionSection = dc_field(default_factory=MissionSection)
-    field: FieldSection = dc_field(default_factory=FieldSection)
-    lattice: LatticeSection = dc_field(default_factory=LatticeSection)
-    sensor: SensorSection = dc_field(default_factory=SensorSection)
-    mapping: MappingSection = dc_field(default_factory=MappingSection)
-    planner: PlannerSection = dc_field(default_factory=PlannerSection)
-    team: TeamSection = dc_field(default_factory=TeamSection)
-    vehicle: VehicleSection = dc_field(default_factory=VehicleSection)
+    mission: MissionSection = dataclasses.field(default_factory=MissionSection)
+    field: FieldSection = dataclasses.field(default_factory=FieldSection)
+    lattice: Lattice = dataclasses.field(default_factory=Lattice)
+    sensor: SensorModel = dataclasses.field(default_factory=SensorModel)
+    mapping: MappingConfig = dataclasses.field(default_factory=MappingConfig)
+    planner: PlannerSection = dataclasses.field(default_factory=PlannerSection)
+    team: TeamSection = dataclasses.field(default_factory=TeamSection)
+    vehicle: VehicleSection = dataclasses.field(default_factory=VehicleSection)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        return {f.name: asdict(getattr(self, f.name)) for f in fields(self)}
+        """Every key's value, by section (None for an optional key left unset)."""
+        return {
+            f.name: {k: getattr(getattr(self, f.name), k) for k in SCHEMA[f.name]}
+            for f in fields(self)
+        }
 
 
-SCHEMA: dict[str, dict[str, Key]] = {
-    "mission": {
-        "name": Key(str),
-        "steps": Key(int, lo=0),
-        "seed": Key(int, lo=0),
-    },
-    "field": {
-        "size_m": Key(float, lo=0, lo_open=True),
-        "cells": Key(int, lo=4, hi=20000),
-        "terrain": Key(str, choices=("synthetic", "image", "mask")),
-        "cluster_radius": Key(float, lo=0),
-        "image": Key("path"),
-        "image_gsd_m": Key(float, lo=0, lo_open=True, optional=True),
-        "background_threshold": Key(int, lo=0, hi=254),
-        "exg_threshold": Key(float, lo=-2, hi=2),
-        "smoothing_sigma_cells": Key(float, lo=0),
-        "origin_lat_deg": Key(float, lo=-90, hi=90),
-        "origin_lon_deg": Key(float, lo=-180, hi=180),
-        "origin_alt_amsl_m": Key(float, lo=-500, hi=9000),
-    },
-    "lattice": {
-        "horizontal": Key(int, lo=2, hi=1000),
-        "levels": Key(int, lo=1, hi=100),
-        "level_angle_deg": Key(float, lo=0, hi=90, lo_open=True, hi_open=True),
-    },
-    "sensor": {
-        "fov_deg": Key(float, lo=0, hi=180, lo_open=True, hi_open=True),
-        "a": Key(float, lo=0, lo_open=True),
-        "b": Key(float, lo=0, lo_open=True),
-        "error_rates": Key("floats", lo=0, hi=0.5, lo_open=True, optional=True),
-        "false_positive_rates": Key("floats", lo=0, hi=0.5, lo_open=True, optional=True),
-        "false_negative_rates": Key("floats", lo=0, hi=0.5, lo_open=True, optional=True),
-    },
-    "mapping": {
-        "lbp": Key(str, choices=LBP_MODES),
-        "weights": Key(str, choices=WEIGHTS),
-        "normalisation": Key(str, choices=tuple(NORMALISATIONS)),
-        "iterations": Key(int, lo=1, hi=10000),
-        "region": Key(str, choices=REGIONS),
-        "margin_cells": Key(int, lo=0),
-        "active_margin_cells": Key(int, lo=0),
-        "tol": Key(float, lo=0, lo_open=True),
-        "max_iterations": Key(int, lo=1, hi=100000),
-        "biased_w": Key(float, lo=0, hi=1),
-        "soft_k": Key(float, lo=0, lo_open=True),
-    },
-    "planner": {
-        "kind": Key(str, choices=("ig", "igd", "random", "sweep")),
-        "sweep_level": Key(int, lo=0, optional=True),
-    },
-    "team": {
-        "uavs": Key(int, lo=1, hi=256),
-        "comm_range_m": Key(float, lo=0),
-        "comm_range_steps": Key(float, lo=0),
-        "comm_metric": Key(str, choices=COMM_METRICS),
-        "sharing": Key(str, choices=SHARING_MODES),
-        "fusion": Key(str, choices=tuple(FUSION_RULES)),
-        "masked": Key(bool),
-        "fusion_alpha": Key(float, lo=0, hi=1),
-        "fusion_consensus_eps": Key(float, lo=0, hi=1),
-        "fusion_omega": Key(float, lo=0, hi=1),
-        "fusion_clip": Key(float, lo=0, hi=0.5, lo_open=True, hi_open=True),
-        "start": Key(str, choices=("auto", "corner", "random")),
-        "start_level": Key(int, lo=0),
-    },
-    "vehicle": {
-        "backend": Key(str, choices=("mavsdk", "pymavlink")),
-        "connect": Key(str),
-        "speedup": Key(float, lo=0, lo_open=True, hi=200),
-        "stub_flavour": Key(str, choices=("px4", "ardupilot")),
-        "stub_gps_noise_m": Key(float, lo=0),
-        "stub_wind_north_m_s": Key(float, lo=-30, hi=30),
-        "stub_wind_east_m_s": Key(float, lo=-30, hi=30),
-        "stub_battery_endurance_s": Key(float, lo=0, lo_open=True),
-        "arrival_tolerance_m": Key(float, lo=0, lo_open=True, hi=10),
-        "stub_arrival_tolerance_m": Key(float, lo=0, lo_open=True, hi=10),
-        "settle_s": Key(float, lo=0),
-        "connect_timeout_s": Key(float, lo=0, lo_open=True),
-        "ready_timeout_s": Key(float, lo=0, lo_open=True),
-        "arm_timeout_s": Key(float, lo=0, lo_open=True),
-        "goto_timeout_s": Key(float, lo=0, lo_open=True),
-        "link_timeout_s": Key(float, lo=0, lo_open=True),
-        "on_abort": Key(str, choices=("rtl", "hold", "land")),
-        "on_finish": Key(str, choices=("rtl", "land", "hold")),
-        "max_altitude_m": Key(float, lo=0, lo_open=True),
-        "geofence_margin_m": Key(float, lo=0),
-    },
+_SECTION_TYPES: dict[str, type] = {
+    "mission": MissionSection,
+    "field": FieldSection,
+    "lattice": Lattice,
+    "sensor": SensorModel,
+    "mapping": MappingConfig,
+    "planner": PlannerSection,
+    "team": TeamSection,
+    "vehicle": VehicleSection,
 }
-
-_SECTION_TYPES = {f.name: f.default_factory for f in fields(MissionConfig)}
-
-
-def _fmt(value: Any) -> str:
-    return (
-        repr(value)
-        if isinstance(value, str)
-        else str(value).lower()
-        if isinstance(value, bool)
-        else str(value)
-    )
+SCHEMA: dict[str, dict[str, Spec]] = {
+    name: dict(settings_of(cls)) for name, cls in _SECTION_TYPES.items()
+}
+"""Every key of a mission file, by section, with what it allows."""
 
 
-def _fail(where: str, value: Any, key: Key | None = None, why: str | None = None) -> MissionError:
-    reason = why or f"must be {key.describe()}"
-    return MissionError(f"{where} = {_fmt(value)}: {reason}")
+def _fail(where: str, value: Any, reason: str) -> MissionError:
+    return MissionError(f"{where} = {format_value(value)}: {reason}")
 
 
-def _in_range(v: float, key: Key) -> bool:
-    if not math.isfinite(v):
-        return False
-    if key.lo is not None and (v < key.lo or (key.lo_open and v == key.lo)):
-        return False
-    return not (key.hi is not None and (v > key.hi or (key.hi_open and v == key.hi)))
-
-
-def _check_value(where: str, value: Any, key: Key) -> Any:  # noqa: C901 - one branch per kind
-    if value is None and key.optional:
-        return None
-    if key.kind is bool:
-        if not isinstance(value, bool):
-            raise _fail(where, value, key)
-        return value
-    if key.kind in (str, "path"):
-        if not isinstance(value, str):
-            raise _fail(where, value, key)
-        if key.choices and value not in key.choices:
-            raise _fail(where, value, key)
-        return value
-    if key.kind == "floats":
-        if not isinstance(value, list | tuple) or not value:
-            raise _fail(where, value, key)
-        out = []
-        for v in value:
-            if isinstance(v, bool) or not isinstance(v, int | float) or not _in_range(v, key):
-                raise _fail(
-                    where,
-                    value,
-                    key,
-                    "every entry must be " + replace(key, kind=float).describe(),
-                )
-            out.append(float(v))
-        return tuple(out)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _fail(where, value, key)
-    if key.kind is int:
-        if isinstance(value, float):
-            if not value.is_integer():
-                raise _fail(where, value, key)
-            value = int(value)
-    else:
-        value = float(value)
-    if not _in_range(value, key):
-        raise _fail(where, value, key)
-    return value
-
-
-def _cross_checks(cfg: MissionConfig, base: Path | None) -> MissionConfig:
-    f, lat, sen, team = cfg.field, cfg.lattice, cfg.sensor, cfg.team
-    if f.terrain in ("image", "mask"):
-        if not f.image:
+def _values(sname: str, table: Any) -> dict[str, Any]:
+    """A section's table checked and converted key by key."""
+    if not isinstance(table, dict):
+        raise _fail(sname, table, f"must be a [{sname}] table of keys")
+    schema = SCHEMA[sname]
+    values = {}
+    for kname, value in table.items():
+        spec = schema.get(kname)
+        if spec is None:
             raise MissionError(
-                f"field.image = '': field.terrain = {f.terrain!r} needs the path of an "
-                "image file (set field.image, or use field.terrain = 'synthetic')"
+                f"{sname}.{kname}: unknown key (allowed in [{sname}]: {', '.join(schema)})"
             )
-        path = Path(f.image).expanduser()
-        if not path.is_absolute() and base is not None:
-            path = base / path
-        if not path.is_file():
-            raise MissionError(f"field.image = {f.image!r}: no such file ({path})")
-        cfg = replace(cfg, field=replace(f, image=str(path.resolve())))
-    if team.start_level >= lat.levels:
-        raise _fail(
-            "team.start_level", team.start_level, why=f"must be below lattice.levels ({lat.levels})"
-        )
-    if cfg.planner.sweep_level is not None and cfg.planner.sweep_level >= lat.levels:
-        raise _fail(
-            "planner.sweep_level",
-            cfg.planner.sweep_level,
-            why=f"must be below lattice.levels ({lat.levels})",
-        )
-    for name in ("error_rates", "false_positive_rates", "false_negative_rates"):
-        rates = getattr(sen, name)
-        if rates is not None and len(rates) != lat.levels:
-            raise _fail(
-                f"sensor.{name}",
-                list(rates),
-                why=f"needs one rate per lattice level ({lat.levels})",
-            )
-    if (sen.false_positive_rates is None) != (sen.false_negative_rates is None):
+        try:
+            values[kname] = spec.convert(value)
+        except ValueError as exc:
+            raise _fail(f"{sname}.{kname}", value, str(exc)) from None
+    return values
+
+
+def _build(sname: str, values: dict[str, Any], derived: dict[str, Any]) -> Any:
+    try:
+        return _SECTION_TYPES[sname](**values, **derived)
+    except InvalidSetting as exc:  # the core type's own checks
+        raise _fail(f"{sname}.{exc.name}", exc.value, exc.reason) from None
+    except ValueError as exc:
+        raise MissionError(f"[{sname}]: {exc}") from None
+
+
+def _derived(sname: str, built: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
+    """The fields of a core settings type that other sections determine."""
+    if sname == "lattice":
+        f = built["field"]
+        return {"field": Field(f.size_m, f.cells)}
+    if sname == "sensor" and any(values.get(k) is not None for k in _RATE_TABLES):
+        return {"level_altitudes_m": tuple(float(h) for h in built["lattice"].altitudes_m())}
+    return {}
+
+
+_RATE_TABLES = ("error_rates", "false_positive_rates", "false_negative_rates")
+
+
+def _resolve_image(cfg: MissionConfig, base: Path | None) -> MissionConfig:
+    f = cfg.field
+    if f.terrain not in ("image", "mask"):
+        return cfg
+    if not f.image:
         raise MissionError(
-            "sensor.false_positive_rates and sensor.false_negative_rates: give both or neither"
+            f"field.image = '': field.terrain = {f.terrain!r} needs the path of an "
+            "image file (set field.image, or use field.terrain = 'synthetic')"
         )
-    if sen.error_rates is not None and sen.false_positive_rates is not None:
-        raise MissionError(
-            "sensor.error_rates: give it or the false_positive/negative tables, not both"
-        )
-    if team.uavs > lat.horizontal**2 * lat.levels:
-        raise _fail("team.uavs", team.uavs, why="more UAVs than lattice poses")
-    return cfg
+    path = Path(f.image).expanduser()
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    if not path.is_file():
+        raise MissionError(f"field.image = {f.image!r}: no such file ({path})")
+    return replace(cfg, field=replace(f, image=str(path.resolve())))
+
+
+def _cross_checks(cfg: MissionConfig) -> None:
+    levels = cfg.lattice.levels
+    for where, level in (
+        ("team.start_level", cfg.team.start_level),
+        ("planner.sweep_level", cfg.planner.sweep_level),
+    ):
+        if level is not None and level >= levels:
+            raise _fail(where, level, f"must be below lattice.levels ({levels})")
+    if cfg.team.uavs > cfg.lattice.horizontal**2 * levels:
+        raise _fail("team.uavs", cfg.team.uavs, "more UAVs than lattice poses")
 
 
 def parse_mission(
     data: dict[str, Any], *, base: Path | None = None, source: str = ""
 ) -> MissionConfig:
-    """Validate a parsed mission table into a :class:`MissionConfig`."""
-    sections: dict[str, Any] = {}
-    for sname, table in data.items():
-        if sname not in SCHEMA:
-            raise MissionError(f"[{sname}]: unknown section (allowed: {', '.join(SCHEMA)})")
-        if not isinstance(table, dict):
-            raise MissionError(f"{sname} = {_fmt(table)}: must be a [{sname}] table of keys")
-        values = {}
-        for kname, value in table.items():
-            key = SCHEMA[sname].get(kname)
-            if key is None:
-                raise MissionError(
-                    f"{sname}.{kname}: unknown key (allowed in [{sname}]: "
-                    f"{', '.join(SCHEMA[sname])})"
-                )
-            values[kname] = _check_value(f"{sname}.{kname}", value, key)
-        try:
-            sections[sname] = _SECTION_TYPES[sname](**values)
-        except ValueError as exc:  # a check of the core's own settings type
-            raise MissionError(f"[{sname}]: {exc}") from None
-    return _cross_checks(MissionConfig(**sections), base)
+    """Validate a parsed mission table into a :class:`MissionConfig`.
+
+    Parameters
+    ----------
+    data : dict
+        ``{section: {key: value}}`` as ``tomllib`` gives it.
+    base : Path, optional
+        Folder that relative paths are relative to.
+    source : str
+        Where the table came from (for messages).
+    """
+    unknown = [s for s in data if s not in _SECTION_TYPES]
+    if unknown:
+        raise MissionError(
+            f"[{unknown[0]}]: unknown section (allowed: {', '.join(_SECTION_TYPES)})"
+        )
+    built: dict[str, Any] = {}
+    for sname in _SECTION_TYPES:  # in order: later sections derive from earlier ones
+        values = _values(sname, data.get(sname, {}))
+        built[sname] = _build(sname, values, _derived(sname, built, values))
+    cfg = _resolve_image(MissionConfig(**built), base)
+    _cross_checks(cfg)
+    return cfg
 
 
-def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> MissionConfig:
-    """Read, override (``section.key=value``) and validate a mission file."""
+def load_mission(path: str | Path, overrides: Sequence[Override | str] = ()) -> MissionConfig:
+    """Read, override and validate a mission file.
+
+    Parameters
+    ----------
+    path : str or Path
+    overrides : sequence
+        ``"section.key=value"`` strings (values in TOML syntax, bare words are
+        strings) or ``("section.key", value)`` pairs, applied in order.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -427,56 +217,48 @@ def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
     return parse_mission(data, base=path.resolve().parent, source=str(path))
 
 
-def _parse_override_value(text: str) -> Any:
+Override = tuple[str, Any]
+"""``("section.key", value)``: a value given as a value, not as TOML text."""
+
+
+def parse_override(text: str) -> Override:
+    """``"section.key=value"`` → ``("section.key", value)``; the value in TOML syntax,
+    or a bare word as a string (``planner.kind=sweep``)."""
+    name, sep, raw = text.partition("=")
+    if not sep:
+        raise MissionError(
+            f"--set {text!r}: expected section.key=value, e.g. --set sensor.fov_deg=46"
+        )
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
-        return text  # a bare word is a string: --set planner.kind=sweep
+        value = raw.strip()
+    return name.strip(), value
 
 
-def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...]) -> dict[str, Any]:
-    """Apply ``section.key=value`` overrides (values in TOML syntax; bare words are strings)."""
+def apply_overrides(data: dict[str, Any], overrides: Sequence[Override | str]) -> dict[str, Any]:
+    """``data`` with each override applied in order (see :func:`load_mission`)."""
     out = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
     for item in overrides:
-        name, sep, raw = item.partition("=")
-        sname, dot, kname = name.strip().partition(".")
-        if not sep or not dot or not sname or not kname:
+        name, value = parse_override(item) if isinstance(item, str) else item
+        sname, dot, kname = name.partition(".")
+        if not dot or not sname or not kname:
             raise MissionError(
-                f"--set {item!r}: expected section.key=value, e.g. --set sensor.fov_deg=46"
+                f"--set {name!r}: expected section.key=value, e.g. --set sensor.fov_deg=46"
             )
         table = out.setdefault(sname, {})
         if not isinstance(table, dict):
-            raise MissionError(f"--set {item!r}: {sname} is not a section")
-        table[kname] = _parse_override_value(raw.strip())
+            raise MissionError(f"--set {name!r}: {sname} is not a section")
+        table[kname] = value
     return out
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, float):
-        return (
-            repr(v)
-            if math.isfinite(v)
-            else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
-        )
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
 def dumps_toml(cfg: MissionConfig, *, header: str = "") -> str:
-    """The resolved mission as TOML (optional keys left unset are commented out)."""
-    lines = [f"# {line}" for line in header.splitlines()]
-    for sname, table in cfg.to_dict().items():
-        lines.append(f"\n[{sname}]")
-        for k, v in table.items():
-            if v is None:
-                lines.append(f"# {k} = (unset)")
-            else:
-                lines.append(f"{k} = {_toml_value(v)}")
-    return "\n".join(lines).lstrip("\n") + "\n"
+    """The mission as TOML, every key with its value (optional keys left unset are
+    left out); ``header`` becomes a comment at the top."""
+    tables = {
+        sname: {k: v for k, v in table.items() if v is not None}
+        for sname, table in cfg.to_dict().items()
+    }
+    comment = "".join(f"# {line}\n" for line in header.splitlines())
+    return comment + ("\n" if comment else "") + tomli_w.dumps(tables)

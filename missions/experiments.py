@@ -21,8 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from missions.config import MissionError, load_mission
-from missions.sim import prepare_out_dir, run_sim
+from missions.config import MissionError, Override, load_mission
+from missions.run_folder import prepare_out_dir
+from missions.sim import run_sim
 
 __all__ = ["Condition", "conditions_from_vary", "run_experiment"]
 
@@ -61,7 +62,9 @@ def conditions_from_vary(vary: Sequence[str]) -> list[Condition]:
     return [Condition(tuple(combo)) for combo in itertools.product(*axes)]
 
 
-def _run_one(config: str, overrides: list[str], out_dir: str, plots: bool) -> dict[str, Any]:
+def _run_one(
+    config: str, overrides: list[Override | str], out_dir: str, plots: bool
+) -> dict[str, Any]:
     cfg = load_mission(config, overrides)
     summary = run_sim(cfg, Path(out_dir), plots=plots)
     f = summary["final"]
@@ -124,7 +127,7 @@ def run_experiment(
     *,
     vary: Sequence[str] = (),
     seeds: int = 5,
-    base_overrides: Sequence[str] = (),
+    base_overrides: Sequence[Override | str] = (),
     jobs: int | None = None,
     plots: bool = False,
     overwrite: bool = False,

@@ -1,17 +1,17 @@
-"""Plots of a run: maps, metric curves, the 3-D trajectory (PNG, matplotlib Agg).
+"""Plots of a run: maps, metric curves, the 3-D trajectory (PNG).
 
-The only module that plots; the numeric packages never do.
+The only module that plots; the numeric packages never do. Figures are made with
+:class:`matplotlib.figure.Figure` directly (rendered by Agg), not through pyplot, so
+plotting changes no global state: no backend is chosen for the process and no figure
+is left open.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 __all__ = ["plot_curves", "plot_map", "plot_maps", "plot_trajectory3d"]
 
@@ -48,7 +48,8 @@ def plot_maps(
     vmax: float = 1.0,
 ) -> None:
     n = len(rasters)
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 0.8, 4.2), squeeze=False)
+    fig = Figure(figsize=(4.2 * n + 0.8, 4.2))
+    axes = fig.subplots(1, n, squeeze=False)
     for ax, raster, title in zip(axes[0], rasters, titles, strict=True):
         im = ax.imshow(
             raster,
@@ -64,7 +65,6 @@ def plot_maps(
         ax.set_ylabel("north (m)")
     fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_curves(
@@ -75,7 +75,8 @@ def plot_curves(
     ``series[name]`` has shape ``(len(steps), len(labels))``: one column per curve.
     """
     for name, ylabel in _CURVES:
-        fig, ax = plt.subplots(figsize=(6, 3.6))
+        fig = Figure(figsize=(6, 3.6))
+        ax = fig.subplots()
         values = series[name]
         for j, label in enumerate(labels):
             ax.plot(steps, values[:, j], label=label, lw=1.4)
@@ -86,14 +87,13 @@ def plot_curves(
             ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(out_dir / f"{'altitude' if name == 'altitude_m' else name}.png", dpi=110)
-        plt.close(fig)
 
 
 def plot_trajectory3d(
     path: Path, tracks: list[np.ndarray], labels: list[str], size_m: float
 ) -> None:
     """UAV tracks in the field frame; each track has shape ``(steps, 3)``: north, east, up."""
-    fig = plt.figure(figsize=(6, 5))
+    fig = Figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
     for track, label in zip(tracks, labels, strict=True):
         ax.plot(track[:, 1], track[:, 0], track[:, 2], lw=1.0, label=label)
@@ -108,4 +108,3 @@ def plot_trajectory3d(
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

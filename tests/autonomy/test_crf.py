@@ -14,7 +14,7 @@ from autonomy.crf import (
     loopy_bp,
     pairwise_weight,
 )
-from autonomy.mapping import BeliefMapper, MappingConfig
+from autonomy.mapping import MappingConfig, make_mapper
 from autonomy.sensor import Observation, SensorModel
 
 
@@ -55,8 +55,8 @@ def test_equal_weights_leave_the_bayes_posterior_unchanged_reference():
 def test_equal_weights_in_both_mapping_modes_give_the_sequential_bayes_posterior():
     sensor = SensorModel()
     rng = np.random.default_rng(4)
-    ref = BeliefMapper(40, sensor, MappingConfig(lbp="reference", weights="equal"))
-    ev = BeliefMapper(
+    ref = make_mapper(40, sensor, MappingConfig(lbp="reference", weights="equal"))
+    ev = make_mapper(
         40, sensor, MappingConfig(lbp="evidence", weights="equal", region="margin", margin_cells=4)
     )
     bayes = np.full((40, 40), 0.5)
@@ -184,8 +184,8 @@ def test_reference_mode_resolving_collapses_entropy_but_evidence_mode_does_not()
     z[:12] = 1
     rows, cols = slice(8, 32), slice(8, 32)
     obs = Observation(rows, cols, z, 0.0, 0.0, 21.65)
-    ref = BeliefMapper(40, sensor, MappingConfig(lbp="reference", weights="biased"))
-    ev = BeliefMapper(
+    ref = make_mapper(40, sensor, MappingConfig(lbp="reference", weights="biased"))
+    ev = make_mapper(
         40,
         sensor,
         MappingConfig(
@@ -212,7 +212,7 @@ def test_reference_mode_resolving_collapses_entropy_but_evidence_mode_does_not()
 def test_evidence_mode_solved_twice_with_no_new_data_gives_the_same_marginals():
     sensor = SensorModel()
     rng = np.random.default_rng(6)
-    m = BeliefMapper(
+    m = make_mapper(
         60,
         sensor,
         MappingConfig(
@@ -238,7 +238,7 @@ def test_evidence_mode_solved_twice_with_no_new_data_gives_the_same_marginals():
 
 
 def test_evidence_mode_never_touches_cells_far_from_evidence():
-    m = BeliefMapper(
+    m = make_mapper(
         80,
         SensorModel(),
         MappingConfig(

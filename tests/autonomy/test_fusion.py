@@ -7,8 +7,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from autonomy.belief import bayes_update
-from autonomy.fusion import FUSION_RULES, IDENTITY_AT_HALF, FusionParams, NewsLog, fuse
-from autonomy.mapping import BeliefMapper, MappingConfig, build_news
+from autonomy.fusion import FUSION_RULES, IDENTITY_AT_HALF, FusionParams, fuse
+from autonomy.mapping import MappingConfig, make_mapper
+from autonomy.news import NewsLog, build_news
 from autonomy.sensor import Observation, SensorModel
 
 EPS = 1e-6
@@ -81,7 +82,7 @@ def test_confidence_weights_follow_the_altitude_ordering():
 
 
 def _mapper_with_knowledge():
-    m = BeliefMapper(30, SensorModel(), MappingConfig(lbp="none"))
+    m = make_mapper(30, SensorModel(), MappingConfig(lbp="none"))
     z = np.ones((10, 10), dtype=np.uint8)
     m.integrate(Observation(slice(0, 10), slice(0, 10), z, 0, 0, 5.4))
     return m
@@ -139,7 +140,7 @@ def test_news_belief_is_the_sequential_update_of_its_observations():
     ]
     for cfg in (MappingConfig(lbp="none"), MappingConfig(lbp="reference", weights="biased")):
         news = build_news(obs, sensor=sensor, config=cfg, sender=0, sender_altitude_m=10.0)
-        ref = BeliefMapper(20, sensor, cfg)
+        ref = make_mapper(20, sensor, cfg)
         for o in obs:
             ref.integrate(o)
         assert (news.rows, news.cols) == (slice(2, 16), slice(1, 11))
@@ -177,7 +178,7 @@ def test_evidence_mode_fuses_into_the_evidence_and_keeps_it_after_new_photos():
     cfg = MappingConfig(lbp="evidence", weights="equal", region="margin", margin_cells=3)
     rng = np.random.default_rng(3)
     z = rng.integers(0, 2, (8, 8)).astype(np.uint8)
-    local = BeliefMapper(30, sensor, cfg)
+    local = make_mapper(30, sensor, cfg)
     local.integrate(Observation(slice(5, 13), slice(5, 13), z, 0, 0, 16.2))
     sent = Observation(slice(9, 17), slice(9, 17), 1 - z, 0, 0, 10.8)
     news = build_news([sent], sensor=sensor, config=cfg, sender=1, sender_altitude_m=10.8)

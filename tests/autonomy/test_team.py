@@ -4,12 +4,16 @@ import numpy as np
 import pytest
 
 from autonomy.belief import misalignment
+from autonomy.boxes import iou
+from autonomy.comm import CommGraph
 from autonomy.fusion import FusionParams
 from autonomy.lattice import Field, Lattice, Pose
-from autonomy.mapping import BeliefMapper, MappingConfig, build_news
-from autonomy.planners import IGdPlanner, IGPlanner, footprint_iou
+from autonomy.loop import run_mission
+from autonomy.mapping import MappingConfig, make_mapper
+from autonomy.news import build_news
+from autonomy.planners import IGdPlanner, IGPlanner
 from autonomy.sensor import Observation, SensorModel
-from autonomy.team import Agent, CommGraph, Sharing, Team
+from autonomy.team import Agent, Sharing, Team
 
 
 def make_team(n: int, seed: int = 0):
@@ -21,7 +25,7 @@ def make_team(n: int, seed: int = 0):
         Agent(
             i,
             Pose(2 * i, 3, 1),
-            BeliefMapper(100, sensor, MappingConfig()),
+            make_mapper(100, sensor, MappingConfig()),
             IGPlanner(lat, sensor),
             rngs[i],
         )
@@ -31,8 +35,9 @@ def make_team(n: int, seed: int = 0):
 
 
 def recording_sense(lat, sensor, log):
-    def sense(uav_id, pose):
-        log.append((uav_id, pose))
+    def sense(request):
+        uav_id, pose = request.uav, request.pose
+        log.append((request.step, uav_id, pose))
         n, e, h = lat.to_metres(pose)
         rows, cols = sensor.footprint(lat.field, n, e, h)
         z = np.ones((rows.stop - rows.start, cols.stop - cols.start), dtype=np.uint8)
@@ -44,14 +49,11 @@ def recording_sense(lat, sensor, log):
 def test_every_uav_acts_once_per_round_in_a_shuffled_order():
     team, lat, sensor = make_team(4)
     log = []
-    sense = recording_sense(lat, sensor, log)
-    team.start(sense)
-    assert [u for u, _ in log] == [0, 1, 2, 3]
+    run_mission(team, 12, recording_sense(lat, sensor, log))
+    assert [u for step, u, _ in log if step == 0] == [0, 1, 2, 3]
     orders = set()
-    for _ in range(12):
-        log.clear()
-        team.round(sense)
-        order = tuple(u for u, _ in log)
+    for k in range(1, 13):
+        order = tuple(u for step, u, _ in log if step == k)
         assert sorted(order) == [0, 1, 2, 3]
         orders.add(order)
     assert len(orders) > 3
@@ -60,10 +62,11 @@ def test_every_uav_acts_once_per_round_in_a_shuffled_order():
 def test_poses_are_those_sensed_and_states_carry_the_metrics():
     team, lat, sensor = make_team(1)
     log = []
-    sense = recording_sense(lat, sensor, log)
-    team.start(sense)
-    states = team.round(sense)
-    assert states[0].pose == log[-1][1] == team.agents[0].pose
+    done = []
+    run_mission(team, 1, recording_sense(lat, sensor, log), done.append)
+    assert [d.step for d in done] == [0, 1]
+    states = done[-1].states
+    assert states[0].pose == log[-1][2] == team.agents[0].pose
     assert lat.contains(states[0].pose)
     assert states[0].altitude_m == lat.altitude_m(states[0].pose.level)
     assert 0 < states[0].coverage < 1 and np.isnan(states[0].mse)  # no truth given
@@ -74,10 +77,7 @@ def test_same_seed_same_rounds():
     for _ in range(2):
         team, lat, sensor = make_team(3, seed=5)
         log = []
-        sense = recording_sense(lat, sensor, log)
-        team.start(sense)
-        for _ in range(10):
-            team.round(sense)
+        run_mission(team, 10, recording_sense(lat, sensor, log))
         runs.append(log)
     assert runs[0] == runs[1]
 
@@ -118,9 +118,9 @@ def test_lattice_box_counts_lattice_steps_per_axis():
 
 def test_iou_of_identical_and_disjoint_footprints():
     a = (slice(0, 10), slice(0, 10))
-    assert footprint_iou(a, a) == 1.0
-    assert footprint_iou(a, (slice(10, 20), slice(0, 10))) == 0.0
-    assert footprint_iou(a, (slice(5, 15), slice(0, 10))) == pytest.approx(50 / 150)
+    assert iou(a, a) == 1.0
+    assert iou(a, (slice(10, 20), slice(0, 10))) == 0.0
+    assert iou(a, (slice(5, 15), slice(0, 10))) == pytest.approx(50 / 150)
 
 
 def test_igd_discounts_by_the_neighbours_footprints_and_equals_ig_alone():
@@ -153,7 +153,7 @@ def sharing_team(mode: str, rule: str = "bayes", masked: bool = False):
         Agent(
             i,
             Pose(8, 8 + i, 1),
-            BeliefMapper(100, sensor, MappingConfig()),
+            make_mapper(100, sensor, MappingConfig()),
             IGPlanner(lat, sensor),
             rngs[i],
         )
@@ -190,7 +190,7 @@ def test_an_observation_reaches_a_receiver_once_however_often_they_meet():
         news = build_news(
             [obs], sensor=sensor, config=MappingConfig(), sender=0, sender_altitude_m=obs.altitude_m
         )
-        expect = BeliefMapper(100, sensor, MappingConfig())
+        expect = make_mapper(100, sensor, MappingConfig())
         expect.fuse(news, "bayes")
         np.testing.assert_allclose(once, expect.belief, atol=1e-15)
 
@@ -219,10 +219,7 @@ def test_no_sharing_keeps_the_maps_apart_and_sharing_brings_them_together():
     for mode in ("none", "bm"):
         team, lat, sensor = sharing_team(mode)
         log = []
-        sense = recording_sense(lat, sensor, log)
-        team.start(sense)
-        for _ in range(5):
-            team.round(sense)
+        run_mission(team, 5, recording_sense(lat, sensor, log))
         spread[mode] = team.misalignment()
     assert spread["bm"] < spread["none"]
 

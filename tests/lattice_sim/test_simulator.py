@@ -18,12 +18,12 @@ def test_simulate_calls_back_every_step_and_times_only_the_loop():
     seen = []
     spent = [0.0]
 
-    def slow_writer(step, states):
+    def slow_writer(done):
         t0 = time.perf_counter()
         while time.perf_counter() - t0 < 0.005:  # stands in for file output
             pass
         spent[0] += time.perf_counter() - t0
-        seen.append((step, states[0].pose))
+        seen.append((done.step, done.states[0].pose))
 
     t0 = time.perf_counter()
     res = simulate(

@@ -227,3 +227,28 @@ def test_sigterm_ends_a_run_and_keeps_what_was_done(tmp_path):
     assert summary["interrupted"] is True and 20 <= summary["steps"] < 100000
     rows = (out / "metrics.csv").read_text().strip().splitlines()
     assert len(rows) >= summary["steps"] + 1
+
+
+def test_help_speaks_to_users(uavsense):
+    res = uavsense("--help")
+    assert res.returncode == 0
+    out = res.stdout
+    assert "UAV active sensing" in out and "examples:" in out
+    for command in ("sim", "fly", "experiment", "stub", "doctor", "terrain"):
+        assert command in out
+    assert "``" not in out and ":class:" not in out and ":func:" not in out  # no reST markup
+    fly = uavsense("fly", "--help").stdout
+    assert "--vehicle" in fly and "udpin://0.0.0.0:14540" in fly
+
+
+def test_a_vehicle_url_reaches_the_config_as_a_value(tmp_path, capsys):
+    from missions.cli import main
+
+    mission = ROOT / "missions/configs/quickstart.toml"
+    # A quote in a URL is not TOML to be pasted: it is a (bad) URL, and said so.
+    code = main(["fly", str(mission), "--vehicle", "udpin://127.0.0.1:14'540", "--out",
+                 str(tmp_path / "run")])  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err
+    assert 'connection URL "udpin://127.0.0.1:14\'540"' in err and "TOML" not in err
+    assert not (tmp_path / "run").exists()

@@ -1,0 +1,172 @@
+"""Evidence mode: accumulated evidence kept apart from converged marginals (docs/method.md §3).
+
+The log-odds sum of every observation of a cell (its *evidence*) is never smoothed.
+After each observation the marginals are re-solved by LBP from the evidence and the
+pairwise factors, with persistent (warm-started) messages, over the window
+footprint ± ``margin_cells`` (``region = "map"``: the whole evidence-carrying area)
+until no marginal changes by more than ``tol`` (or ``max_iterations``), restricted to
+cells that carry evidence plus ``active_margin_cells``: LBP on a 4-neighbour grid is
+unstable for ``w ≥ 2/3``, and would otherwise spread one footprint over the whole
+unobserved map. Nothing is counted twice: solving again without new data changes
+nothing. Fusion combines news with the per-cell evidence posterior ``σ(E)`` and writes
+the evidence back, so the pairwise factors are never fused twice.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy import ndimage
+
+from autonomy import crf
+from autonomy.belief import BELIEF_EPS
+from autonomy.boxes import Box, grow, shape_of, union
+from autonomy.fusion import FusionParams
+from autonomy.mapping import BayesMapper, MappingConfig
+from autonomy.sensor import Observation, SensorModel
+
+if TYPE_CHECKING:
+    from autonomy.news import NewsBelief
+
+__all__ = ["EVIDENCE_CLIP", "EvidenceMapper", "evidence_posterior", "solve_evidence"]
+
+EVIDENCE_CLIP = 40.0
+"""Evidence beyond this log-odds is indistinguishable from certainty once the belief is
+clipped to BELIEF_EPS; clipping keeps exp() finite."""
+
+
+def evidence_posterior(evidence: np.ndarray) -> np.ndarray:
+    """Per-cell posterior ``σ(E)`` of log-odds evidence (a new array)."""
+    return 0.5 * (1.0 + np.tanh(0.5 * evidence))
+
+
+def _logit(p: np.ndarray) -> np.ndarray:
+    return np.log(p) - np.log1p(-p)
+
+
+def solve_evidence(
+    evidence: np.ndarray,
+    w_same: float,
+    *,
+    messages: crf.Messages,
+    active: np.ndarray,
+    tol: float,
+    max_iterations: int,
+) -> tuple[np.ndarray, crf.LBPResult]:
+    """Marginals of a window from its evidence and warm-started messages.
+
+    Parameters
+    ----------
+    evidence : ndarray, shape (rows, cols)
+        Log-odds evidence of the window's cells.
+    w_same : float
+    messages : crf.Messages
+        The window's messages (updated in place; the border holds the outside fixed).
+    active : ndarray of bool, shape (rows, cols)
+        Cells that take part.
+    tol, max_iterations
+        Convergence: largest marginal change, cap on sweeps.
+
+    Returns
+    -------
+    marginals : ndarray, shape (rows, cols)
+        Clipped to ``[BELIEF_EPS, 1 − BELIEF_EPS]``.
+    result : crf.LBPResult
+    """
+    odds = np.exp(np.clip(evidence, -EVIDENCE_CLIP, EVIDENCE_CLIP))
+    res = crf.loopy_bp(
+        odds,
+        w_same,
+        messages=messages,
+        active=active,
+        max_iterations=max_iterations,
+        tol=tol,
+        unary_is_odds=True,
+    )
+    return np.clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS), res
+
+
+class EvidenceMapper(BayesMapper):
+    """``mapping.lbp = "evidence"``; see the module docstring.
+
+    Attributes
+    ----------
+    evidence : ndarray, shape (rows, cols)
+        Log-odds sum of every observation (and fused news) of each cell.
+    active : ndarray of bool, shape (rows, cols)
+        Cells that take part in LBP.
+    messages : crf.Messages
+        The persistent messages.
+    """
+
+    def __init__(
+        self, cells: int | tuple[int, int], sensor: SensorModel, config: MappingConfig
+    ) -> None:
+        super().__init__(cells, sensor, config)
+        self.evidence = np.zeros(self.shape)
+        self.active = np.zeros(self.shape, dtype=bool)
+        self.messages = crf.Messages.uniform(self.shape)
+        self._active_box: Box | None = None
+        self._last_w = self.weight(np.zeros((1, 1)))
+
+    def integrate(self, obs: Observation) -> Box:
+        """Add the observation's evidence and re-solve around its footprint."""
+        if not self._observe(obs):
+            return obs.rows, obs.cols
+        self._last_w = w = self.weight(obs.z)
+        box = (obs.rows, obs.cols)
+        self.evidence[box] += self.sensor.log_likelihood_ratio(obs.z, obs.altitude_m)
+        self._activate(box)
+        return self.solve(w, *box)
+
+    def _activate(self, box: Box, cells: np.ndarray | None = None) -> None:
+        """Cells of ``box`` (all, or where ``cells``) take part in LBP, with a margin."""
+        m = self.config.active_margin_cells
+        grown = grow(box, m, self.shape)
+        if cells is None:
+            self.active[grown] = True
+        else:
+            pad = np.zeros(shape_of(grown), bool)
+            r, c = box[0].start - grown[0].start, box[1].start - grown[1].start
+            pad[r : r + cells.shape[0], c : c + cells.shape[1]] = cells
+            if m:
+                pad = ndimage.binary_dilation(pad, np.ones((2 * m + 1, 2 * m + 1), bool))
+            self.active[grown] |= pad
+        self._active_box = union(self._active_box, grown)
+
+    def _window(self, rows: slice, cols: slice) -> Box | None:
+        c = self.config
+        if c.region == "map":
+            return self._active_box
+        if c.region == "margin":
+            return grow((rows, cols), c.margin_cells, self.shape)
+        return rows, cols
+
+    def solve(self, w_same: float, rows: slice, cols: slice) -> Box:
+        """Re-solve the marginals around a footprint (no new data); returns the region
+        of ``belief`` rewritten."""
+        win = self._window(rows, cols)
+        if win is None:
+            return slice(0, 0), slice(0, 0)
+        self.belief[win], self.last_solve = solve_evidence(
+            self.evidence[win],
+            w_same,
+            messages=self.messages.window(*win),
+            active=self.active[win],
+            tol=self.config.tol,
+            max_iterations=self.config.max_iterations,
+        )
+        return win
+
+    def _fusable(self, box: Box) -> np.ndarray:
+        """The per-cell evidence posterior: smoothing stays local, so the pairwise
+        factors are never fused twice."""
+        return evidence_posterior(self.evidence[box])
+
+    def _write_fused(
+        self, fused: np.ndarray, region: Box, news: NewsBelief, params: FusionParams | None
+    ) -> Box:
+        self.evidence[region] = np.clip(_logit(fused), -EVIDENCE_CLIP, EVIDENCE_CLIP)
+        self._activate((news.rows, news.cols), news.carried)
+        return self.solve(self._last_w, *region)

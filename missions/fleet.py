@@ -1,0 +1,213 @@
+"""The vehicles of a flight: made, prepared, flown to their targets, watched, brought home.
+
+A :class:`Fleet` holds one bridge :class:`~mavlink_bridge.vehicle.Vehicle` per UAV (and
+the stub processes it started, if it flies stubs). :meth:`Fleet.prepare` takes one UAV
+from connecting to hovering at its start pose: wait until ready, check that its home
+is at the field, fence the field, arm, take off, switch to OFFBOARD / GUIDED.
+:meth:`Fleet.watch` is a UAV's watchdog while the mission flies; :meth:`Fleet.finish`
+sends every vehicle we still fly to RTL / land / hold.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from pathlib import Path
+
+from autonomy.lattice import Pose
+from mavlink_bridge.errors import BridgeError
+from mavlink_bridge.frames import Anchor, parse_url
+from mavlink_bridge.vehicle import Vehicle, VehiclePose, make_vehicle
+from missions.build import World
+from missions.config import MissionConfig, MissionError
+from missions.stubs import StubProcess, start_stub
+
+__all__ = ["Fleet", "check_flight"]
+
+_ABORT_COMMAND_S = 5.0
+_LANDING_S = 120.0  # vehicle seconds a return and landing may take
+# A home farther than this from the field's centre (metres, or twice the field's
+# size), or this much above or below its ground, means a wrong field.origin_*.
+_HOME_OFF_M = 200.0
+_HOME_UP_M = 20.0
+
+
+def check_flight(cfg: MissionConfig) -> None:
+    """What only a flight needs of the mission: one valid URL per UAV, and a lattice
+    below ``vehicle.max_altitude_m`` (``sim`` may explore any lattice)."""
+    v = cfg.vehicle
+    urls = v.urls()
+    if urls is not None:
+        if len(urls) != cfg.team.uavs:
+            raise MissionError(
+                f"vehicle.connect = {v.connect!r}: needs one URL per UAV ({cfg.team.uavs}, "
+                "team.uavs), separated by commas (or --vehicle once per UAV), or 'stub'"
+            )
+        for url in urls:
+            try:
+                parse_url(url)
+            except ValueError as exc:
+                raise MissionError(f"vehicle.connect: {exc}") from None
+        if len(set(urls)) != len(urls):
+            raise MissionError(f"vehicle.connect = {v.connect!r}: lists one URL twice")
+    top_m = cfg.lattice.altitude_m(cfg.lattice.levels - 1)
+    if top_m > v.max_altitude_m:
+        raise MissionError(
+            f"vehicle.max_altitude_m = {v.max_altitude_m}: the lattice's top level is "
+            f"{top_m:.1f} m; lower lattice.levels or field.size_m, or raise the limit if the "
+            "airspace allows"
+        )
+
+
+class Fleet:
+    """The mission's vehicles: stubs started here (if any), connections, flight.
+
+    Parameters
+    ----------
+    world : World
+    out_dir : Path
+        The run folder (tlogs and stub logs go there).
+    urls : list of str, optional
+        One vehicle URL per UAV; None flies stubs started here.
+    """
+
+    def __init__(self, world: World, out_dir: Path, urls: list[str] | None) -> None:
+        self.world = world
+        cfg = world.config
+        self.v = cfg.vehicle
+        f = cfg.field
+        self.anchor = Anchor(f.origin_lat_deg, f.origin_lon_deg, f.origin_alt_amsl_m)
+        self.stubs: list[StubProcess] = []
+        self.vehicles: list[Vehicle] = []
+        self.taken_over: dict[int, str] = {}  # UAV -> the mode it was switched to
+        # Stubs run faster than the wall clock: vehicle-time settings are scaled.
+        self.time_scale = self.v.speedup if urls is None else 1.0
+        self.urls = urls or []
+        self.out_dir = out_dir
+
+    def start(self) -> None:
+        """Start the stubs (if flying stubs) and make the vehicles; :meth:`close`
+        undoes whatever of it was done."""
+        if not self.urls:
+            for agent in self.world.team.agents:
+                north, east, _ = self.world.lattice.to_metres(agent.pose)
+                home = self.anchor.to_geodetic(north, east, 0.0)
+                log = self.out_dir / f"stub_{agent.uav_id}.log"
+                self.stubs.append(start_stub(agent.uav_id, home, self.v, log))
+            self.urls = [s.url for s in self.stubs]
+        for i, url in enumerate(self.urls):
+            self.vehicles.append(
+                make_vehicle(
+                    url,
+                    backend=self.v.backend,
+                    anchor=self.anchor,
+                    tlog=self.out_dir / f"flight_{i}.tlog",
+                    link_timeout_s=self.v.link_timeout_s,
+                    # A sped-up stub streams faster by its factor: keep ~100 samples/s.
+                    telemetry_hz=min(10.0, 100.0 / self.time_scale),
+                )
+            )
+
+    async def prepare(self, uav: int) -> None:
+        """Connect, wait until ready, arm, take off and fly to the start pose."""
+        vehicle, v, scale = self.vehicles[uav], self.v, self.time_scale
+        await vehicle.open(v.connect_timeout_s)
+        await vehicle.wait_ready(v.ready_timeout_s)
+        self.check_home(uav)
+        if v.geofence_margin_m > 0:
+            lo, hi = -v.geofence_margin_m, self.world.field.size_m + v.geofence_margin_m
+            await vehicle.upload_geofence([(lo, lo), (hi, lo), (hi, hi), (lo, hi)])
+        await vehicle.arm(v.arm_timeout_s)
+        start = self.world.lattice.to_metres(self.world.team.agents[uav].pose)
+        await vehicle.takeoff(max(start[2], 2.0), timeout_s=v.goto_timeout_s / scale + 5.0)
+        # Into OFFBOARD / GUIDED now, all UAVs at once (PX4 wants a second of setpoints).
+        await vehicle.goto(*start)
+
+    async def fly_to(self, uav: int, pose: Pose) -> tuple[float, float, float]:
+        """Send UAV ``uav`` to a lattice pose; returns the target in field metres."""
+        target = self.world.lattice.to_metres(pose)
+        await self.vehicles[uav].goto(*target)
+        return target
+
+    async def wait_arrived(self, uav: int) -> VehiclePose:
+        vehicle, v, scale = self.vehicles[uav], self.v, self.time_scale
+        return await vehicle.wait_arrived(
+            v.stub_arrival_tolerance_m if self.stubs else v.arrival_tolerance_m,
+            settle_s=v.settle_s / scale,
+            timeout_s=v.goto_timeout_s / scale + 2.0,
+        )
+
+    async def watch(self, uav: int) -> None:
+        """A UAV's watchdog, once it flies our targets and until cancelled: raise if
+        the vehicle goes silent or leaves its flying mode (a failsafe or the pilot)."""
+        vehicle = self.vehicles[uav]
+        while vehicle.target_field is None or vehicle.mode != vehicle.guided_mode:
+            await asyncio.sleep(0.05)
+        while True:
+            await asyncio.sleep(0.1)
+            vehicle.check_link()
+            if vehicle.mode != vehicle.guided_mode and vehicle.target_field is not None:
+                texts = vehicle.texts_since(time.monotonic() - 5.0)
+                self.taken_over[uav] = vehicle.mode  # not ours any more: the abort leaves it
+                raise BridgeError(
+                    f"UAV {uav} ({vehicle.url}): the vehicle switched to {vehicle.mode}"
+                    + (f" ({texts[-1]})" if texts else "")
+                    + "; a failsafe or the pilot took over, so the mission stops"
+                )
+
+    def check_home(self, uav: int) -> None:
+        """Refuse to fly a field that is not where the vehicle is: a wrong
+        ``field.origin_*`` would send it hundreds of metres away (or up)."""
+        vehicle, cfg = self.vehicles[uav], self.world.config
+        h = vehicle.home
+        if h is None:
+            raise MissionError(f"UAV {uav} ({vehicle.url}): the vehicle reported no home")
+        north, east, up = self.anchor.to_local(h.lat_deg, h.lon_deg, h.alt_amsl_m)
+        size = cfg.field.size_m
+        off_m = math.hypot(north - size / 2, east - size / 2)
+        limit_m = max(_HOME_OFF_M, 2.0 * size)
+        if off_m > limit_m or abs(up) > _HOME_UP_M:
+            raise MissionError(
+                f"UAV {uav} ({vehicle.url}): its home ({h.lat_deg:.7f}, {h.lon_deg:.7f}, "
+                f"{h.alt_amsl_m:.1f} m AMSL) is {off_m:.0f} m from the field's centre and "
+                f"{up:+.1f} m from its ground (field.origin_lat_deg/lon_deg/alt_amsl_m = "
+                f"{cfg.field.origin_lat_deg}, {cfg.field.origin_lon_deg}, "
+                f"{cfg.field.origin_alt_amsl_m}); set field.origin_* to the field's "
+                f"south-west corner where the vehicle is (limits: {limit_m:.0f} m, "
+                f"{_HOME_UP_M:.0f} m)"
+            )
+
+    async def finish(self, action: str, *, wait_landed: bool) -> list[str]:
+        """Send every vehicle to RTL / land / hold; returns one line per vehicle."""
+        lines = [self._finish_one(i, action, wait_landed) for i in range(len(self.vehicles))]
+        return list(await asyncio.gather(*lines))
+
+    async def _finish_one(self, i: int, action: str, wait_landed: bool) -> str:
+        vehicle = self.vehicles[i]
+        if vehicle.system_id == 0:
+            return f"UAV {i}: never connected"
+        if i in self.taken_over:
+            return (
+                f"UAV {i}: left in {self.taken_over[i]} (the pilot's or a failsafe's), "
+                f"now {vehicle.mode}"
+            )
+        if not vehicle.armed:
+            return f"UAV {i}: disarmed ({vehicle.mode})"
+        call = {"rtl": vehicle.return_to_launch, "land": vehicle.land, "hold": vehicle.hold}
+        try:
+            await asyncio.wait_for(call[action](), _ABORT_COMMAND_S)  # returns in the new mode
+        except (BridgeError, TimeoutError) as exc:
+            return f"UAV {i}: {action} FAILED ({exc}); take over with the RC or a GCS"
+        if wait_landed and action != "hold":
+            await vehicle.wait_landed(_LANDING_S / self.time_scale + 5.0)
+        return f"UAV {i}: {vehicle.mode}"
+
+    async def close(self) -> None:
+        """Close every connection and stop the stubs started here."""
+        for vehicle in self.vehicles:
+            await vehicle.close()
+        for stub in self.stubs:
+            stub.interrupt()  # all at once: they stop in parallel
+        for stub in self.stubs:
+            stub.stop()

@@ -1,0 +1,206 @@
+"""``uavsense fly``: the mission's team flown on MAVLink vehicles.
+
+The decision loop is the one ``sim`` runs, :class:`autonomy.loop.Mission`; here each
+photo request is answered by flying: the UAV's vehicle flies to the lattice pose and
+the virtual camera photographs the terrain from the pose its telemetry reports at
+arrival. Each UAV is prepared in an asyncio task of its own (connect, arm, take off,
+reach the start pose), all at once; while the mission flies, a watchdog task per UAV
+stops it if a vehicle goes silent or a failsafe or the pilot takes it over.
+
+Abort (an error, Ctrl-C, SIGTERM): every vehicle we still fly is sent to
+``vehicle.on_abort`` (RTL by default) and the run folder keeps every step done.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from autonomy.loop import Mission, StepDone
+from autonomy.sensor import Observation
+from autonomy.team import PhotoRequest
+from missions.config import MissionConfig, MissionError
+from missions.fleet import Fleet, check_flight
+from missions.flight_log import FLIGHT_COLUMNS, FlightLog
+from missions.run_folder import RunFolder
+
+__all__ = ["fly_mission", "run_fly"]
+
+Progress = Callable[[int, int], None]
+
+
+class _Flight:
+    """One mission flown: the loop, the fleet, and rows written while vehicles fly."""
+
+    def __init__(self, run: RunFolder, fleet: Fleet, progress: Progress | None) -> None:
+        self.run, self.fleet, self.progress = run, fleet, progress
+        self.log = FlightLog(run.table("flight.csv", FLIGHT_COLUMNS))
+        # A round's outputs wait for the next target to be sent: they are not part of
+        # the decision, and nothing changes the maps until the next photo arrives.
+        self._deferred: list[StepDone] = []
+
+    async def sense(self, request: PhotoRequest) -> Observation:
+        """Fly UAV ``request.uav`` to ``request.pose``; the photo from where it got."""
+        target = await self.fleet.fly_to(request.uav, request.pose)
+        sent = time.monotonic()
+        overhead = self.log.target_sent(sent)
+        self.flush()  # the last rows and metrics are written while the vehicle flies
+        arrived = await self.fleet.wait_arrived(request.uav)
+        # The decision clock restarts at the telemetry sample that showed arrival.
+        self.log.arrived(
+            request.step, request.uav, target, arrived, time.monotonic() - sent, overhead
+        )
+        world = self.run.world
+        return world.camera.observe(
+            arrived.north_m, arrived.east_m, arrived.up_m, rng=world.streams.cameras[request.uav]
+        )
+
+    def flush(self) -> None:
+        self.log.write()
+        while self._deferred:
+            done = self._deferred.pop(0)
+            self.run.step(done)
+            if self.progress is not None:
+                self.progress(done.step, self.run.world.config.mission.steps)
+
+    async def mission(self) -> None:
+        """Prepare every UAV at once (the first failure cancels the others: no UAV goes
+        on arming or climbing while the abort sends the rest home), then fly."""
+        try:
+            async with asyncio.TaskGroup() as group:
+                for i in range(len(self.fleet.vehicles)):
+                    group.create_task(self.fleet.prepare(i))
+        except ExceptionGroup as failed:
+            raise failed.exceptions[0] from None  # the first failure is the reason
+        mission = Mission(self.run.world.team, self.run.world.config.mission.steps)
+        try:
+            for item in mission:
+                if isinstance(item, PhotoRequest):
+                    mission.answer(await self.sense(item))
+                else:
+                    self._deferred.append(item)
+        finally:
+            self.flush()
+
+
+async def fly_mission(
+    run: RunFolder, *, urls: list[str] | None = None, progress: Progress | None = None
+) -> dict[str, Any]:
+    """Fly the team of ``run``'s world; rows go to the run folder as they come. Returns
+    flight facts (``aborted``, ``abort_reason``, ``vehicles`` after the abort or
+    finish, statistics)."""
+    fleet = Fleet(run.world, run.out_dir, urls)
+    flight = _Flight(run, fleet, progress)
+    facts: dict[str, Any] = {"backend": run.world.config.vehicle.backend}
+    t0 = time.monotonic()
+    try:
+        fleet.start()
+        facts["urls"] = fleet.urls
+        await _supervise(fleet, flight.mission(), facts)
+    finally:
+        await fleet.close()
+        flight.log.write()
+        facts["flight_wall_s"] = time.monotonic() - t0
+        facts.update(flight.log.stats())
+    return facts
+
+
+async def _supervise(fleet: Fleet, mission: Any, facts: dict[str, Any]) -> None:
+    """Run the mission beside one watchdog per UAV; finish, or abort every vehicle.
+
+    Ctrl-C (and SIGTERM, handled as Ctrl-C) makes ``asyncio.run`` cancel us; the abort
+    path must still await the vehicles' RTL. ``facts`` gets how it ended."""
+    v = fleet.world.config.vehicle
+    main = asyncio.current_task()
+    tasks = [asyncio.create_task(mission)]
+    tasks += [asyncio.create_task(fleet.watch(i)) for i in range(len(fleet.vehicles))]
+    try:
+        try:
+            done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            for task in tasks:  # the mission ended, or a watchdog stopped it
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+        for task in done:
+            task.result()  # raises what stopped the mission
+        facts["vehicles"] = await fleet.finish(v.on_finish, wait_landed=True)
+        facts["aborted"] = False
+    except (asyncio.CancelledError, Exception) as exc:
+        interrupted = isinstance(exc, asyncio.CancelledError)
+        if interrupted and main is not None:
+            main.uncancel()  # the abort below must still be able to await
+        facts["aborted"] = True
+        facts["abort_reason"] = "interrupted (Ctrl-C or SIGTERM)" if interrupted else str(exc)
+        facts["vehicles"] = await fleet.finish(v.on_abort, wait_landed=False)
+        facts["abort_exception"] = exc
+
+
+@contextlib.contextmanager
+def _bridge_log(path: Path) -> Iterator[None]:
+    """The bridge's and MAVSDK's log lines go to the run folder, not the terminal;
+    the logger is as it was afterwards."""
+    handler = logging.FileHandler(path, encoding="utf-8")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s %(message)s"))
+    root = logging.getLogger("mavlink_bridge")
+    level, propagate = root.level, root.propagate
+    root.addHandler(handler)
+    root.setLevel(logging.INFO)
+    root.propagate = False
+    try:
+        yield
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(level)
+        root.propagate = propagate
+        handler.close()
+
+
+def run_fly(
+    cfg: MissionConfig,
+    out_dir: Path,
+    *,
+    overwrite: bool = False,
+    plots: bool = True,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """Fly one mission into ``out_dir`` on the vehicles of ``vehicle.connect`` (stubs
+    started here by default); returns the summary (``sim``'s, plus ``flight``).
+
+    Raises
+    ------
+    MissionError
+        Bad mission (before anything is written), or the mission was aborted (the
+        message says why and where each vehicle is; outputs kept).
+    KeyboardInterrupt
+        After Ctrl-C / SIGTERM, once the vehicles were sent to ``vehicle.on_abort`` and
+        the outputs written.
+    """
+    check_flight(cfg)
+    t_start = time.perf_counter()
+    run = RunFolder.create(cfg, out_dir, overwrite=overwrite, tool="uavsense fly")
+    facts: dict[str, Any] = {}
+    try:
+        with _bridge_log(run.path("bridge.log")):
+            facts = asyncio.run(fly_mission(run, urls=cfg.vehicle.urls(), progress=progress))
+    finally:
+        exc = facts.pop("abort_exception", None)
+        summary = run.finish(
+            loop_s=facts.get("flight_wall_s", 0.0),
+            wall_s=time.perf_counter() - t_start,
+            interrupted=bool(facts.get("aborted", True)),
+            plots=plots,
+            extra={"flight": facts},
+        )
+    if isinstance(exc, asyncio.CancelledError):
+        raise KeyboardInterrupt
+    if exc is not None:
+        raise MissionError(
+            f"mission aborted: {facts['abort_reason']}; vehicles: {'; '.join(facts['vehicles'])}"
+            f"; outputs so far in {out_dir}"
+        )
+    return summary

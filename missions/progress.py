@@ -1,0 +1,43 @@
+"""The progress bar of a run: steps done, rate and time left, on a terminal only.
+
+A thin wrapper over tqdm (off when stderr is not a terminal, so logs and CI output
+stay clean): ``progress(step, steps)`` after every step, :meth:`StepProgress.close`
+at the end.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Never
+
+from tqdm import tqdm
+
+__all__ = ["StepProgress"]
+
+
+class StepProgress:
+    """``progress(step, steps)``: a bar that shows ``step`` of ``steps`` done.
+
+    Parameters
+    ----------
+    label : str
+        Shown before the bar (the mission's name).
+    """
+
+    def __init__(self, label: str) -> None:
+        self._label = label
+        self._bar: tqdm[Never] | None = None
+
+    def __call__(self, step: int, steps: int) -> None:
+        bar = self._bar
+        if bar is None:
+            # disable=None: off when stderr is not a terminal.
+            bar = self._bar = tqdm(
+                total=steps, desc=self._label, unit="step", disable=None, file=sys.stderr
+            )
+        bar.update(step - bar.n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None

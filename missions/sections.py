@@ -1,0 +1,197 @@
+"""The mission file's own sections: ``[mission]``, ``[field]``, ``[planner]``, ``[team]``
+and ``[vehicle]``; each key declared once, with its range and help.
+
+(``[lattice]``, ``[sensor]`` and ``[mapping]`` are the core's own settings types; see
+:mod:`missions.config`.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from autonomy.comm import COMM_METRICS
+from autonomy.fusion import FUSION_RULES
+from autonomy.params import check_settings, setting
+from autonomy.team import SHARING_MODES
+
+__all__ = [
+    "PLANNERS",
+    "FieldSection",
+    "MissionSection",
+    "PlannerSection",
+    "TeamSection",
+    "VehicleSection",
+]
+
+PLANNERS = ("ig", "igd", "random", "sweep")
+# Where PX4 SITL (Gazebo Classic, jMAVSim) puts home: the default field anchor.
+_PX4_SITL_HOME = (47.397742, 8.545594, 488.0)
+
+
+class _Checked:
+    """Sections check their declared settings when built."""
+
+    def __post_init__(self) -> None:
+        check_settings(self)
+
+
+@dataclass(frozen=True)
+class MissionSection(_Checked):
+    name: str = setting("mission", kind=str, help="run identity (names the run folder)")
+    steps: int = setting(300, kind=int, lo=0, help="decision steps (rounds) after step 0")
+    seed: int = setting(0, kind=int, lo=0, help="master seed: every random choice flows from it")
+
+
+@dataclass(frozen=True)
+class FieldSection(_Checked):
+    size_m: float = setting(50.0, kind=float, lo=0.0, lo_open=True, help="side of the field")
+    cells: int = setting(400, kind=int, lo=4, hi=20000, help="raster cells per side")
+    terrain: str = setting(
+        "synthetic", kind=str, choices=("synthetic", "image", "mask"), help="ground truth source"
+    )
+    cluster_radius: float = setting(
+        5.0, kind=float, lo=0.0, help="synthetic terrain: cluster radius r of the GRF"
+    )
+    image: str = setting("", kind="path", help="image or mask file (relative to the mission)")
+    image_gsd_m: float | None = setting(
+        None,
+        kind=float,
+        lo=0.0,
+        lo_open=True,
+        optional=True,
+        help="metres per pixel (read from a GeoTIFF when unset)",
+    )
+    background_threshold: int = setting(
+        8, kind=int, lo=0, hi=254, help="grayscale below which imagery is no-data background"
+    )
+    exg_threshold: float = setting(0.08, kind=float, lo=-2.0, hi=2.0, help="vegetation: ExG above")
+    smoothing_sigma_cells: float = setting(
+        1.0, kind=float, lo=0.0, help="Gaussian smoothing of the binary map, cells"
+    )
+    origin_lat_deg: float = setting(
+        _PX4_SITL_HOME[0], kind=float, lo=-90.0, hi=90.0, help="latitude of the SW corner"
+    )
+    origin_lon_deg: float = setting(
+        _PX4_SITL_HOME[1], kind=float, lo=-180.0, hi=180.0, help="longitude of the SW corner"
+    )
+    origin_alt_amsl_m: float = setting(
+        _PX4_SITL_HOME[2], kind=float, lo=-500.0, hi=9000.0, help="ground altitude, AMSL"
+    )
+
+
+@dataclass(frozen=True)
+class PlannerSection(_Checked):
+    kind: str = setting("ig", kind=str, choices=PLANNERS, help="the planner")
+    sweep_level: int | None = setting(
+        None, kind=int, lo=0, optional=True, help="sweep altitude level (default: best IG)"
+    )
+
+
+@dataclass(frozen=True)
+class TeamSection(_Checked):
+    uavs: int = setting(1, kind=int, lo=1, hi=256, help="UAVs in the team")
+    comm_range_m: float = setting(25.0, kind=float, lo=0.0, help="Euclidean range, metres")
+    comm_range_steps: float = setting(
+        5.0, kind=float, lo=0.0, help="lattice-box range, lattice steps per axis"
+    )
+    comm_metric: str = setting(
+        "euclidean", kind=str, choices=COMM_METRICS, help="who counts as a neighbour"
+    )
+    sharing: str = setting("none", kind=str, choices=SHARING_MODES, help="belief sharing")
+    fusion: str = setting("bayes", kind=str, choices=tuple(FUSION_RULES), help="fusion rule")
+    masked: bool = setting(False, kind=bool, help="fuse only the cells the news carries")
+    fusion_alpha: float = setting(0.5, kind=float, lo=0.0, hi=1.0, help="α of weighted fusion")
+    fusion_consensus_eps: float = setting(
+        0.5, kind=float, lo=0.0, hi=1.0, help="ε_c of consensus fusion"
+    )
+    fusion_omega: float = setting(
+        0.5, kind=float, lo=0.0, hi=1.0, help="ω of covariance intersection"
+    )
+    fusion_clip: float = setting(
+        1e-6,
+        kind=float,
+        lo=0.0,
+        hi=0.5,
+        lo_open=True,
+        hi_open=True,
+        help="clip ε of fusion inputs and output",
+    )
+    start: str = setting("auto", kind=str, choices=("auto", "corner", "random"), help="start poses")
+    start_level: int = setting(0, kind=int, lo=0, help="start level of a lone UAV")
+
+
+@dataclass(frozen=True)
+class VehicleSection(_Checked):
+    """How ``uavsense fly`` flies (``sim`` ignores this section)."""
+
+    backend: str = setting("mavsdk", kind=str, choices=("mavsdk", "pymavlink"), help="bridge")
+    connect: str = setting(
+        "stub", kind=str, help="'stub', or one vehicle URL per UAV separated by commas"
+    )
+    speedup: float = setting(
+        40.0, kind=float, lo=0.0, lo_open=True, hi=200.0, help="stubs: vehicle time / wall time"
+    )
+    stub_flavour: str = setting(
+        "px4", kind=str, choices=("px4", "ardupilot"), help="stubs: autopilot family"
+    )
+    stub_gps_noise_m: float = setting(0.0, kind=float, lo=0.0, help="stubs: GPS noise, 1 sigma")
+    stub_wind_north_m_s: float = setting(
+        0.0, kind=float, lo=-30.0, hi=30.0, help="stubs: constant wind from the south"
+    )
+    stub_wind_east_m_s: float = setting(
+        0.0, kind=float, lo=-30.0, hi=30.0, help="stubs: constant wind from the west"
+    )
+    # Rounds are sequential (docs/method.md §5): each UAV hovers while the others move.
+    stub_battery_endurance_s: float = setting(
+        3600.0, kind=float, lo=0.0, lo_open=True, help="stubs: flight time on a full battery"
+    )
+    arrival_tolerance_m: float = setting(
+        0.3,
+        kind=float,
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+        help="arrived within this 3-D distance (a real vehicle hovers to a few dm)",
+    )
+    stub_arrival_tolerance_m: float = setting(
+        0.001,
+        kind=float,
+        lo=0.0,
+        lo_open=True,
+        hi=10.0,
+        help="the same for stubs, which arrive exactly (fly = sim)",
+    )
+    settle_s: float = setting(
+        0.0, kind=float, lo=0.0, help="vehicle seconds inside the tolerance before arrived"
+    )
+    connect_timeout_s: float = setting(
+        10.0, kind=float, lo=0.0, lo_open=True, help="wait for a heartbeat"
+    )
+    ready_timeout_s: float = setting(
+        60.0, kind=float, lo=0.0, lo_open=True, help="wait for position, home and GPS fix"
+    )
+    arm_timeout_s: float = setting(30.0, kind=float, lo=0.0, lo_open=True, help="keep trying")
+    goto_timeout_s: float = setting(
+        60.0, kind=float, lo=0.0, lo_open=True, help="vehicle seconds per decision step"
+    )
+    link_timeout_s: float = setting(
+        3.0, kind=float, lo=0.0, lo_open=True, help="silence after which a vehicle is lost"
+    )
+    on_abort: str = setting(
+        "rtl", kind=str, choices=("rtl", "hold", "land"), help="what vehicles do on abort"
+    )
+    on_finish: str = setting(
+        "rtl", kind=str, choices=("rtl", "land", "hold"), help="what vehicles do at the end"
+    )
+    max_altitude_m: float = setting(
+        120.0, kind=float, lo=0.0, lo_open=True, help="refuse lattices that climb higher"
+    )
+    geofence_margin_m: float = setting(
+        10.0, kind=float, lo=0.0, help="fence = field ± this before arming (0: keep the fence)"
+    )
+
+    def urls(self) -> list[str] | None:
+        """The vehicles' URLs, or None for stubs."""
+        if self.connect.strip() == "stub":
+            return None
+        return [u.strip() for u in self.connect.split(",") if u.strip()]
