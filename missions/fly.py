@@ -182,7 +182,7 @@ def run_fly(
     """
     check_flight(cfg)
     t_start = time.perf_counter()
-    run = RunFolder.create(cfg, out_dir, overwrite=overwrite, tool="uavsense fly")
+    run = RunFolder.create(cfg, out_dir, overwrite=overwrite, tool="uavsense fly", plots=plots)
     facts: dict[str, Any] = {}
     try:
         with _bridge_log(run.path("bridge.log")):

@@ -131,16 +131,24 @@ class RunFolder:
         self._trajectory = self.table("trajectory.csv", TRAJECTORY_COLUMNS)
 
     @classmethod
-    def create(cls, cfg: MissionConfig, out_dir: Path, *, overwrite: bool, tool: str) -> RunFolder:
+    def create(
+        cls, cfg: MissionConfig, out_dir: Path, *, overwrite: bool, tool: str, plots: bool = True
+    ) -> RunFolder:
         """Build the world (every input error before any file), then create the run
-        folder with the resolved config and the ground-truth picture."""
+        folder with the resolved config and (with ``plots``) the ground-truth picture."""
         world = build_world(cfg)
         prepare_out_dir(out_dir, overwrite=overwrite)
         (out_dir / "config.resolved.toml").write_text(
             dumps_toml(cfg, header=f"Mission as run by {tool} (every default filled in)."),
             encoding="utf-8",
         )
-        from missions import report  # matplotlib only once there is something to plot
+        if plots:
+            cls._plot_ground_truth(world, out_dir)
+        return cls(world, out_dir)
+
+    @staticmethod
+    def _plot_ground_truth(world: World, out_dir: Path) -> None:
+        from missions import report  # matplotlib only when plotting
 
         report.plot_map(
             out_dir / "ground_truth.png",
@@ -149,7 +157,6 @@ class RunFolder:
             size_m=world.field.size_m,
             cmap="Greens",
         )
-        return cls(world, out_dir)
 
     def path(self, name: str) -> Path:
         """A file of the run folder (for outputs that write themselves: logs, tlogs)."""

@@ -34,7 +34,7 @@ def run_sim(
     true``), final belief and plots of the steps done, and the interrupt propagates.
     """
     t_start = time.perf_counter()
-    run = RunFolder.create(cfg, out_dir, overwrite=overwrite, tool="uavsense sim")
+    run = RunFolder.create(cfg, out_dir, overwrite=overwrite, tool="uavsense sim", plots=plots)
     world = run.world
 
     def on_step(done: StepDone) -> None:

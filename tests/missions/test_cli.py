@@ -252,3 +252,15 @@ def test_a_vehicle_url_reaches_the_config_as_a_value(tmp_path, capsys):
     err = capsys.readouterr().err
     assert 'connection URL "udpin://127.0.0.1:14\'540"' in err and "TOML" not in err
     assert not (tmp_path / "run").exists()
+
+
+def test_no_plots_writes_no_picture_at_all(tmp_path, uavsense):
+    out = tmp_path / "run"
+    res = uavsense(
+        "sim", str(ROOT / "missions/configs/quickstart.toml"), "--out", str(out), *SMALL,
+        "--no-plots",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    names = {p.name for p in out.iterdir()}
+    assert not [n for n in names if n.endswith(".png")]
+    assert {"summary.json", "metrics.csv", "belief_final.npz"} <= names
