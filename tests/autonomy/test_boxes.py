@@ -53,3 +53,10 @@ def test_mask_box_is_the_true_cells_plus_margin():
     assert mask_box(mask, offset, 1, (30, 30)) == (slice(11, 16), slice(22, 27))
     assert mask_box(mask, offset, 0, (30, 30)) == (slice(12, 15), slice(23, 26))
     assert mask_box(np.zeros((3, 3), bool), offset, 2, (30, 30)) is None
+
+
+def test_iou_of_identical_and_disjoint_footprints():
+    a = (slice(0, 10), slice(0, 10))
+    assert iou(a, a) == 1.0
+    assert iou(a, (slice(10, 20), slice(0, 10))) == 0.0
+    assert iou(a, (slice(5, 15), slice(0, 10))) == pytest.approx(50 / 150)

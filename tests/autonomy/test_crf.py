@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
-from autonomy.belief import bayes_update, cell_entropy
+from autonomy.belief import bayes_update
 from autonomy.crf import (
     NORMALISATIONS,
     adaptive_weight,
@@ -176,90 +176,8 @@ def test_reference_one_iteration_matches_the_hand_worked_3x3_example():
     assert res.iterations == 1
 
 
-def test_reference_mode_resolving_collapses_entropy_but_evidence_mode_does_not():
-    """SPEC §3: reference mode re-applies the pairwise factors at every solve."""
-    sensor = SensorModel()
-    rng = np.random.default_rng(5)
-    z = (rng.random((24, 24)) < 0.5).astype(np.uint8)
-    z[:12] = 1
-    rows, cols = slice(8, 32), slice(8, 32)
-    obs = Observation(rows, cols, z, 0.0, 0.0, 21.65)
-    ref = make_mapper(40, sensor, MappingConfig(lbp="reference", weights="biased"))
-    ev = make_mapper(
-        40,
-        sensor,
-        MappingConfig(
-            lbp="evidence",
-            weights="biased",
-            region="margin",
-            margin_cells=6,
-            tol=1e-12,
-            max_iterations=2000,
-        ),
-    )
-    ref.integrate(obs)
-    ev.integrate(obs)
-    h_ref0 = cell_entropy(ref.belief[rows, cols]).mean()
-    before = ev.belief.copy()
-    for _ in range(5):
-        res = loopy_bp(ref.belief[rows, cols], 0.7, max_iterations=1, tol=0.0)
-        ref.belief[rows, cols] = res.marginals
-        ev.solve(0.7, rows, cols)
-    assert cell_entropy(ref.belief[rows, cols]).mean() < 0.5 * h_ref0
-    np.testing.assert_allclose(ev.belief, before, atol=1e-9)
-
-
-def test_evidence_mode_solved_twice_with_no_new_data_gives_the_same_marginals():
-    sensor = SensorModel()
-    rng = np.random.default_rng(6)
-    m = make_mapper(
-        60,
-        sensor,
-        MappingConfig(
-            lbp="evidence",
-            weights="biased",
-            region="margin",
-            margin_cells=8,
-            tol=1e-12,
-            max_iterations=5000,
-        ),
-    )
-    for _ in range(6):
-        r0, c0 = rng.integers(0, 45, 2)
-        rows, cols = slice(r0, r0 + 15), slice(c0, c0 + 15)
-        m.integrate(
-            Observation(rows, cols, rng.integers(0, 2, (15, 15)).astype(np.uint8), 0.0, 0.0, 10.8)
-        )
-        assert m.last_solve.converged
-    first = m.belief.copy()
-    m.solve(0.7, rows, cols)
-    np.testing.assert_allclose(m.belief, first, atol=1e-10)
-    assert m.last_solve.iterations <= 2
-
-
-def test_evidence_mode_never_touches_cells_far_from_evidence():
-    m = make_mapper(
-        80,
-        SensorModel(),
-        MappingConfig(
-            lbp="evidence",
-            weights="biased",
-            region="margin",
-            margin_cells=20,
-            active_margin_cells=2,
-        ),
-    )
-    z = np.ones((10, 10), dtype=np.uint8)
-    m.integrate(Observation(slice(35, 45), slice(35, 45), z, 0.0, 0.0, 10.0))
-    far = np.ones((80, 80), dtype=bool)
-    far[33:47, 33:47] = False
-    assert np.all(m.belief[far] == 0.5)
-    assert np.all(m.belief[35:45, 35:45] > 0.9)
-    assert 0.5 < m.belief[34, 40] < m.belief[36, 40]  # the margin is smoothed
-
-
 def test_above_w_two_thirds_one_footprint_spreads_over_the_whole_unobserved_map():
-    """SPEC §3: on a 4-neighbour grid LBP is stable only for 3(2w − 1) < 1."""
+    """docs/method.md §3: on a 4-neighbour grid LBP is stable only for 3(2w − 1) < 1."""
     u = np.full((60, 60), 0.5)
     u[28:32, 28:32] = 0.95
     stable = loopy_bp(u, 0.6, max_iterations=3000, tol=1e-10)

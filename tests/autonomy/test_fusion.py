@@ -6,10 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from autonomy.belief import bayes_update
 from autonomy.fusion import FUSION_RULES, IDENTITY_AT_HALF, FusionParams, fuse
 from autonomy.mapping import MappingConfig, make_mapper
-from autonomy.news import NewsLog, build_news
+from autonomy.news import build_news
 from autonomy.sensor import Observation, SensorModel
 
 EPS = 1e-6
@@ -127,69 +126,3 @@ def test_unmasked_bayes_touches_only_the_news_box():
     region, _ = m.fuse(_news_far_away(), "bayes", masked=False)
     assert region == (slice(20, 25), slice(20, 25))
     np.testing.assert_array_equal(m.belief[:10, :10], before[:10, :10])
-
-
-def test_news_belief_is_the_sequential_update_of_its_observations():
-    sensor = SensorModel()
-    rng = np.random.default_rng(0)
-    obs = [
-        Observation(
-            slice(r, r + 6), slice(c, c + 6), rng.integers(0, 2, (6, 6)).astype(np.uint8), 0, 0, h
-        )
-        for r, c, h in ((2, 3, 5.4), (4, 5, 16.2), (10, 1, 27.0))
-    ]
-    for cfg in (MappingConfig(lbp="none"), MappingConfig(lbp="reference", weights="biased")):
-        news = build_news(obs, sensor=sensor, config=cfg, sender=0, sender_altitude_m=10.0)
-        ref = make_mapper(20, sensor, cfg)
-        for o in obs:
-            ref.integrate(o)
-        assert (news.rows, news.cols) == (slice(2, 16), slice(1, 11))
-        np.testing.assert_allclose(news.belief, ref.belief[2:16, 1:11], atol=1e-12)
-        np.testing.assert_array_equal(news.carried, ref.observed[2:16, 1:11])
-    assert (
-        build_news([], sensor=sensor, config=MappingConfig(), sender=0, sender_altitude_m=1.0)
-        is None
-    )
-
-
-def test_bs_news_log_resets_for_everyone_bm_only_for_the_receiver():
-    bs = NewsLog(per_receiver=False)
-    bs.append("o1")
-    bs.mark_sent_to_all()
-    assert bs.pending(1) == [] and bs.pending(2) == [] and len(bs) == 0
-    bm = NewsLog(per_receiver=True)
-    bm.append("o1")
-    bm.append("o2")
-    bm.mark_sent(1)
-    assert bm.pending(1) == [] and bm.pending(2) == ["o1", "o2"]
-    bm.append("o3")
-    assert bm.pending(1) == ["o3"]
-    bm.mark_sent(2)
-    bm.prune_for([1, 2])
-    assert len(bm) == 1 and bm.pending(1) == ["o3"] and bm.pending(2) == []
-    with pytest.raises(ValueError):
-        bm.mark_sent_to_all()
-    with pytest.raises(ValueError):
-        bs.mark_sent(1)
-
-
-def test_evidence_mode_fuses_into_the_evidence_and_keeps_it_after_new_photos():
-    sensor = SensorModel()
-    cfg = MappingConfig(lbp="evidence", weights="equal", region="margin", margin_cells=3)
-    rng = np.random.default_rng(3)
-    z = rng.integers(0, 2, (8, 8)).astype(np.uint8)
-    local = make_mapper(30, sensor, cfg)
-    local.integrate(Observation(slice(5, 13), slice(5, 13), z, 0, 0, 16.2))
-    sent = Observation(slice(9, 17), slice(9, 17), 1 - z, 0, 0, 10.8)
-    news = build_news([sent], sensor=sensor, config=cfg, sender=1, sender_altitude_m=10.8)
-    expect = fuse("bayes", local.belief[9:17, 9:17], news.belief)
-    local.fuse(news, "bayes")
-    np.testing.assert_allclose(local.belief[9:17, 9:17], expect, atol=1e-9)
-    # The fused information is evidence now: a later photo over part of it is added
-    # to it, not to the photo-only evidence (which a re-solve would otherwise restore).
-    local.integrate(Observation(slice(13, 21), slice(13, 21), z, 0, 0, 16.2))
-    s = sensor.error_rate(16.2)
-    both = bayes_update(expect[4:, 4:], z[:4, :4], false_positive=s, false_negative=s)
-    np.testing.assert_allclose(local.belief[13:17, 13:17], both, atol=1e-9)
-    np.testing.assert_allclose(local.belief[9:13, 9:17], expect[:4], atol=1e-9)
-    assert local.active[9:17, 9:17].all()

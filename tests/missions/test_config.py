@@ -138,3 +138,44 @@ def test_hostile_mission_tables_give_a_config_or_a_mission_error(data):
     else:
         assert isinstance(cfg, MissionConfig)
         assert parse_mission(tomllib.loads(dumps_toml(cfg))) == cfg
+
+
+def test_each_key_is_declared_once_with_help_and_the_core_sections_are_core_types():
+    from autonomy.lattice import Lattice
+    from autonomy.mapping import MappingConfig
+    from autonomy.sensor import SensorModel
+
+    cfg = parse_mission(
+        {
+            "field": {"size_m": 80.0, "cells": 160},
+            "lattice": {"levels": 4},
+            "sensor": {"error_rates": [0.1, 0.2, 0.3, 0.4]},
+        }
+    )
+    assert isinstance(cfg.lattice, Lattice) and isinstance(cfg.sensor, SensorModel)
+    assert isinstance(cfg.mapping, MappingConfig)
+    # What other sections determine is filled in: the lattice's field, the sensor's
+    # level altitudes (the tables are per level).
+    assert (cfg.lattice.field.size_m, cfg.lattice.field.cells) == (80.0, 160)
+    assert cfg.sensor.level_altitudes_m == tuple(cfg.lattice.altitudes_m())
+    assert cfg.sensor.rates(cfg.lattice.altitude_m(2)) == (0.3, 0.3)
+    # Every key has a range or choices and a line of help; derived fields are no keys.
+    for section, keys in SCHEMA.items():
+        for key, spec in keys.items():
+            assert spec.help, f"{section}.{key} has no help"
+    assert "field" not in SCHEMA["lattice"] and "level_altitudes_m" not in SCHEMA["sensor"]
+    # The resolved file writes keys, not derived fields, and reads back the same.
+    text = dumps_toml(cfg, header="as run")
+    assert text.startswith("# as run\n") and "level_altitudes_m" not in text
+    assert parse_mission(tomllib.loads(text)) == cfg
+
+
+def test_overrides_may_be_values_not_toml_text():
+    cfg = parse_mission(
+        apply_overrides({}, [("vehicle.connect", "udpin://0.0.0.0:14540"), ("sensor.fov_deg", 46)])
+    )
+    assert cfg.vehicle.connect == "udpin://0.0.0.0:14540" and cfg.sensor.fov_deg == 46.0
+    # A value with TOML's quote characters stays what it is.
+    odd = parse_mission(apply_overrides({}, [("mission.name", 'it\'s "odd"')]))
+    assert odd.mission.name == 'it\'s "odd"'
+    assert parse_mission(tomllib.loads(dumps_toml(odd))) == odd
