@@ -1,7 +1,9 @@
 """Fly the planner's waypoints on a MAVLink vehicle (MAVSDK or pymavlink backends).
 
-So far: ``frames`` (field NED ↔ geodetic through pymap3d, connection URLs in both
-spellings). The ``Vehicle`` interface and its backends arrive with the bridge issue.
-This package never imports :mod:`autonomy` or :mod:`lattice_sim`: it speaks poses in
-metres and degrees.
+Start at :mod:`mavlink_bridge.connect` (``connect``, ``make_vehicle``), which gives a
+:class:`mavlink_bridge.vehicle.Vehicle`. This package never imports :mod:`autonomy`,
+:mod:`lattice_sim` or :mod:`missions`: it speaks poses in metres and degrees. Importing
+it (or any module of it) changes nothing in the process: MAVLink 2 is chosen when a
+connection opens (:mod:`mavlink_bridge.dialect`), MAVSDK's log is taken over when a
+MAVSDK vehicle first opens.
 """

@@ -2,26 +2,21 @@
 
 The answer to "it waits forever": every system/component heard, the autopilot family
 and mode, home, GPS, battery and position — and, for each thing a client waits for
-that never came, what it is and why it may be missing.
+that never came, what it is and why it may be missing (docs/mavlink.md).
 """
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 
-os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 framing, set before pymavlink loads
-from pymavlink import mavutil
-
+from mavlink_bridge.dialect import mav, mavlink2_connection
 from mavlink_bridge.errors import ConnectionTimeout
 from mavlink_bridge.frames import parse_url
-from mavlink_bridge.link import GCS_COMPONENT, GCS_SYSTEM
+from mavlink_bridge.link import GCS_COMPONENT, GCS_SYSTEM, Connection, Message
 from mavlink_bridge.modes import flavour_of, mode_name
 
 __all__ = ["Component", "Diagnosis", "diagnose"]
-
-mav = mavutil.mavlink
 
 
 @dataclass(frozen=True)
@@ -36,7 +31,28 @@ class Component:
 
 @dataclass(frozen=True)
 class Diagnosis:
-    """What the autopilot on a link reported while we listened."""
+    """What the autopilot on a link reported while we listened.
+
+    Attributes
+    ----------
+    url : str
+    heard : tuple of Component
+        Every system and component whose heartbeat came.
+    system : int
+        The autopilot's system id.
+    flavour, mode : str
+    armed : bool
+    home : (lat_deg, lon_deg, alt_amsl_m) or None
+        HOME_POSITION.
+    gps_fix_type, satellites : int or None
+        GPS_RAW_INT.
+    battery_percent : int or None
+        SYS_STATUS (None when the vehicle does not know).
+    position : (lat_deg, lon_deg, alt_rel_m) or None
+        GLOBAL_POSITION_INT, ``alt_rel_m`` above home.
+    missing : tuple of str
+        What a client waits for that never came, and why it may be missing.
+    """
 
     url: str
     heard: tuple[Component, ...]
@@ -81,7 +97,7 @@ class Diagnosis:
         return out
 
 
-def _request(link: mavutil.mavfile, system: int, msg_id: int) -> None:
+def _request(link: Connection, system: int, msg_id: int) -> None:
     link.mav.command_long_send(system, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id, 0, 0, 0, 0, 0, 0)
 
 
@@ -94,7 +110,7 @@ def diagnose(url: str, *, listen_s: float = 3.0, timeout_s: float = 10.0) -> Dia
         No heartbeat from an autopilot (component 1) within ``timeout_s``.
     """
     parsed = parse_url(url)
-    link = mavutil.mavlink_connection(
+    link = mavlink2_connection(
         parsed.pymavlink,
         source_system=GCS_SYSTEM,
         source_component=GCS_COMPONENT,
@@ -106,9 +122,9 @@ def diagnose(url: str, *, listen_s: float = 3.0, timeout_s: float = 10.0) -> Dia
         link.close()
 
 
-def _listen(link: mavutil.mavfile, url: str, listen_s: float, timeout_s: float) -> Diagnosis:
+def _listen(link: Connection, url: str, listen_s: float, timeout_s: float) -> Diagnosis:
     heard: dict[tuple[int, int], Component] = {}
-    latest: dict[str, object] = {}
+    latest: dict[str, Message] = {}
     autopilot: Component | None = None
     start = time.monotonic()
     end = start + timeout_s
@@ -129,7 +145,7 @@ def _listen(link: mavutil.mavfile, url: str, listen_s: float, timeout_s: float) 
                 end = time.monotonic() + listen_s
                 _request(link, src[0], mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
                 _request(link, src[0], mav.MAVLINK_MSG_ID_HOME_POSITION)
-                # Older firmware knows only GET_HOME_POSITION (MAVLINK_NOTES.md).
+                # Older firmware knows only GET_HOME_POSITION (docs/mavlink.md).
                 link.mav.command_long_send(
                     src[0], 1, mav.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0
                 )
@@ -141,7 +157,7 @@ def _listen(link: mavutil.mavfile, url: str, listen_s: float, timeout_s: float) 
 
 
 def _report(
-    url: str, heard: tuple[Component, ...], ap: Component, latest: dict[str, object]
+    url: str, heard: tuple[Component, ...], ap: Component, latest: dict[str, Message]
 ) -> Diagnosis:
     hb = latest.get("HEARTBEAT")
     home = latest.get("HOME_POSITION")

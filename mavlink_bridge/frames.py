@@ -1,8 +1,10 @@
 """Field NED ↔ geodetic coordinates and MAVLink connection URLs.
 
 The field frame is NED in metres from a geodetic anchor (the mission's SW-corner
-origin, or the vehicle's home); altitudes say their datum. Conversions go through
-pymap3d (WGS-84), so they are right far from the anchor too, not only on a 50 m field.
+origin, or the vehicle's home): ``(north_m, east_m, up_m)``, ``up_m`` above the
+anchor's altitude; other altitudes say their datum (``alt_amsl_m``; ``alt_rel_m``,
+above home). Conversions go through pymap3d (WGS-84), so they are right far from the
+anchor too, not only on a 50 m field.
 
 Connection URLs come in two spellings: pymavlink's ``udpin:HOST:PORT`` and MAVSDK's
 ``udpin://HOST:PORT``. :func:`parse_url` accepts both (and ``udpout``, ``udp``, ``tcp``,
@@ -41,19 +43,19 @@ class Anchor:
         if not -180.0 <= self.lon_deg <= 180.0:
             raise ValueError(f"lon_deg must be in [-180, 180], got {self.lon_deg!r}")
 
-    def to_geodetic(
-        self, north_m: float, east_m: float, alt_rel_m: float
-    ) -> tuple[float, float, float]:
-        """``(lat_deg, lon_deg, alt_amsl_m)`` of a point ``alt_rel_m`` above the anchor."""
+    def to_geodetic(self, north_m: float, east_m: float, up_m: float) -> tuple[float, float, float]:
+        """``(lat_deg, lon_deg, alt_amsl_m)`` of the point ``north_m``, ``east_m`` from the
+        anchor and ``up_m`` above its altitude."""
         lat, lon, h = pymap3d.ned2geodetic(
-            north_m, east_m, -alt_rel_m, self.lat_deg, self.lon_deg, self.alt_amsl_m
+            north_m, east_m, -up_m, self.lat_deg, self.lon_deg, self.alt_amsl_m
         )
         return float(lat), float(lon), float(h)
 
     def to_local(
         self, lat_deg: float, lon_deg: float, alt_amsl_m: float
     ) -> tuple[float, float, float]:
-        """``(north_m, east_m, alt_rel_m)`` of a geodetic point relative to the anchor."""
+        """``(north_m, east_m, up_m)`` of a geodetic point: from the anchor, ``up_m`` above
+        its altitude."""
         n, e, d = pymap3d.geodetic2ned(
             lat_deg, lon_deg, alt_amsl_m, self.lat_deg, self.lon_deg, self.alt_amsl_m
         )

@@ -11,26 +11,29 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 framing, set before pymavlink loads
-from pymavlink import mavutil
-
+from mavlink_bridge.dialect import mav, mavlink2_connection
 from mavlink_bridge.errors import LinkOpenError
 from mavlink_bridge.frames import ConnectionUrl, parse_url
 from mavlink_bridge.logs import TlogWriter
 
-__all__ = ["GCS_COMPONENT", "GCS_SYSTEM", "Link"]
+__all__ = ["GCS_COMPONENT", "GCS_SYSTEM", "Connection", "Link", "Message", "MessageHandler"]
+
+Message = Any
+"""A parsed pymavlink message (``MAVLink_message``; pymavlink ships no types)."""
+Connection = Any
+"""An open pymavlink connection (``mavutil.mavfile``), untyped for the same reason."""
 
 _log = logging.getLogger("mavlink_bridge.link")
 GCS_SYSTEM = 255  # a ground station's usual system id
 GCS_COMPONENT = 190  # MAV_COMP_ID_MISSIONPLANNER
 _READ_BYTES = 65536
 
-MessageHandler = Callable[[object], None]
+MessageHandler = Callable[[Message], None]
 
 
 class Link:
@@ -56,16 +59,16 @@ class Link:
         self.tlog = TlogWriter(tlog) if tlog is not None else None
         self.closed = False
         self.peer_closed = False
-        self._conn: mavutil.mavfile | None = None
+        self._conn: Connection | None = None
         self._fd: int | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._message_handlers: list[MessageHandler] = []
         self._byte_handlers: list[Callable[[bytes], None]] = []
         # A private parser splits the byte stream into packets (for the tlog) and
         # messages; the connection's own is used for sending only.
-        self._parser = mavutil.mavlink.MAVLink(None)
+        self._parser = mav.MAVLink(None)
         self._parser.robust_parsing = True
-        self._out_parser = mavutil.mavlink.MAVLink(None)
+        self._out_parser = mav.MAVLink(None)
 
     # ---- life cycle ---------------------------------------------------------------
 
@@ -80,10 +83,11 @@ class Link:
         if p.scheme == "tcp":
             kwargs.update(retries=0, autoreconnect=False)
         try:
-            self._conn = await asyncio.to_thread(mavutil.mavlink_connection, p.pymavlink, **kwargs)
+            conn = await asyncio.to_thread(mavlink2_connection, p.pymavlink, **kwargs)
         except OSError as exc:  # no such device, port taken, TCP refused
             raise LinkOpenError(self.url, exc) from exc
-        self._conn.mav.set_send_callback(self._sent_message)
+        conn.mav.set_send_callback(self._sent_message)
+        self._conn = conn
         self._loop = asyncio.get_running_loop()
         self._watch()
         return self
@@ -172,12 +176,12 @@ class Link:
     # ---- sending ------------------------------------------------------------------
 
     @property
-    def mav(self) -> mavutil.mavlink.MAVLink:
+    def mav(self) -> Any:
         """pymavlink's encoder for this link: ``link.mav.command_long_send(...)``."""
         assert self._conn is not None, "open() the link first"
         return self._conn.mav
 
-    def _sent_message(self, msg: object) -> None:
+    def _sent_message(self, msg: Message) -> None:
         if self.tlog is not None:
             self.tlog.write(msg.get_msgbuf())
 

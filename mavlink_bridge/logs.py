@@ -2,13 +2,12 @@
 
 A ``.tlog`` is a plain sequence of records, each an 8-byte big-endian Unix timestamp
 in microseconds followed by one raw MAVLink packet, both directions interleaved in the
-order they crossed the link. pymavlink (``mavutil.mavlink_connection(path)``),
+order they crossed the link (docs/mavlink.md). pymavlink's ``mavlink_connection(path)``,
 MAVExplorer, mavlogdump and QGroundControl read it.
 """
 
 from __future__ import annotations
 
-import os
 import struct
 import threading
 import time
@@ -17,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 framing, set before pymavlink loads
-from pymavlink import mavutil
+from mavlink_bridge.dialect import mavlink2_connection
 
 __all__ = ["PoseTrack", "TlogWriter", "read_tlog"]
 
@@ -99,7 +97,7 @@ def read_tlog(path: str | Path, *, system: int | None = None) -> PoseTrack:
     ValueError
         If the log holds no position of that vehicle.
     """
-    log = mavutil.mavlink_connection(str(path))
+    log = mavlink2_connection(str(path))
     rows: list[tuple[float, float, float, float, float]] = []
     try:
         while True:
@@ -122,7 +120,7 @@ def read_tlog(path: str | Path, *, system: int | None = None) -> PoseTrack:
             )
     finally:
         log.close()
-    if not rows:
+    if not rows or system is None:
         raise ValueError(
             f"{path}: no GLOBAL_POSITION_INT"
             + ("" if system is None else f" from system {system}")

@@ -1,28 +1,45 @@
 """The MAVSDK 4.x backend: the ``Vehicle`` interface through MAVSDK's plugins.
 
 MAVSDK runs on a ``raw://`` connection fed by our :class:`~mavlink_bridge.link.Link`,
-so URLs, the ``.tlog`` and link-loss detection are the same as with pymavlink, while
-arming, take-off, offboard control, hold, land, RTL and telemetry are MAVSDK's own.
+so URLs, the ``.tlog``, the heartbeat state and link-loss detection are the same as
+with pymavlink, while arming, take-off, offboard control, hold, land, RTL and
+telemetry are MAVSDK's own. MAVSDK's log lines go to the ``mavlink_bridge.mavsdk``
+logger, from the first vehicle opened on.
 
 MAVSDK already maps its actions to the two autopilot families (its Offboard is GUIDED
 on ArduPilot, its Hold is BRAKE; ``set_takeoff_altitude`` is PX4's MIS_TAKEOFF_ALT
 parameter and ArduPilot's take-off altitude above home). What MAVSDK cannot do is
-change modes on firmware without MAV_CMD_DO_SET_MODE (older ArduPilot): there the
-backend switches modes by the SET_MODE message itself (:meth:`_action`, and GUIDED
-for position targets in :meth:`_goto_local`).
+change modes on firmware without MAV_CMD_DO_SET_MODE (older ArduPilot; docs/mavlink.md):
+there the backend switches modes by the SET_MODE message itself
+(:meth:`MavsdkVehicle._action`, and GUIDED for position targets in
+:meth:`MavsdkVehicle._goto_local`).
+
+MAVSDK's Python package ships no type information; its classes are named in the
+annotations all the same (mypy sees them as ``Any``).
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import math
 import time
+from collections.abc import AsyncIterator, Awaitable, Callable
+from typing import TypeVar, Unpack
 
-import mavsdk.asyncio as mavsdk_asyncio
-from mavsdk.asyncio.plugins.action import ActionAsync, ActionError, ActionResult
-from mavsdk.asyncio.plugins.geofence import (
+from mavsdk.asyncio import (  # type: ignore[import-untyped]
+    ComponentType,
+    Configuration,
+    Mavsdk,
+)
+from mavsdk.asyncio.plugins.action import (  # type: ignore[import-untyped]
+    ActionAsync,
+    ActionError,
+    ActionResult,
+)
+from mavsdk.asyncio.plugins.geofence import (  # type: ignore[import-untyped]
     FenceType,
     GeofenceAsync,
     GeofenceData,
@@ -30,18 +47,35 @@ from mavsdk.asyncio.plugins.geofence import (
     Point,
     Polygon,
 )
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, PositionNedYaw
-from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, TelemetryError
-from mavsdk.logging import LogLevel, log_subscribe
+from mavsdk.asyncio.plugins.offboard import (  # type: ignore[import-untyped]
+    OffboardAsync,
+    OffboardError,
+    PositionNedYaw,
+)
+from mavsdk.asyncio.plugins.telemetry import (  # type: ignore[import-untyped]
+    FixType,
+    GpsInfo,
+    Heading,
+    HomePosition,
+    Position,
+    PositionVelocityNed,
+    TelemetryAsync,
+    TelemetryError,
+)
+from mavsdk.logging import LogLevel, log_subscribe  # type: ignore[import-untyped]
 
 from mavlink_bridge.errors import CommandRejected, ConnectionTimeout, MissionUploadError
+from mavlink_bridge.field_frame import NedM, Sample
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.modes import HOLD_MODE
-from mavlink_bridge.vehicle import Sample, Vehicle
+from mavlink_bridge.vehicle import Vehicle
+from mavlink_bridge.vehicle_base import VehicleOptions
 
 __all__ = ["MavsdkVehicle"]
 
 _log = logging.getLogger("mavlink_bridge.mavsdk")
+_MAVSDK_GCS_SYSTEM = 245  # MAVSDK's ground-station system id
+_T = TypeVar("_T")
 _LEVELS = {
     LogLevel.DEBUG: logging.DEBUG,
     LogLevel.INFO: logging.INFO,
@@ -61,21 +95,29 @@ def _to_logging(level: LogLevel, message: str, file: str | None, line: int) -> b
     return True  # MAVSDK's own printing to stderr stays off: library code never prints
 
 
-log_subscribe(_to_logging)
+@functools.cache
+def _route_mavsdk_log() -> None:
+    """MAVSDK's log lines into ours, once per process (MAVSDK keeps one subscriber)."""
+    log_subscribe(_to_logging)
 
 
 class MavsdkVehicle(Vehicle):
     """A vehicle flown with MAVSDK; see :class:`Vehicle` for the API."""
 
     backend = "mavsdk"
+    # MAVSDK's plugins, from _open() on.
+    _tel: TelemetryAsync
+    _act: ActionAsync
+    _off: OffboardAsync
+    _fence: GeofenceAsync
 
-    def __init__(self, url: str, **kwargs: object) -> None:
-        super().__init__(url, **kwargs)
-        self._mavsdk: mavsdk_asyncio.Mavsdk | None = None
-        self._local: tuple[tuple[float, float, float], float, float] | None = None
-        self._position = None
-        self._home = None
-        self._gps = None
+    def __init__(self, url: str, **options: Unpack[VehicleOptions]) -> None:
+        super().__init__(url, **options)
+        self._mavsdk: Mavsdk | None = None
+        self._local: tuple[NedM, float, float] | None = None  # position, speed, time_s
+        self._position: Position | None = None
+        self._home: HomePosition | None = None
+        self._gps: GpsInfo | None = None
         self._heading_deg = math.nan
         self._offboard = False
         self._yaw_deg = 0.0
@@ -85,11 +127,10 @@ class MavsdkVehicle(Vehicle):
     # ---- link -----------------------------------------------------------------------
 
     async def _open(self, timeout_s: float) -> None:
-        await self.link.open(source_system=245)  # MAVSDK's ground-station id
-        self._mavsdk = mavsdk_asyncio.Mavsdk(
-            mavsdk_asyncio.Configuration.create_with_component_type(
-                mavsdk_asyncio.ComponentType.GROUND_STATION
-            )
+        _route_mavsdk_log()
+        await self.link.open(source_system=_MAVSDK_GCS_SYSTEM)
+        self._mavsdk = Mavsdk(
+            Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         )
         deadline = time.monotonic() + timeout_s
         core = self._mavsdk._mavsdk  # the synchronous core owns the raw-bytes calls
@@ -105,6 +146,16 @@ class MavsdkVehicle(Vehicle):
         self._act = ActionAsync(system)
         self._off = OffboardAsync(system)
         self._fence = GeofenceAsync(system)
+        await self._set_rates()
+        tel = self._tel
+        self._background(self._follow(tel.subscribe_position_velocity_ned(), self._take_local))
+        self._background(self._follow(tel.subscribe_position(), self._take_position))
+        self._background(self._follow(tel.subscribe_home(), self._take_home, frames=True))
+        self._background(self._follow(tel.subscribe_gps_info(), self._take_gps))
+        self._background(self._follow(tel.subscribe_heading(), self._take_heading))
+        self._background(self._ask_origin())
+
+    async def _set_rates(self) -> None:
         for rate in (
             self._tel.set_rate_position,
             self._tel.set_rate_position_velocity_ned,
@@ -114,15 +165,6 @@ class MavsdkVehicle(Vehicle):
                 await rate(self.telemetry_hz)
             except TelemetryError as exc:  # a vehicle may keep its own rates
                 _log.info("%s: %s not accepted: %s", self.url, rate.__name__, exc)
-        for subscribe, slot in (
-            (self._tel.subscribe_position_velocity_ned, "_local"),
-            (self._tel.subscribe_position, "_position"),
-            (self._tel.subscribe_home, "_home"),
-            (self._tel.subscribe_gps_info, "_gps"),
-            (self._tel.subscribe_heading, "_heading"),
-        ):
-            self._background(self._follow(subscribe, slot))
-        self._background(self._ask_origin())
 
     async def _ask_origin(self) -> None:
         """GPS_GLOBAL_ORIGIN, the origin of LOCAL_POSITION_NED, until the vehicle says."""
@@ -135,28 +177,41 @@ class MavsdkVehicle(Vehicle):
             except (TelemetryError, TimeoutError):  # not known yet: ask again
                 await asyncio.sleep(1.0)
 
-    async def _follow(self, subscribe, slot: str) -> None:
-        async for item in subscribe():
-            if slot == "_local":
-                p, v = item.position, item.velocity
-                speed = math.sqrt(v.north_m_s**2 + v.east_m_s**2 + v.down_m_s**2)
-                self._local = ((p.north_m, p.east_m, p.down_m), speed, time.monotonic())
-                self._position_seen()
-            elif slot == "_heading":
-                self._heading_deg = item.heading_deg
-            else:
-                setattr(self, slot, item)
-                if slot == "_position":
-                    self._position_seen()
-            if slot == "_home" or self.home is None or self.origin is None:
+    async def _follow(
+        self, updates: AsyncIterator[_T], take: Callable[[_T], None], *, frames: bool = False
+    ) -> None:
+        """Each update into ``take``; the frames refreshed after it if ``frames`` or
+        while home or the origin is unknown."""
+        async for item in updates:
+            take(item)
+            if frames or self.frames.home is None or self.frames.origin is None:
                 self._refresh_frames()
             self._notify()
+
+    def _take_local(self, item: PositionVelocityNed) -> None:
+        p, v = item.position, item.velocity
+        speed = math.sqrt(v.north_m_s**2 + v.east_m_s**2 + v.down_m_s**2)
+        self._local = ((p.north_m, p.east_m, p.down_m), speed, time.monotonic())
+        self.frames.position_seen()
+
+    def _take_position(self, item: Position) -> None:
+        self._position = item
+        self.frames.position_seen()
+
+    def _take_home(self, item: HomePosition) -> None:
+        self._home = item
+
+    def _take_gps(self, item: GpsInfo) -> None:
+        self._gps = item
+
+    def _take_heading(self, item: Heading) -> None:
+        self._heading_deg = item.heading_deg
 
     # ---- readiness and telemetry -------------------------------------------------------
 
     def _missing(self) -> list[str]:
         missing = []
-        if self._gps is not None and int(self._gps.fix_type) < 3:
+        if self._gps is not None and int(self._gps.fix_type) < FixType.FIX_3D:
             missing.append(
                 f"a 3-D GPS fix (fix type {int(self._gps.fix_type)}, "
                 f"{self._gps.num_satellites} satellites)"
@@ -166,7 +221,7 @@ class MavsdkVehicle(Vehicle):
         if self._local is None:
             missing.append("local position (LOCAL_POSITION_NED)")
         self._refresh_frames()
-        return missing + self._frames_missing()
+        return missing + self.frames.missing()
 
     def _refresh_frames(self) -> None:
         h, p = self._home, self._position
@@ -206,32 +261,34 @@ class MavsdkVehicle(Vehicle):
         except ActionError as exc:
             raise CommandRejected("ARM", exc.result.name) from None
 
-    async def _prepare_takeoff(self, altitude_m: float) -> None:
+    async def _prepare_takeoff(self, alt_rel_m: float) -> None:
         try:
-            await self._act.set_takeoff_altitude(altitude_m)
+            await self._act.set_takeoff_altitude(alt_rel_m)
         except ActionError as exc:
             raise CommandRejected("set_takeoff_altitude", exc.result.name) from None
 
-    async def _takeoff(self, altitude_m: float) -> None:
-        guided = "GUIDED" if self.flavour == "ardupilot" else None  # Copter: GUIDED only
+    async def _takeoff(self, alt_rel_m: float) -> None:
+        # MAVSDK takes off to the altitude _prepare_takeoff set; Copter only in GUIDED.
+        guided = "GUIDED" if self.state.flavour == "ardupilot" else None
         await self._action("TAKEOFF", self._act.takeoff, fallback_mode=guided, retry=True)
 
-    async def _goto_local(self, ned_m: tuple[float, float, float], yaw_deg: float | None) -> None:
+    async def _goto_local(self, ned_m: NedM, yaw_deg: float | None) -> None:
         if yaw_deg is not None:
             self._yaw_deg = yaw_deg
         elif math.isfinite(self._heading_deg) and not self._offboard:
             self._yaw_deg = self._heading_deg  # keep the heading it has
-        target = PositionNedYaw(*(float(v) for v in ned_m), self._yaw_deg)
+        north_m, east_m, down_m = ned_m
+        target = PositionNedYaw(float(north_m), float(east_m), float(down_m), self._yaw_deg)
         guided = self.guided_mode
         try:
             await self._off.set_position_ned(target)
             if self._legacy_modes:
                 await self.set_mode_message(guided)  # MAVSDK cannot switch this firmware
-            elif not self._offboard or self.mode != guided:
+            elif not self._offboard or self.state.mode != guided:
                 await self._off.start()  # PX4 OFFBOARD, ArduPilot GUIDED
                 self._offboard = True
         except OffboardError as exc:
-            if self.flavour != "ardupilot" or self._legacy_modes:
+            if self.state.flavour != "ardupilot" or self._legacy_modes:
                 raise CommandRejected("offboard position", exc.result.name) from None
             # Older ArduPilot: no DO_SET_MODE, so MAVSDK's Offboard cannot start; GUIDED
             # by the SET_MODE message flies the setpoint MAVSDK just sent.
@@ -247,7 +304,7 @@ class MavsdkVehicle(Vehicle):
 
     async def _hold(self) -> None:
         await self._leave_offboard()
-        await self._action("HOLD", self._act.hold, fallback_mode=HOLD_MODE[self.flavour])
+        await self._action("HOLD", self._act.hold, fallback_mode=HOLD_MODE[self.state.flavour])
 
     async def _land(self) -> None:
         await self._leave_offboard()
@@ -258,10 +315,21 @@ class MavsdkVehicle(Vehicle):
         await self._action("RETURN_TO_LAUNCH", self._act.return_to_launch, fallback_mode="RTL")
 
     async def _action(
-        self, name: str, call, *, fallback_mode: str | None = None, retry: bool = False
+        self,
+        name: str,
+        call: Callable[[], Awaitable[None]],
+        *,
+        fallback_mode: str | None = None,
+        retry: bool = False,
     ) -> None:
         """A MAVSDK action; where the firmware refuses MAVSDK's mode change as
-        UNSUPPORTED (no DO_SET_MODE), the mode by the SET_MODE message instead."""
+        UNSUPPORTED (no DO_SET_MODE), the mode by the SET_MODE message instead.
+
+        Raises
+        ------
+        CommandRejected
+            Named ``name``, with MAVSDK's result and the vehicle's reason.
+        """
         for attempt in range(3):
             try:
                 await call()

@@ -9,7 +9,7 @@ from mavlink_bridge.frames import Anchor, parse_url
 ZURICH = Anchor(47.397742, 8.545594, 488.0)
 
 
-def test_a_metre_north_and_east_by_hand():
+def test_a_hundred_metres_north_and_east_by_hand():
     lat, lon, alt = ZURICH.to_geodetic(100.0, 0.0, 10.0)
     # 100 m of meridian arc at 47.4° is 0.000899 deg (WGS-84 radius of curvature 6 367 km).
     assert lat - ZURICH.lat_deg == pytest.approx(100.0 / 111_160.0, rel=2e-3)
@@ -27,8 +27,10 @@ def test_round_trip_to_the_millimetre(north, east, up):
 
 
 def test_anchor_is_validated():
-    with pytest.raises(ValueError, match="lat_deg"):
+    with pytest.raises(ValueError, match=r"lat_deg must be in \[-90, 90\], got 91.0"):
         Anchor(91.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match=r"lon_deg must be in \[-180, 180\], got -180.5"):
+        Anchor(0.0, -180.5, 0.0)
 
 
 @pytest.mark.parametrize(
@@ -48,9 +50,21 @@ def test_both_url_spellings_for_both_backends(url, pymavlink, mavsdk):
 
 
 @pytest.mark.parametrize(
-    "url",
-    ["14540", "udpin:0.0.0.0", "http://x:80", "udpin:x:99999", "udpin:x:port", "serial::57600"],
+    "url", ["14540", "udpin:0.0.0.0", "http://x:80", "udpin:x:port", "serial::57600"]
 )
 def test_bad_urls_name_the_url_and_the_accepted_forms(url):
-    with pytest.raises(ValueError, match="connection URL"):
+    with pytest.raises(ValueError) as info:
         parse_url(url)
+    message = str(info.value)
+    assert message.startswith(f"connection URL {url!r}: expected SCHEME:HOST:PORT or ")
+    assert "SCHEME://HOST:PORT" in message
+    assert "SCHEME one of udpin, udpout, udp, tcp, tcpin, serial" in message
+    for example in ("udpin://0.0.0.0:14540", "tcp:127.0.0.1:5760", "serial:///dev/ttyUSB0:57600"):
+        assert example in message
+
+
+@pytest.mark.parametrize("port", [0, 65536, 99999])
+def test_a_port_out_of_range_is_named_with_the_range(port):
+    with pytest.raises(ValueError) as info:
+        parse_url(f"udpin:x:{port}")
+    assert str(info.value) == f"connection URL 'udpin:x:{port}': port {port} is not in 1..65535"

@@ -1,17 +1,13 @@
 """The .tlog we write is the format pymavlink (and so MAVExplorer, QGC) reads."""
 
-import os
-
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil
-
+from mavlink_bridge.dialect import mav, mavlink2_connection
 from mavlink_bridge.logs import TlogWriter, read_tlog
 
 
 def _packets(system: int, n: int) -> list[bytes]:
-    m = mavutil.mavlink.MAVLink(None, srcSystem=system, srcComponent=1)
+    m = mav.MAVLink(None, srcSystem=system, srcComponent=1)
     out = []
     for i in range(n):
         msg = m.global_position_int_encode(i * 100, 473977420 + i, 85455940, 488000 + i * 10,
@@ -27,7 +23,7 @@ def test_records_read_back_with_pymavlink_in_order_with_their_timestamps(tmp_pat
     for k, packet in enumerate(_packets(3, 5)):
         w.write(packet, unix_time_s=1_700_000_000.0 + k * 0.25)
     w.close()
-    log = mavutil.mavlink_connection(str(path))
+    log = mavlink2_connection(str(path))
     got = []
     while (msg := log.recv_match()) is not None:
         got.append((msg.get_type(), msg.get_srcSystem(), msg._timestamp))

@@ -1,4 +1,5 @@
-"""The Vehicle interface, both backends, against the stub over loopback UDP."""
+"""The Vehicle facade, both backends, against the stub over loopback UDP (and, for the
+checks of its arguments, without a link)."""
 
 import asyncio
 import math
@@ -7,10 +8,18 @@ import time
 import pytest
 
 from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
-from mavlink_bridge.errors import CommandRejected, ConnectionTimeout, LinkLost, NotReady
+from mavlink_bridge.connect import BACKENDS, connect, make_vehicle
+from mavlink_bridge.dialect import mavlink2_connection
+from mavlink_bridge.errors import (
+    BridgeError,
+    CommandRejected,
+    ConnectionTimeout,
+    LinkLost,
+    NotReady,
+)
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.logs import read_tlog
-from mavlink_bridge.vehicle import BACKENDS, connect
+from mavlink_bridge.modes import custom_mode
 
 SPEEDUP = 20.0
 HOME = (47.397742, 8.545594, 488.0)
@@ -69,10 +78,10 @@ def test_each_backend_flies_each_flavour_to_the_targets_and_home(backend, flavou
         truth = stub.kin.position_ned_m.copy()
         await v.return_to_launch()
         landed = await v.wait_landed(30)
-        return reached, truth, landed, list(stub.statustexts)
+        return reached, truth, landed, stub.kin.position_ned_m.copy(), list(stub.statustexts)
 
     tlog = tmp_path / "flight.tlog"
-    reached, truth, landed, texts = run(scenario, flavour=flavour, backend=backend, tlog=tlog)
+    reached, truth, landed, at, texts = run(scenario, flavour=flavour, backend=backend, tlog=tlog)
     for t, p in zip(targets, reached, strict=True):
         assert math.dist(t, (p.north_m, p.east_m, p.up_m)) <= 0.05
         # Home is the anchor: above home = above the tangent plane, but for curvature.
@@ -83,6 +92,7 @@ def test_each_backend_flies_each_flavour_to_the_targets_and_home(backend, flavou
     )
     assert landed, texts
     assert any(t.startswith("Mode RTL") for t in texts)
+    assert math.hypot(at[0], at[1]) < 0.3 and abs(at[2]) < 0.05, at  # home, on the ground
     track = read_tlog(tlog)  # both directions, readable by pymavlink
     assert track.system == 1 and len(track) > 20
     assert track.alt_rel_m.max() > 15.0
@@ -161,17 +171,16 @@ def test_waits_for_the_gps_fix_says_what_is_missing_then_arms(run):
 
 def test_retries_arming_until_the_estimator_is_ready_and_shows_no_error(run):
     async def scenario(v, stub):
-        await asyncio.sleep(0.2)  # connected, but the GPS has no fix yet
-        v.home = v.origin = v.anchor = Anchor(*HOME)  # skip wait_ready on purpose
+        await asyncio.sleep(0.2)  # connected, but the GPS has no fix yet: no wait_ready
         await v.arm(timeout_s=10, retry_every_s=0.2)
-        return v.armed, [t for _, t in v.status_texts]
+        return v.armed, v.texts_since(-math.inf)
 
     armed, texts = run(scenario, flavour="ardupilot", gps_fix_after_s=30.0)
     assert armed and "PreArm: Need 3D Fix" in texts  # refused first, in its own words
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_older_ardupilot_without_do_set_mode_gets_the_set_mode_message(backend, run):
+def test_older_ardupilot_without_do_set_mode_gets_the_set_mode_message(backend, run, tmp_path):
     async def scenario(v, stub):
         await v.wait_ready(10)
         await v.arm()
@@ -181,9 +190,19 @@ def test_older_ardupilot_without_do_set_mode_gets_the_set_mode_message(backend, 
         await v.hold()
         return pose, v.mode
 
-    pose, mode = run(scenario, backend=backend, flavour="ardupilot", set_mode_command=False)
+    tlog = tmp_path / "flight.tlog"
+    pose, mode = run(
+        scenario, backend=backend, flavour="ardupilot", set_mode_command=False, tlog=tlog
+    )
     assert math.dist((pose.north_m, pose.east_m, pose.up_m), (3.125, 0.0, 5.41)) <= 0.05
     assert mode == "LOITER"
+    log = mavlink2_connection(str(tlog))
+    asked = []
+    while (msg := log.recv_match(type="SET_MODE")) is not None:
+        asked.append((msg.target_system, msg.custom_mode))
+    log.close()
+    wanted = {(1, custom_mode("ardupilot", m)) for m in ("GUIDED", "LOITER")}
+    assert wanted <= set(asked), asked  # by the message, as that firmware needs
 
 
 def test_a_cut_link_raises_link_lost_while_waiting(run):
@@ -223,3 +242,18 @@ def test_an_uploaded_geofence_is_the_vehicles_and_it_enforces_it(backend, run):
         tuple(round(d * 1e7) for d in anchor.to_geodetic(n, e, 0.0)[:2]) for n, e in square
     ]
     assert returned and any("geofence breached" in t for t in texts)
+
+
+def test_goto_takeoff_arrival_and_fence_check_their_arguments_before_any_link():
+    v = make_vehicle("udpin://127.0.0.1:14540", backend="pymavlink")
+    with pytest.raises(ValueError, match="goto up_m must be finite, got nan"):
+        asyncio.run(v.goto(1.0, 2.0, math.nan))
+    with pytest.raises(ValueError, match="goto north_m must be finite, got inf"):
+        asyncio.run(v.goto(math.inf, 2.0, 3.0))
+    with pytest.raises(ValueError, match=r"takeoff alt_rel_m must be > 0, got 0\.0"):
+        asyncio.run(v.takeoff(0.0))
+    with pytest.raises(ValueError, match="3 or more vertices, got 2"):
+        asyncio.run(v.upload_geofence([(0.0, 0.0), (1.0, 1.0)]))
+    with pytest.raises(BridgeError, match=r"udpin://127.0.0.1:14540: wait_arrived\(\) before"):
+        asyncio.run(v.wait_arrived())
+    assert v.target_field is None

@@ -1,0 +1,126 @@
+"""MAVLink commands over pymavlink: COMMAND_LONG, its COMMAND_ACK, and the retries.
+
+The command protocol (docs/mavlink.md): the ground station sends COMMAND_LONG to the
+autopilot and waits for the COMMAND_ACK of that command; without an answer within
+0.5 s it sends it again with ``confirmation`` counted up, three times, as MAVSDK and
+QGroundControl do. An ACK of MAV_RESULT_IN_PROGRESS is not the answer (the final one
+follows); an ACK addressed to another ground station is not ours.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+
+from mavlink_bridge.dialect import mav
+from mavlink_bridge.errors import CommandRejected
+from mavlink_bridge.link import GCS_SYSTEM, Link, Message
+
+__all__ = ["ACK_RETRIES", "ACK_TIMEOUT_S", "Commands", "command_name", "result_name"]
+
+ACK_TIMEOUT_S = 0.5  # MAVSDK's and QGroundControl's
+ACK_RETRIES = 3
+_AUTOPILOT_COMPONENT = 1
+
+
+def result_name(result: int) -> str:
+    """``MAV_RESULT_ACCEPTED`` for 0, and so on (the number if unknown)."""
+    entry = mav.enums["MAV_RESULT"].get(result)
+    return entry.name if entry is not None else str(result)
+
+
+def command_name(command: int) -> str:
+    """``MAV_CMD_NAV_TAKEOFF`` for 22, and so on (the number if unknown)."""
+    entry = mav.enums["MAV_CMD"].get(command)
+    return entry.name if entry is not None else str(command)
+
+
+class Commands:
+    """Commands to one vehicle, and the ACKs they wait for.
+
+    Parameters
+    ----------
+    link : Link
+    system_id : callable
+        The vehicle's system id (known once its heartbeat came).
+    reason : callable
+        The vehicle's latest STATUSTEXT: why it refused.
+    check_link : callable
+        Raises if the link is lost (an unanswered command says so rather than
+        "no COMMAND_ACK").
+    """
+
+    def __init__(
+        self,
+        link: Link,
+        *,
+        system_id: Callable[[], int],
+        reason: Callable[[], str],
+        check_link: Callable[[], None],
+    ) -> None:
+        self._link = link
+        self._system_id = system_id
+        self._reason = reason
+        self._check_link = check_link
+        self._acks: dict[int, asyncio.Future[int]] = {}
+
+    def on_ack(self, msg: Message) -> None:
+        """A COMMAND_ACK from the vehicle: the answer of the command waiting for it."""
+        fut = self._acks.get(msg.command)
+        for_us = getattr(msg, "target_system", 0) in (0, GCS_SYSTEM)
+        if (
+            fut is not None
+            and for_us
+            and not fut.done()
+            and msg.result != mav.MAV_RESULT_IN_PROGRESS
+        ):
+            fut.set_result(msg.result)
+
+    def send(self, command: int, *params: float, confirmation: int = 0) -> None:
+        """COMMAND_LONG with its 7 params, once, without waiting for an answer."""
+        self._link.mav.command_long_send(
+            self._system_id(), _AUTOPILOT_COMPONENT, command, confirmation, *params
+        )
+
+    async def result(self, command: int, params: tuple[float, ...]) -> int:
+        """Send ``command`` and return the MAV_RESULT of its ACK: ``ACK_TIMEOUT_S`` for an
+        answer, then up to ``ACK_RETRIES`` more tries.
+
+        Raises
+        ------
+        LinkLost
+            No answer, and the vehicle went silent.
+        CommandRejected
+            No answer (``result`` ``"no COMMAND_ACK"``).
+        """
+        loop = asyncio.get_running_loop()
+        for attempt in range(ACK_RETRIES + 1):
+            fut: asyncio.Future[int] = loop.create_future()
+            self._acks[command] = fut
+            self.send(command, *params, confirmation=attempt)
+            try:
+                return await asyncio.wait_for(fut, ACK_TIMEOUT_S)
+            except TimeoutError:
+                continue
+            finally:
+                self._acks.pop(command, None)
+        self._check_link()
+        raise CommandRejected(
+            command_name(command),
+            "no COMMAND_ACK",
+            hint=f"no answer to {ACK_RETRIES + 1} tries of {ACK_TIMEOUT_S} s",
+        )
+
+    async def run(self, command: int, *params: float) -> int:
+        """Send ``command`` with its 7 params and wait until it is accepted.
+
+        Raises
+        ------
+        CommandRejected
+            Any other result, with the vehicle's reason; or no answer.
+        LinkLost
+        """
+        result = await self.result(command, params)
+        if result != mav.MAV_RESULT_ACCEPTED:
+            raise CommandRejected(command_name(command), result_name(result), reason=self._reason())
+        return result

@@ -1,0 +1,113 @@
+"""Geofence upload over pymavlink: the mission protocol with ``mission_type`` FENCE.
+
+The upload (docs/mavlink.md): MISSION_COUNT, then the vehicle asks for each item
+(MISSION_REQUEST_INT, or MISSION_REQUEST from older firmware) and gets a
+MISSION_ITEM_INT, until it answers with MISSION_ACK. Each item is a
+MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION vertex with the polygon's vertex count as
+``param1``. The last message is re-sent when no answer comes within 0.5 s, up to five
+times in a row, as MAVSDK does.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+
+from mavlink_bridge.dialect import mav
+from mavlink_bridge.errors import MissionUploadError
+from mavlink_bridge.link import Link, Message
+
+__all__ = ["FENCE_MESSAGES", "FenceUpload"]
+
+FENCE_MESSAGES = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
+"""What the vehicle answers during an upload (those of mission_type FENCE are ours)."""
+_ANSWER_TIMEOUT_S = 0.5
+_RESENDS = 5
+_AUTOPILOT_COMPONENT = 1
+
+
+class FenceUpload:
+    """Uploads of one vehicle's geofence.
+
+    Parameters
+    ----------
+    link : Link
+    url : str
+        Named in the errors.
+    system_id : callable
+        The vehicle's system id.
+    check_link : callable
+        Raises if the link is lost (a silent vehicle says so rather than "no answer").
+    """
+
+    def __init__(
+        self,
+        link: Link,
+        url: str,
+        *,
+        system_id: Callable[[], int],
+        check_link: Callable[[], None],
+    ) -> None:
+        self._link, self._url = link, url
+        self._system_id = system_id
+        self._check_link = check_link
+        self._inbox: asyncio.Queue[Message] = asyncio.Queue()
+
+    def on_message(self, msg: Message) -> None:
+        """One of :data:`FENCE_MESSAGES` from the vehicle (others' mission types are
+        ignored)."""
+        if getattr(msg, "mission_type", 0) == mav.MAV_MISSION_TYPE_FENCE:
+            self._inbox.put_nowait(msg)
+
+    def _items(self, vertices_deg: list[tuple[float, float]]) -> list[Message]:
+        encode, system = self._link.mav.mission_item_int_encode, self._system_id()
+        vertex, frame = mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mav.MAV_FRAME_GLOBAL
+        count = len(vertices_deg)
+        items = []
+        for seq, (lat, lon) in enumerate(vertices_deg):
+            # current 0, autocontinue 1, param1 the polygon's vertex count
+            items.append(encode(system, _AUTOPILOT_COMPONENT, seq, frame, vertex, 0, 1, count,
+                                0, 0, 0, round(lat * 1e7), round(lon * 1e7), 0.0,
+                                mav.MAV_MISSION_TYPE_FENCE))  # fmt: skip
+        return items
+
+    async def upload(self, vertices_deg: list[tuple[float, float]]) -> None:
+        """Replace the fence with one inclusion polygon of ``(lat_deg, lon_deg)``.
+
+        Raises
+        ------
+        MissionUploadError
+            Refused (the MAV_MISSION_RESULT), an item asked for that does not exist, or
+            no answer.
+        LinkLost
+        """
+        items = self._items(vertices_deg)
+        while not self._inbox.empty():
+            self._inbox.get_nowait()  # answers to an earlier upload
+        last = self._link.mav.mission_count_encode(
+            self._system_id(), _AUTOPILOT_COMPONENT, len(items), mav.MAV_MISSION_TYPE_FENCE
+        )
+        while True:
+            msg = await self._answer_to(last)
+            if msg.get_type() == "MISSION_ACK":
+                self._check_ack(msg)
+                return
+            if not 0 <= msg.seq < len(items):
+                raise MissionUploadError(self._url, "geofence", f"asked for item {msg.seq}")
+            last = items[msg.seq]
+
+    async def _answer_to(self, msg: Message) -> Message:
+        """Send ``msg`` until the vehicle answers."""
+        for _ in range(_RESENDS + 1):
+            self._link.mav.send(msg)
+            try:
+                return await asyncio.wait_for(self._inbox.get(), _ANSWER_TIMEOUT_S)
+            except TimeoutError:
+                continue
+        self._check_link()
+        raise MissionUploadError(self._url, "geofence", "no answer")
+
+    def _check_ack(self, ack: Message) -> None:
+        if ack.type != mav.MAV_MISSION_ACCEPTED:
+            entry = mav.enums["MAV_MISSION_RESULT"].get(ack.type)
+            raise MissionUploadError(self._url, "geofence", entry.name if entry else str(ack.type))
