@@ -4,9 +4,11 @@ from __future__ import annotations
 
 __all__ = [
     "ArrivalTimeout",
+    "BackgroundTaskFailed",
     "BridgeError",
     "CommandRejected",
     "ConnectionTimeout",
+    "FieldFrameUnknown",
     "LinkLost",
     "LinkOpenError",
     "MissionUploadError",
@@ -104,3 +106,23 @@ class LinkOpenError(BridgeError):
             "(QGroundControl, MAVProxy) holding the port? is SITL running?"
         )
         super().__init__(f"{url}: cannot open the port: {error} ({self.hint})")
+
+
+class FieldFrameUnknown(BridgeError):
+    """Field metres asked for before home (or the given anchor) and the vehicle's local
+    origin are known."""
+
+    def __init__(self, url: str) -> None:
+        self.url = url
+        self.hint = "call wait_ready() first"
+        super().__init__(f"{url}: no home or local origin yet; {self.hint}")
+
+
+class BackgroundTaskFailed(BridgeError):
+    """A stream the bridge keeps for the vehicle (heartbeats, setpoints, MAVSDK's
+    telemetry) died; ``error`` is what it raised."""
+
+    def __init__(self, url: str, error: BaseException) -> None:
+        self.url, self.error = url, error
+        self.hint = "a fault of the bridge or its backend; the mavlink_bridge log has it"
+        super().__init__(f"{url}: a background task of the bridge failed: {error!r}")

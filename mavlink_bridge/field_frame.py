@@ -24,17 +24,20 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from mavlink_bridge.errors import BridgeError
+from mavlink_bridge.errors import FieldFrameUnknown
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.modes import Flavour
 
-__all__ = ["HOME_WAIT_S", "FieldFrame", "Sample", "VehiclePose"]
+__all__ = ["HOME_WAIT_S", "FieldFrame", "FieldM", "NedM", "Sample", "VehiclePose"]
 
 _log = logging.getLogger("mavlink_bridge.vehicle")
 HOME_WAIT_S = 3.0
 """After the first position, how long to wait for HOME_POSITION and GPS_GLOBAL_ORIGIN
 before taking them from the position instead."""
 NedM = tuple[float, float, float]
+"""``(north_m, east_m, down_m)`` in a local NED frame (the vehicle's, unless named)."""
+FieldM = tuple[float, float, float]
+"""``(north_m, east_m, up_m)`` in the field frame: from the anchor, up from its altitude."""
 
 
 @dataclass(frozen=True)
@@ -238,14 +241,14 @@ class FieldFrame:
 
         Raises
         ------
-        BridgeError
+        FieldFrameUnknown
             Before that (``wait_ready()`` waits for them).
         """
         return self._anchor_and_origin()[0]
 
     def _anchor_and_origin(self) -> tuple[Anchor, Anchor]:
         if self.anchor is None or self.origin is None:
-            raise BridgeError(f"{self.url}: no home or local origin yet; call wait_ready() first")
+            raise FieldFrameUnknown(self.url)
         return self.anchor, self.origin
 
     def field_to_local(self, north_m: float, east_m: float, up_m: float) -> NedM:
@@ -253,7 +256,7 @@ class FieldFrame:
 
         Raises
         ------
-        BridgeError
+        FieldFrameUnknown
             Before the anchor and the origin are known.
         """
         anchor, origin = self._anchor_and_origin()
@@ -262,12 +265,12 @@ class FieldFrame:
         n, e, u = origin.to_local(*anchor.to_geodetic(north_m, east_m, up_m))
         return n, e, -u
 
-    def local_to_field(self, north_m: float, east_m: float, down_m: float) -> NedM:
+    def local_to_field(self, north_m: float, east_m: float, down_m: float) -> FieldM:
         """The vehicle's local NED → field metres ``(north_m, east_m, up_m)``.
 
         Raises
         ------
-        BridgeError
+        FieldFrameUnknown
             Before the anchor and the origin are known.
         """
         anchor, origin = self._anchor_and_origin()

@@ -271,7 +271,11 @@ class Vehicle(VehicleBase):
 
         Raises
         ------
-        ValueError, CommandRejected, LinkLost
+        ValueError
+            A coordinate that is not finite.
+        FieldFrameUnknown
+            Before :meth:`wait_ready`.
+        CommandRejected, LinkLost
         """
         for name, v in (("north_m", north_m), ("east_m", east_m), ("up_m", up_m)):
             if not math.isfinite(v):
@@ -300,7 +304,11 @@ class Vehicle(VehicleBase):
 
         Raises
         ------
-        ValueError, MissionUploadError
+        ValueError
+            Fewer than 3 vertices.
+        FieldFrameUnknown
+            Before :meth:`wait_ready`.
+        MissionUploadError
         """
         if len(polygon_m) < 3:
             raise ValueError(f"a geofence polygon needs 3 or more vertices, got {len(polygon_m)}")

@@ -17,8 +17,8 @@ from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any, Self, TypedDict
 
-from mavlink_bridge.errors import BridgeError, ConnectionTimeout, LinkLost
-from mavlink_bridge.field_frame import FieldFrame, NedM, Sample, VehiclePose
+from mavlink_bridge.errors import BackgroundTaskFailed, ConnectionTimeout, LinkLost
+from mavlink_bridge.field_frame import FieldFrame, FieldM, NedM, Sample, VehiclePose
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.link import Link, Message
 from mavlink_bridge.modes import GUIDED_MODE, Flavour
@@ -87,7 +87,7 @@ class VehicleBase(abc.ABC):
         self.link_timeout_s = link_timeout_s
         self.state = VehicleState()
         self.frames = FieldFrame(url, anchor=anchor, say=self.state.texts.add)
-        self.target_field: NedM | None = None
+        self.target_field: FieldM | None = None
         self._updates = Updates()
         self._tasks = BackgroundTasks(url, on_failure=self._updates.notify)
         self.link.on_message(self._on_link_message)
@@ -251,14 +251,20 @@ class VehicleBase(abc.ABC):
         self.link.close()
 
     def check_link(self) -> None:
-        """Raise if the link is gone: LinkLost after ``link_timeout_s`` of silence from
-        the vehicle or when the TCP peer closed; BridgeError if a stream task died."""
+        """Raise if the link is gone.
+
+        Raises
+        ------
+        LinkLost
+            After ``link_timeout_s`` of silence from the vehicle, or when the TCP peer
+            closed the connection.
+        BackgroundTaskFailed
+            A stream the bridge keeps for the vehicle died.
+        """
         if self.link.peer_closed:
             raise LinkLost(self.url, self.silent_s(), hint="the TCP peer closed the connection")
         if self._tasks.failure is not None:
-            raise BridgeError(
-                f"{self.url}: a background task of the bridge failed: {self._tasks.failure!r}"
-            )
+            raise BackgroundTaskFailed(self.url, self._tasks.failure)
         silent = self.silent_s()
         if silent > self.link_timeout_s:
             raise LinkLost(self.url, silent)

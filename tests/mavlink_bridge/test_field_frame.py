@@ -5,7 +5,7 @@ import math
 import pytest
 
 from mavlink_bridge import frames
-from mavlink_bridge.errors import BridgeError
+from mavlink_bridge.errors import FieldFrameUnknown
 from mavlink_bridge.field_frame import HOME_WAIT_S, FieldFrame, Sample
 from mavlink_bridge.frames import Anchor
 
@@ -90,8 +90,10 @@ def test_ardupilot_zeros_and_unknown_local_positions_say_nothing_of_the_origin()
     report(frame, flavour="px4", home=ZURICH, home_local_ned_m=(math.nan, 0.0, 0.0))
     assert frame.origin is None
     assert frame.missing() == ["GPS_GLOBAL_ORIGIN (the local frame's origin; asked for)"]
-    with pytest.raises(BridgeError, match=r"udpin://127.0.0.1:14540: .*wait_ready\(\)"):
+    with pytest.raises(FieldFrameUnknown) as info:
         frame.field_to_local(0.0, 0.0, 0.0)
+    assert info.value.url == URL and info.value.hint == "call wait_ready() first"
+    assert str(info.value) == f"{URL}: no home or local origin yet; call wait_ready() first"
 
 
 def test_without_home_and_origin_both_come_from_the_position_after_the_wait_and_say_so():

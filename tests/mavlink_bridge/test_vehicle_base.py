@@ -8,7 +8,7 @@ import time
 import pytest
 
 from mavlink_bridge.dialect import mav
-from mavlink_bridge.errors import BridgeError, ConnectionTimeout, LinkLost
+from mavlink_bridge.errors import BackgroundTaskFailed, ConnectionTimeout, LinkLost
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.modes import custom_mode
 from mavlink_bridge.vehicle_base import VehicleBase
@@ -84,12 +84,16 @@ def test_a_dead_background_task_fails_the_next_link_check(received):
             raise RuntimeError("stream stopped")
 
         v._background(broken())
-        woke = await v._until(lambda: False, 2.0, check_link=True)
-        return woke
+        await v._until(lambda: False, 2.0, check_link=True)
 
-    with pytest.raises(BridgeError, match=r"udpin://127.0.0.1:14540: a background task .*"
-                       r"RuntimeError\('stream stopped'\)"):  # fmt: skip
+    t0 = time.monotonic()
+    with pytest.raises(BackgroundTaskFailed) as info:
         asyncio.run(main())
+    assert time.monotonic() - t0 < 0.5  # woken by the failure, long before the deadline
+    err = info.value
+    assert err.url == URL and repr(err.error) == "RuntimeError('stream stopped')"
+    assert str(err) == f"{URL}: a background task of the bridge failed: {err.error!r}"
+    assert "mavlink_bridge log" in err.hint
 
 
 def test_no_heartbeat_is_a_connection_timeout_and_open_closes_the_link():
