@@ -36,7 +36,6 @@ import asyncio
 import math
 import time
 from collections.abc import Sequence
-from typing import Any
 
 from mavlink_bridge.errors import ArrivalTimeout, BridgeError, CommandRejected, NotReady
 from mavlink_bridge.field_frame import NedM, VehiclePose
@@ -372,14 +371,3 @@ class Vehicle(VehicleBase):
     async def wait_landed(self, timeout_s: float = 60.0) -> bool:
         """Until the vehicle has disarmed (landed); False at the deadline."""
         return await self._until(lambda: not self.state.armed, timeout_s)
-
-
-def __getattr__(name: str) -> Any:
-    # Transitional: missions.runner still imports make_vehicle from here. Resolved on
-    # use, so that importing this module imports no backend (no circle); delete once the
-    # runner imports it from mavlink_bridge.connect.
-    if name in ("BACKENDS", "connect", "make_vehicle"):
-        from mavlink_bridge import connect
-
-        return getattr(connect, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

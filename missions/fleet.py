@@ -16,9 +16,10 @@ import time
 from pathlib import Path
 
 from autonomy.lattice import Pose
+from mavlink_bridge.connect import make_vehicle
 from mavlink_bridge.errors import BridgeError
 from mavlink_bridge.frames import Anchor, parse_url
-from mavlink_bridge.vehicle import Vehicle, VehiclePose, make_vehicle
+from mavlink_bridge.vehicle import Vehicle, VehiclePose
 from missions.build import World
 from missions.config import MissionConfig, MissionError
 from missions.stubs import StubProcess, start_stub

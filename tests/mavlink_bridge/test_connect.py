@@ -38,8 +38,8 @@ def test_the_default_backend_is_pymavlink_and_an_unknown_one_is_named():
         make_vehicle("14540")
 
 
-def test_the_old_place_of_the_factory_still_answers_until_callers_move():
-    assert vehicle.make_vehicle is make_vehicle
-    assert vehicle.connect is connect and vehicle.BACKENDS is BACKENDS
-    with pytest.raises(AttributeError, match="has no attribute 'backends'"):
-        vehicle.backends  # noqa: B018
+def test_the_factory_lives_in_connect_only():
+    # One place makes vehicles; the facade the backends import knows none of them.
+    for name in ("make_vehicle", "connect", "BACKENDS"):
+        assert not hasattr(vehicle, name)
+    assert BACKENDS == ("mavsdk", "pymavlink") and callable(make_vehicle) and callable(connect)
