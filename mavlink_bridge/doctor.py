@@ -11,7 +11,7 @@ import time
 from dataclasses import dataclass
 
 from mavlink_bridge.dialect import mav, mavlink2_connection
-from mavlink_bridge.errors import ConnectionTimeout
+from mavlink_bridge.errors import ConnectionTimeout, LinkOpenError
 from mavlink_bridge.frames import parse_url
 from mavlink_bridge.link import GCS_COMPONENT, GCS_SYSTEM, Connection, Message
 from mavlink_bridge.modes import flavour_of, mode_name
@@ -108,14 +108,19 @@ def diagnose(url: str, *, listen_s: float = 3.0, timeout_s: float = 10.0) -> Dia
     ------
     ConnectionTimeout
         No heartbeat from an autopilot (component 1) within ``timeout_s``.
+    LinkOpenError
+        The port cannot be opened (no such device, in use, TCP refused).
     """
     parsed = parse_url(url)
-    link = mavlink2_connection(
-        parsed.pymavlink,
-        source_system=GCS_SYSTEM,
-        source_component=GCS_COMPONENT,
-        **parsed.pymavlink_kwargs(),
-    )
+    try:
+        link = mavlink2_connection(
+            parsed.pymavlink,
+            source_system=GCS_SYSTEM,
+            source_component=GCS_COMPONENT,
+            **parsed.pymavlink_kwargs(),
+        )
+    except OSError as exc:
+        raise LinkOpenError(url, exc) from exc
     try:
         return _listen(link, url, listen_s, timeout_s)
     finally:

@@ -235,11 +235,11 @@ def _serve(vehicles: list[StubVehicle], flavour: str, speedup: float) -> int:
 
 def doctor(args: argparse.Namespace) -> int:
     from mavlink_bridge.doctor import diagnose
-    from mavlink_bridge.errors import ConnectionTimeout
+    from mavlink_bridge.errors import BridgeError
 
     try:
         report = diagnose(args.url, listen_s=args.listen_s, timeout_s=args.timeout_s)
-    except (ConnectionTimeout, ValueError) as exc:
+    except (BridgeError, ValueError) as exc:
         raise MissionError(str(exc)) from None
     print("\n".join(report.lines()))
     return 0 if not report.missing else 1

@@ -121,7 +121,10 @@ class Fleet:
             await vehicle.upload_geofence([(lo, lo), (hi, lo), (hi, hi), (lo, hi)])
         await vehicle.arm(v.arm_timeout_s)
         start = self.world.lattice.to_metres(self.world.team.agents[uav].pose)
-        await vehicle.takeoff(max(start[2], 2.0), timeout_s=v.goto_timeout_s / scale + 5.0)
+        # The start pose is above the field's ground; a take-off altitude is above home.
+        await vehicle.takeoff(
+            max(start[2] - self._home_up_m(uav), 2.0), timeout_s=v.goto_timeout_s / scale + 5.0
+        )
         # Into OFFBOARD / GUIDED now, all UAVs at once (PX4 wants a second of setpoints).
         await vehicle.goto(*start)
 
@@ -156,6 +159,11 @@ class Fleet:
                     + (f" ({texts[-1]})" if texts else "")
                     + "; a failsafe or the pilot took over, so the mission stops"
                 )
+
+    def _home_up_m(self, uav: int) -> float:
+        """How far the vehicle's home is above the field's ground (the anchor)."""
+        h = self.vehicles[uav].home
+        return 0.0 if h is None else self.anchor.to_local(h.lat_deg, h.lon_deg, h.alt_amsl_m)[2]
 
     def check_home(self, uav: int) -> None:
         """Refuse to fly a field that is not where the vehicle is: a wrong

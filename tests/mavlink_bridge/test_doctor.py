@@ -61,3 +61,12 @@ def test_doctor_command_line(free_udp_port):
         stub.stop()
     assert res.returncode == 0, res.stderr
     assert "mode HOLD" in res.stdout and "nothing missing" in res.stdout
+
+
+def test_a_serial_port_that_is_not_there_is_a_link_open_error_with_a_hint():
+    from mavlink_bridge.errors import LinkOpenError
+
+    with pytest.raises(LinkOpenError) as info:
+        diagnose("serial:///dev/ttyNOSUCH0:57600", listen_s=0.1, timeout_s=0.5)
+    assert info.value.url == "serial:///dev/ttyNOSUCH0:57600"
+    assert "ttyNOSUCH0" in str(info.value) and "dialout" in info.value.hint
