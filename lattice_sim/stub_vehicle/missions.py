@@ -15,12 +15,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
-from pymavlink import mavutil
+from lattice_sim.stub_vehicle.link import Message
+from mavlink_bridge.dialect import mav
 
-__all__ = ["GLOBAL_FRAMES", "MissionItem", "MissionProtocol"]
+__all__ = ["AMSL_FRAMES", "GLOBAL_FRAMES", "RELATIVE_FRAMES", "MissionItem", "MissionProtocol"]
 
-mav = mavutil.mavlink
 # Superseded frames (5, 6, 11) and their replacements (0, 3, 10) mean the same thing.
 AMSL_FRAMES = (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT)
 RELATIVE_FRAMES = (
@@ -58,7 +59,7 @@ class MissionItem:
     mission_type: int = 0
 
     @classmethod
-    def from_message(cls, msg: object) -> MissionItem:
+    def from_message(cls, msg: Message) -> MissionItem:
         x, y = msg.x, msg.y
         if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
             x, y = round(x * 1e7), round(y * 1e7)
@@ -84,7 +85,7 @@ class _Upload:
     partner: tuple[int, int]
     mission_type: int
     count: int
-    items: list
+    items: list[MissionItem]
     asked_at: float
     retries: int = 0
 
@@ -104,8 +105,8 @@ class MissionProtocol:
 
     def __init__(
         self,
-        encoder: object,
-        send: Callable[[object], None],
+        encoder: Any,
+        send: Callable[[Message], None],
         on_change: Callable[[int], None] | None = None,
     ) -> None:
         self._enc = encoder
@@ -117,7 +118,7 @@ class MissionProtocol:
         self._acks_left = 0
         self._acked_at = 0.0
 
-    def handle(self, msg: object) -> bool:
+    def handle(self, msg: Message) -> bool:
         """Handle a mission-protocol message; False when it is not one."""
         kind = msg.get_type()
         partner = (msg.get_srcSystem(), msg.get_srcComponent())
@@ -131,36 +132,14 @@ class MissionProtocol:
                 self._store(mtype, [], partner)
             else:
                 self._upload = _Upload(partner, mtype, msg.count, [], time.monotonic())
-                self._request(0)
+                self._request(self._upload, 0)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             self._item(MissionItem.from_message(msg), partner)
         elif kind == "MISSION_REQUEST_LIST":
             items = self.lists.get(mtype, [])
             self._send(self._enc.mission_count_encode(*partner, len(items), mtype))
         elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            items = self.lists.get(mtype, [])
-            if 0 <= msg.seq < len(items):
-                it = items[msg.seq]
-                self._send(
-                    self._enc.mission_item_int_encode(
-                        *partner,
-                        it.seq,
-                        it.frame,
-                        it.command,
-                        it.current,
-                        it.autocontinue,
-                        it.param1,
-                        it.param2,
-                        it.param3,
-                        it.param4,
-                        it.x,
-                        it.y,
-                        it.z,
-                        mtype,
-                    )
-                )
-            else:
-                self._ack(partner, mav.MAV_MISSION_INVALID_SEQUENCE, mtype)
+            self._send_item(partner, mtype, msg.seq)
         elif kind == "MISSION_CLEAR_ALL":
             self._store(mtype, [], partner)
         elif kind == "MISSION_ACK":
@@ -185,10 +164,34 @@ class MissionProtocol:
             self._upload = None
             return
         up.retries += 1
-        self._request(len(up.items))
+        self._request(up, len(up.items))
 
-    def _request(self, seq: int) -> None:
-        up = self._upload
+    def _send_item(self, partner: tuple[int, int], mtype: int, seq: int) -> None:
+        items = self.lists.get(mtype, [])
+        if not 0 <= seq < len(items):
+            self._ack(partner, mav.MAV_MISSION_INVALID_SEQUENCE, mtype)
+            return
+        it = items[seq]
+        self._send(
+            self._enc.mission_item_int_encode(
+                *partner,
+                it.seq,
+                it.frame,
+                it.command,
+                it.current,
+                it.autocontinue,
+                it.param1,
+                it.param2,
+                it.param3,
+                it.param4,
+                it.x,
+                it.y,
+                it.z,
+                mtype,
+            )
+        )
+
+    def _request(self, up: _Upload, seq: int) -> None:
         up.asked_at = time.monotonic()
         self._send(self._enc.mission_request_int_encode(*up.partner, seq, up.mission_type))
 
@@ -200,12 +203,12 @@ class MissionProtocol:
         if up is None or partner != up.partner or item.mission_type != up.mission_type:
             return  # not part of an upload in progress (a late duplicate)
         if item.seq != len(up.items):
-            self._request(len(up.items))  # out of order: ask again for the one we need
+            self._request(up, len(up.items))  # out of order: ask again for the one we need
             return
         up.items.append(item)
         up.retries = 0
         if len(up.items) < up.count:
-            self._request(len(up.items))
+            self._request(up, len(up.items))
         else:
             self._upload = None
             self._store(up.mission_type, up.items, partner)

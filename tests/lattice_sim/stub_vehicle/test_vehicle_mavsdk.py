@@ -219,7 +219,7 @@ def test_mavsdk_flies_the_ardupilot_flavour(run_with_stub):
         await act.arm()
         await act.takeoff()  # MAVSDK switches to GUIDED first, as for a real ArduCopter
         await first(tel.subscribe_position(), lambda p: abs(p.relative_altitude_m - 5) < 0.2, 30)
-        assert vehicle.mode_name() == "GUIDED"
+        assert vehicle.mode == "GUIDED"
         north = HOME[0] + math.degrees(12.0 / 6378137.0)
         await act.goto_location(north, HOME[1], HOME[2] + 8.0, 0.0)
         await first(
@@ -229,7 +229,7 @@ def test_mavsdk_flies_the_ardupilot_flavour(run_with_stub):
         )
         await act.land()
         await first(tel.subscribe_armed(), lambda a: not a, 60)
-        assert vehicle.mode_name() == "LAND"
+        assert vehicle.mode == "LAND"
         m.destroy()
 
     run_with_stub(scenario, flavour="ardupilot")

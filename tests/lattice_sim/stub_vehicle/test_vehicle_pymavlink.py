@@ -1,19 +1,16 @@
 """A plain pymavlink ground station flies the stub over real UDP sockets on loopback."""
 
 import math
-import os
 import socket
 import time
 
 import numpy as np
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil
+from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+from mavlink_bridge.dialect import mav, mavlink2_connection
+from mavlink_bridge.modes import PX4_MODES
 
-from lattice_sim.stub_vehicle.vehicle import PX4_MODES, StubConfig, StubVehicle
-
-mav = mavutil.mavlink
 SPEEDUP = 10.0
 
 
@@ -21,7 +18,7 @@ class GroundStation:
     """A minimal pymavlink client: system 255, component 190, like MAVProxy."""
 
     def __init__(self, port: int) -> None:
-        self.link = mavutil.mavlink_connection(
+        self.link = mavlink2_connection(
             f"udpin:127.0.0.1:{port}", source_system=255, source_component=190
         )
         self.latest: dict[tuple[int, str], object] = {}
@@ -243,7 +240,7 @@ def test_two_instances_commands_to_system_2_do_not_move_system_1(free_udp_port):
 def test_garbage_and_foreign_messages_do_not_crash_it(stub_and_gcs):
     vehicle, gcs = stub_and_gcs
     gcs.pump(5, lambda: gcs.get("HEARTBEAT"))
-    vehicle_address = vehicle._links[0].port.getsockname()  # where the stub listens
+    vehicle_address = vehicle.link.connections[0].port.getsockname()  # where it listens
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         for payload in (b"\xfd\x09garbage", b"\x00" * 300, b"\xfe\x05\x00\x00"):
@@ -254,7 +251,7 @@ def test_garbage_and_foreign_messages_do_not_crash_it(stub_and_gcs):
     gcs.pump(0.5)
     assert not vehicle.armed  # addressed to system 7: ignored
     assert gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
-    assert vehicle._thread.is_alive()
+    assert vehicle.running
 
 
 def deg_e7(north_m: float, east_m: float) -> tuple[int, int]:

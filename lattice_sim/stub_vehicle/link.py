@@ -1,0 +1,140 @@
+"""The stub vehicle's MAVLink links, with the faults tests ask for.
+
+One or more pymavlink endpoints (``udpout:HOST:PORT``, ``udpin:HOST:PORT``) speaking
+MAVLink 2 from the vehicle's system id, component 1 (``docs/mavlink.md``). Every
+packet sent goes out on all of them; packets are dropped at random both ways, delayed
+by a fixed latency, or all dropped while the link is cut. Every random draw, the GPS
+noise of the reported positions included, comes from one generator seeded with
+:attr:`Faults.seed`, in the order the vehicle makes them.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mavlink_bridge.dialect import mavlink2_connection
+
+__all__ = ["Connection", "Faults", "FaultyLink", "Message"]
+
+Message = Any  # pymavlink messages are untyped
+Connection = Any  # pymavlink's mavfile, untyped too
+
+
+@dataclass(frozen=True)
+class Faults:
+    """Link faults on demand, for tests; every draw comes from ``seed``.
+
+    Parameters
+    ----------
+    loss_in, loss_out : float
+        Probability that a received / sent packet is dropped.
+    latency_s : float
+        Wall-clock delay added to every sent packet.
+    seed : int
+    """
+
+    loss_in: float = 0.0
+    loss_out: float = 0.0
+    latency_s: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("loss_in", "loss_out"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
+        if self.latency_s < 0:
+            raise ValueError(f"latency_s must be >= 0, got {self.latency_s!r}")
+
+
+class FaultyLink:
+    """The vehicle's connections, sending and receiving through the injected faults.
+
+    Parameters
+    ----------
+    endpoints : tuple of str
+        pymavlink connection strings.
+    system_id : int
+        The vehicle's MAVLink system id (component 1).
+    faults : Faults
+    """
+
+    def __init__(self, endpoints: tuple[str, ...], system_id: int, faults: Faults) -> None:
+        self.faults = faults
+        self.connections: tuple[Connection, ...] = tuple(
+            mavlink2_connection(url, source_system=system_id, source_component=1)
+            for url in endpoints
+        )
+        self._rng = np.random.default_rng(faults.seed)
+        self._delayed: list[tuple[float, Message]] = []  # (wall time due, message)
+        self._cut_until = -float("inf")
+
+    @property
+    def encoder(self) -> Any:
+        """pymavlink's MAVLink object of the first connection (builds messages)."""
+        return self.connections[0].mav
+
+    def close(self) -> None:
+        for connection in self.connections:
+            connection.close()
+
+    def cut(self, duration_s: float) -> None:
+        """Drop every packet, both ways, for ``duration_s`` seconds of wall time."""
+        self._cut_until = time.monotonic() + duration_s
+
+    def is_cut(self) -> bool:
+        return time.monotonic() < self._cut_until
+
+    def gps_noise_m(self, sigma_m: float) -> np.ndarray:
+        """A draw of GPS position noise: ndarray, shape (3,), north, east, down (m)."""
+        noise: np.ndarray = self._rng.normal(0.0, sigma_m, 3)
+        return noise
+
+    def incoming(self) -> Iterator[Message]:
+        """The messages waiting on every connection that get through the faults."""
+        for connection in self.connections:
+            while True:
+                try:
+                    msg = connection.recv_match(blocking=False)
+                except (OSError, ValueError):  # a malformed packet or a closed peer
+                    break
+                if msg is None:
+                    break
+                if self.is_cut() or self._drop(self.faults.loss_in):
+                    continue
+                yield msg
+
+    def send(self, msg: Message) -> None:
+        """Send on every connection, unless the faults drop or delay it."""
+        if self.is_cut() or self._drop(self.faults.loss_out):
+            return
+        if self.faults.latency_s > 0:
+            self._delayed.append((time.monotonic() + self.faults.latency_s, msg))
+            return
+        self._transmit(msg)
+
+    def flush(self) -> None:
+        """Send the delayed packets that are due."""
+        if not self._delayed:
+            return
+        now = time.monotonic()
+        due = [m for t, m in self._delayed if t <= now]
+        self._delayed = [(t, m) for t, m in self._delayed if t > now]
+        for msg in due:
+            self._transmit(msg)
+
+    def _drop(self, probability: float) -> bool:
+        return probability > 0.0 and self._rng.random() < probability
+
+    def _transmit(self, msg: Message) -> None:
+        if self.is_cut():
+            return  # also what was queued with latency before the cut
+        for connection in self.connections:
+            try:
+                connection.mav.send(msg)
+            except OSError:
+                pass  # nobody listening on that port yet: UDP drops it, as a radio would
