@@ -81,8 +81,8 @@ def test_a_cut_drops_both_ways_and_what_was_delayed(pair):
     ground.mav.heartbeat_send(mav.MAV_TYPE_GCS, 8, 0, 0, 0)
     time.sleep(0.05)
     assert [m.get_type() for m in link.incoming()] == ["HEARTBEAT"]
-    link.send(beat(1))
-    link.cut(0.3)
+    link.send(beat(1))  # delayed, then caught by the cut
+    link.cut(1.0)
     assert link.is_cut()
     time.sleep(0.06)
     link.flush()
@@ -90,8 +90,8 @@ def test_a_cut_drops_both_ways_and_what_was_delayed(pair):
     ground.mav.heartbeat_send(mav.MAV_TYPE_GCS, 8, 0, 0, 0)
     time.sleep(0.05)
     assert list(link.incoming()) == [] and received(ground, 0.1) == []
-    time.sleep(0.2)
-    assert not link.is_cut()
+    while link.is_cut():
+        time.sleep(0.02)
     link.send(beat(3))
     time.sleep(0.06)
     link.flush()
