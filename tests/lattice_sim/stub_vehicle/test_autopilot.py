@@ -29,20 +29,6 @@ def item(seq: int, n: float, e: float, rel_alt_m: float, command: int = 16) -> M
     )  # fmt: skip
 
 
-def airborne(make_autopilot, fly, flavour="px4", alt_m=10.0, **config):
-    """An autopilot hovering ``alt_m`` above home after a completed take-off."""
-    ap, sent, lists = make_autopilot(flavour, **config)
-    assert ap.arm() == ACCEPTED
-    if flavour == "ardupilot":
-        assert ap.request_mode("GUIDED") == ACCEPTED
-        assert ap.takeoff(alt_m) == ACCEPTED
-    else:
-        assert ap.takeoff(HOME_ALT + alt_m) == ACCEPTED
-    assert fly(ap, 30, until=lambda: "takeoff complete" in " ".join(sent.texts()))
-    sent.clear()
-    return ap, sent, lists
-
-
 # ---- modes ---------------------------------------------------------------------------
 
 
@@ -97,8 +83,8 @@ def test_the_mission_mode_is_refused_without_a_mission(make_autopilot, flavour, 
     assert ap.request_mode(mode) == ACCEPTED and ap.behaviour is Behaviour.MISSION
 
 
-def test_brake_holds_like_loiter_and_stays_brake_through_a_failsafe_hold(make_autopilot, fly):
-    ap, sent, _ = airborne(make_autopilot, fly, "ardupilot")
+def test_brake_holds_like_loiter_and_stays_brake_through_a_failsafe_hold(airborne, fly):
+    ap, sent, _ = airborne("ardupilot")
     ap.gcs_heartbeat()
     assert ap.request_mode("BRAKE") == ACCEPTED
     assert (ap.mode, ap.behaviour, sent.texts()) == ("BRAKE", Behaviour.HOLD, ["Mode BRAKE"])
@@ -133,8 +119,8 @@ def test_a_failing_pre_arm_check_refuses_every_attempt(make_autopilot):
     assert sent.texts() == ["PreArm: Compass not calibrated"] * 2 and not ap.armed
 
 
-def test_disarming_in_the_air_is_refused_unless_forced(make_autopilot, fly):
-    ap, sent, _ = airborne(make_autopilot, fly)
+def test_disarming_in_the_air_is_refused_unless_forced(airborne):
+    ap, sent, _ = airborne()
     assert ap.disarm() == DENIED and ap.armed
     assert sent.texts() == ["Disarm refused: in the air"]
     assert ap.disarm(force=True) == ACCEPTED and not ap.armed
@@ -238,8 +224,8 @@ def test_a_setpoint_ends_ardupilots_take_off_but_not_px4s(make_autopilot, fly):
 # ---- guided / offboard ---------------------------------------------------------------
 
 
-def test_px4_offboard_needs_a_setpoint_stream_and_falls_back_to_hold(make_autopilot, fly):
-    ap, sent, _ = airborne(make_autopilot, fly, speedup=4.0)
+def test_px4_offboard_needs_a_setpoint_stream_and_falls_back_to_hold(airborne, fly):
+    ap, sent, _ = airborne(speedup=4.0)
     assert ap.request_mode("OFFBOARD") == DENIED
     assert sent.texts() == ["Offboard refused: no setpoints"]
     ap.setpoint(position(8, -6, -12))
@@ -256,8 +242,8 @@ def test_px4_offboard_needs_a_setpoint_stream_and_falls_back_to_hold(make_autopi
     assert sent.texts()[-1] == "Mode HOLD: offboard setpoints lost"
 
 
-def test_ardupilot_guided_flies_a_single_target_and_keeps_it(make_autopilot, fly):
-    ap, sent, _ = airborne(make_autopilot, fly, "ardupilot")
+def test_ardupilot_guided_flies_a_single_target_and_keeps_it(airborne, fly):
+    ap, sent, _ = airborne("ardupilot")
     ap.setpoint(position(6, 4, -10))
     fly(ap, 60)
     assert (ap.mode, ap.behaviour) == ("GUIDED", Behaviour.GUIDED)
@@ -265,15 +251,15 @@ def test_ardupilot_guided_flies_a_single_target_and_keeps_it(make_autopilot, fly
     assert sent.texts() == []
 
 
-def test_setpoints_outside_guided_are_not_flown(make_autopilot, fly):
-    ap, _, _ = airborne(make_autopilot, fly)
+def test_setpoints_outside_guided_are_not_flown(airborne, fly):
+    ap, _, _ = airborne()
     ap.setpoint(position(20, 0, -10))
     fly(ap, 10)
     np.testing.assert_allclose(ap.kin.position_ned_m, [0, 0, -10], atol=0.2)
 
 
-def test_a_velocity_setpoint_is_flown_and_a_masked_one_ignored(make_autopilot, fly):
-    ap, _, _ = airborne(make_autopilot, fly, "ardupilot")
+def test_a_velocity_setpoint_is_flown_and_a_masked_one_ignored(airborne, fly):
+    ap, _, _ = airborne("ardupilot")
     velocity = Setpoint(0b0000_1101_1100_0111, 0.0, (1.0, 0.0, 0.0), lambda: np.zeros(3))
     ap.setpoint(velocity)
     fly(ap, 5)
@@ -285,8 +271,8 @@ def test_a_velocity_setpoint_is_flown_and_a_masked_one_ignored(make_autopilot, f
 
 
 @pytest.mark.parametrize(("flavour", "mode"), [("px4", "HOLD"), ("ardupilot", "GUIDED")])
-def test_a_reposition_flies_in_the_flavours_mode(make_autopilot, fly, flavour, mode):
-    ap, _, _ = airborne(make_autopilot, fly, flavour)
+def test_a_reposition_flies_in_the_flavours_mode(airborne, fly, flavour, mode):
+    ap, _, _ = airborne(flavour)
     if flavour == "ardupilot":
         ap.request_mode("LOITER")
     lat, lon, _ = FRAME.to_geodetic(np.array([15.0, 0.0, 0.0]))
@@ -310,8 +296,8 @@ def test_a_disarmed_vehicle_does_not_reposition_or_return(make_autopilot):
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-def test_return_climbs_first_then_flies_home_and_lands(make_autopilot, fly, flavour):
-    ap, sent, _ = airborne(make_autopilot, fly, flavour, alt_m=5.0, rtl_altitude_m=20.0)
+def test_return_climbs_first_then_flies_home_and_lands(airborne, fly, flavour):
+    ap, sent, _ = airborne(flavour, alt_m=5.0, rtl_altitude_m=20.0)
     ap.reposition(*FRAME.to_geodetic(np.array([30.0, 0.0, -5.0])), math.nan)
     fly(ap, 30)
     assert ap.return_to_launch() == ACCEPTED and ap.mode == "RTL"
@@ -326,8 +312,8 @@ def test_return_climbs_first_then_flies_home_and_lands(make_autopilot, fly, flav
 
 
 @pytest.mark.parametrize(("flavour", "delay_s"), [("px4", 2.0), ("ardupilot", 1.0)])
-def test_a_landing_disarms_after_the_flavours_delay(make_autopilot, fly, flavour, delay_s):
-    ap, sent, _ = airborne(make_autopilot, fly, flavour, alt_m=3.0)
+def test_a_landing_disarms_after_the_flavours_delay(airborne, fly, flavour, delay_s):
+    ap, sent, _ = airborne(flavour, alt_m=3.0)
     assert ap.land() == ACCEPTED and ap.mode == "LAND"
     assert fly(ap, 30, until=lambda: ap.kin.on_ground)
     landed_s = ap.time_s
@@ -336,8 +322,8 @@ def test_a_landing_disarms_after_the_flavours_delay(make_autopilot, fly, flavour
     assert sent.texts() == ["Mode LAND", "Disarmed: landed"]
 
 
-def test_ardupilot_return_altitude_is_rtl_alt_in_centimetres(make_autopilot, fly):
-    ap, _, _ = airborne(make_autopilot, fly, "ardupilot", alt_m=5.0, rtl_altitude_m=12.0)
+def test_ardupilot_return_altitude_is_rtl_alt_in_centimetres(airborne, fly):
+    ap, _, _ = airborne("ardupilot", alt_m=5.0, rtl_altitude_m=12.0)
     assert ap.params["RTL_ALT"] == 1200.0
     ap.params["RTL_ALT"] = 1500.0
     ap.setpoint(position(20, 0, -5))
@@ -345,179 +331,6 @@ def test_ardupilot_return_altitude_is_rtl_alt_in_centimetres(make_autopilot, fly
     ap.return_to_launch()
     fly(ap, 20, until=lambda: ap.kin.position_ned_m[0] < 10)  # on its way home
     assert ap.kin.altitude_m == pytest.approx(15.0, abs=0.01)
-
-
-# ---- failsafes -----------------------------------------------------------------------
-
-
-@pytest.mark.parametrize(("flavour", "hold"), [("px4", "HOLD"), ("ardupilot", "LOITER")])
-def test_losing_the_ground_station_holds_then_returns(make_autopilot, fly, flavour, hold):
-    ap, sent, _ = airborne(make_autopilot, fly, flavour, gcs_timeout_s=5.0, gcs_rtl_after_s=10.0)
-    ap.request_mode("POSCTL" if flavour == "px4" else "ALT_HOLD")
-    sent.clear()
-    ap.gcs_heartbeat()
-    heard_s = ap.time_s
-    assert fly(ap, 20, until=lambda: ap.mode == hold)
-    assert ap.time_s - heard_s == pytest.approx(5.0, abs=0.06)
-    assert sent.texts()[:2] == ["Failsafe: ground station lost, holding", f"Mode {hold}"]
-    assert sent[0].severity == mav.MAV_SEVERITY_CRITICAL
-    assert fly(ap, 20, until=lambda: ap.mode == "RTL")
-    assert ap.time_s - heard_s == pytest.approx(15.0, abs=0.11)
-    assert "Failsafe: ground station lost, returning" in sent.texts()
-    ap.gcs_heartbeat()
-    assert sent.texts()[-1] == "Ground station regained" and ap.mode == "RTL"
-
-
-def test_the_link_timeout_is_at_least_three_wall_clock_heartbeats(make_autopilot, fly):
-    ap, _, _ = airborne(make_autopilot, fly, speedup=10.0, gcs_timeout_s=5.0)
-    ap.gcs_heartbeat()
-    heard_s = ap.time_s
-    assert fly(ap, 60, until=lambda: ap.failsafes.active is not None)
-    assert ap.time_s - heard_s == pytest.approx(30.0, abs=0.06)  # 3 heartbeats at 10x
-
-
-def test_without_a_ground_station_ever_there_is_no_link_failsafe(make_autopilot, fly):
-    ap, sent, _ = airborne(make_autopilot, fly)
-    fly(ap, 60)
-    assert ap.mode == "HOLD" and sent.texts() == []
-
-
-def test_low_battery_returns_to_launch(make_autopilot, fly):
-    ap, sent, _ = make_autopilot(low_battery=0.9)
-    ap.kin.battery_remaining = 0.91
-    ap.arm()
-    ap.takeoff(HOME_ALT + 10)
-    assert fly(ap, 60, until=lambda: ap.mode == "RTL")
-    assert ap.kin.battery_remaining < 0.9
-    assert sent.texts()[-2:] == ["Failsafe: low battery, returning", "Mode RTL"]
-
-
-def _fence(command: int, points, radius_m: float = 0.0) -> list[MissionItem]:
-    fence = []
-    for seq, (n, e) in enumerate(points):
-        lat, lon, _ = FRAME.to_geodetic(np.array([n, e, 0.0]))
-        x, y = round(lat * 1e7), round(lon * 1e7)
-        fence.append(MissionItem(seq, 0, command, 0, 1, radius_m, 0, 0, 0, x, y, 0.0, 1))
-    return fence
-
-
-@pytest.mark.parametrize(
-    "fence",
-    [
-        _fence(mav.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, [(0, 0)], radius_m=12.0),
-        _fence(
-            mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-            [(-12, -12), (12, -12), (12, 12), (-12, 12)],
-        ),
-    ],
-    ids=["circle", "polygon"],
-)
-def test_leaving_the_geofence_returns_to_launch(make_autopilot, fly, fence):
-    ap, sent, lists = airborne(make_autopilot, fly, alt_m=5.0)
-    lists[1] = fence
-    lat, lon, _ = FRAME.to_geodetic(np.array([25.0, 0.0, 0.0]))
-    ap.reposition(lat, lon, HOME_ALT + 5, math.nan)
-    assert fly(ap, 30, until=lambda: ap.mode == "RTL")
-    assert 12.0 < ap.kin.position_ned_m[0] < 12.3
-    assert sent.texts()[-2:] == ["Failsafe: geofence breached, returning", "Mode RTL"]
-
-
-def test_a_failsafe_never_triggers_on_the_ground(make_autopilot, fly):
-    ap, sent, _ = make_autopilot(low_battery=1.1)
-    ap.gcs_heartbeat()
-    ap.arm()
-    fly(ap, 8)
-    assert ap.failsafes.active is None and sent.texts() == ["Armed"]
-
-
-# ---- missions ------------------------------------------------------------------------
-
-
-def _reached(sent) -> list[int]:
-    return [m.seq for m in sent.of_type("MISSION_ITEM_REACHED")]
-
-
-def test_px4_flies_every_item_in_order_and_reports_progress(make_autopilot, fly):
-    ap, sent, lists = make_autopilot()
-    lists[0] = [item(0, 0, 0, 8, command=mav.MAV_CMD_NAV_TAKEOFF)] + [
-        item(i, n, e, 8) for i, (n, e) in enumerate([(10, 0), (10, 10), (0, 10)], start=1)
-    ]
-    ap.mission_changed(0)
-    assert sent.of_type("MISSION_CURRENT")[-1].mission_state == mav.MISSION_STATE_NOT_STARTED
-    ap.arm()
-    assert ap.request_mode("MISSION") == ACCEPTED
-    positions = {}
-
-    def watch():
-        for seq in _reached(sent):
-            positions.setdefault(seq, ap.kin.position_ned_m.copy())
-        return ap.mission.seq == 4
-
-    assert fly(ap, 120, until=watch)
-    assert _reached(sent) == [0, 1, 2, 3]
-    for seq, (n, e) in zip((1, 2, 3), [(10, 0), (10, 10), (0, 10)], strict=True):
-        assert math.dist(positions[seq], (n, e, -8)) < 0.2
-    assert "Mission finished" in sent.texts()
-    last = sent.of_type("MISSION_CURRENT")[-1]
-    assert (last.seq, last.total, last.mission_state) == (3, 4, mav.MISSION_STATE_COMPLETE)
-    fly(ap, 5)
-    assert math.dist(ap.kin.position_ned_m, (0, 10, -8)) < 0.01  # holds the last waypoint
-
-
-def test_ardupilot_never_flies_item_0_home(make_autopilot, fly):
-    ap, sent, lists = airborne(make_autopilot, fly, "ardupilot")
-    lists[0] = [item(0, 0, 0, 0), item(1, 12, 4, 10), item(2, 12, -6, 10)]
-    ap.mission_changed(0)
-    assert ap.request_mode("AUTO") == ACCEPTED and ap.behaviour is Behaviour.MISSION
-    assert fly(ap, 60, until=lambda: ap.mission.seq == 3)
-    assert _reached(sent) == [1, 2]
-    assert math.dist(ap.kin.position_ned_m, (12, -6, -10)) < 0.2
-
-
-def test_a_mission_starts_where_it_is_told(make_autopilot, fly):
-    ap, sent, lists = airborne(make_autopilot, fly)
-    assert ap.start_mission(0) == DENIED  # nothing to fly
-    lists[0] = [item(i, 5 * i, 0, 10) for i in range(4)]
-    ap.mission_changed(0)
-    assert ap.start_mission(2) == ACCEPTED and ap.mode == "MISSION"
-    assert fly(ap, 60, until=lambda: ap.mission.seq == 4)
-    assert _reached(sent) == [2, 3]
-    ap.set_mission_current(1)
-    assert sent.of_type("MISSION_CURRENT")[-1].seq == 1
-    assert fly(ap, 60, until=lambda: ap.mission.seq == 4)
-    assert _reached(sent) == [2, 3, 1, 2, 3]
-
-
-def test_mission_items_that_return_or_change_speed(make_autopilot, fly):
-    ap, _, lists = airborne(make_autopilot, fly)
-    speed = MissionItem(0, 2, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 1.0, 2.0, -1, 0, 0, 0, 0.0)
-    home = MissionItem(2, 2, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 1, 0, 0, 0, 0, 0, 0, 0.0)
-    lists[0] = [speed, item(1, 10, 0, 10), home]
-    ap.mission_changed(0)
-    ap.request_mode("MISSION")
-    fly(ap, 2)
-    assert ap.kin.speed_override_m_s == 2.0
-    assert max(abs(ap.kin.velocity_ned_m_s)) <= 2.0 + 1e-9
-    assert fly(ap, 60, until=lambda: ap.mode == "RTL")
-    assert fly(ap, 120, until=lambda: not ap.armed)
-
-
-def test_a_new_mission_starts_at_item_0(make_autopilot, fly):
-    ap, sent, lists = make_autopilot()
-    lists[0] = [item(i, i, 0, 5) for i in range(3)]
-    ap.set_mission_current(2)
-    ap.mission_changed(1)  # the fence changed: the mission did not
-    assert ap.mission.seq == 2
-    ap.mission_changed(0)
-    assert ap.mission.seq == 0 and sent.of_type("MISSION_CURRENT")[-1].seq == 0
-
-
-def test_change_speed_and_back_to_the_limit(make_autopilot):
-    ap, _, _ = make_autopilot()
-    ap.change_speed(3.0)
-    assert ap.kin.speed_override_m_s == 3.0
-    ap.change_speed(-1.0)
-    assert ap.kin.speed_override_m_s is None
 
 
 # ---- parameters and messages ---------------------------------------------------------
