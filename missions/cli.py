@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 from missions import commands
 from missions.config import MissionError
-from missions.signals import sigterm_as_ctrl_c
+from missions.signals import StopSignals
 
 __all__ = ["main"]
 
@@ -188,9 +188,9 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``uavsense`` with ``argv`` (default: the process's arguments)."""
     args = _parser().parse_args(argv)
-    with sigterm_as_ctrl_c():
+    with StopSignals().installed() as stop:
         try:
-            code: int = args.func(args)
+            code: int = args.func(args, stop)
             return code
         except MissionError as exc:
             print(f"uavsense: error: {exc}", file=sys.stderr)

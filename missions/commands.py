@@ -1,8 +1,9 @@
 """What each ``uavsense`` command does: call one library function, print its result.
 
-Every function takes the parsed command line and returns the exit code; errors in the
-user's input are :class:`~missions.config.MissionError` (the command line prints them
-as one line).
+Every function takes the parsed command line and the process's
+:class:`~missions.signals.StopSignals` (Ctrl-C, SIGTERM), and returns the exit code;
+errors in the user's input are :class:`~missions.config.MissionError` (the command
+line prints them as one line).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from missions.config import MissionConfig, MissionError, Override, load_mission, parse_override
 from missions.progress import StepProgress
+from missions.signals import StopSignals
 
 if TYPE_CHECKING:
     from lattice_sim.stub_vehicle.vehicle import StubVehicle
@@ -53,12 +55,14 @@ def _progress(cfg: MissionConfig) -> Iterator[StepProgress]:
         bar.close()
 
 
-def sim(args: argparse.Namespace) -> int:
+def sim(args: argparse.Namespace, stop: StopSignals) -> int:
     from missions.sim import run_sim
 
     cfg, out = _mission_and_out(args)
     with _progress(cfg) as bar:
-        summary = run_sim(cfg, out, overwrite=args.overwrite, plots=not args.no_plots, progress=bar)
+        summary = run_sim(
+            cfg, out, overwrite=args.overwrite, plots=not args.no_plots, progress=bar, stop=stop
+        )
     f = summary["final"]
     print(
         f"{cfg.mission.name}: {summary['steps']} steps, entropy {f['entropy']:.1f} nats, "
@@ -70,7 +74,7 @@ def sim(args: argparse.Namespace) -> int:
     return 0
 
 
-def fly(args: argparse.Namespace) -> int:
+def fly(args: argparse.Namespace, stop: StopSignals) -> int:
     from missions.fly import run_fly
 
     extra: list[Override] = []
@@ -90,7 +94,9 @@ def fly(args: argparse.Namespace) -> int:
     )
     print(f"flying {cfg.mission.name} on {where} with {v.backend}", flush=True)
     with _progress(cfg) as bar:
-        summary = run_fly(cfg, out, overwrite=args.overwrite, plots=not args.no_plots, progress=bar)
+        summary = run_fly(
+            cfg, out, overwrite=args.overwrite, plots=not args.no_plots, progress=bar, stop=stop
+        )
     f, fl = summary["final"], summary["flight"]
     over = fl["bridge_overhead_ms"] or {}
     print(
@@ -104,7 +110,7 @@ def fly(args: argparse.Namespace) -> int:
     return 0
 
 
-def terrain(args: argparse.Namespace) -> int:
+def terrain(args: argparse.Namespace, stop: StopSignals) -> int:
     import numpy as np
 
     from missions import report
@@ -136,7 +142,7 @@ def terrain(args: argparse.Namespace) -> int:
     return 0
 
 
-def experiment(args: argparse.Namespace) -> int:
+def experiment(args: argparse.Namespace, stop: StopSignals) -> int:
     from missions.experiments import run_experiment
 
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -163,6 +169,7 @@ def experiment(args: argparse.Namespace) -> int:
         plots=args.plots,
         overwrite=args.overwrite,
         on_result=on_result,
+        stop=stop,
     )
     print(f"\nmean over {args.seeds} seeds:")
     print((out / "table.md").read_text(encoding="utf-8").rstrip())
@@ -170,7 +177,7 @@ def experiment(args: argparse.Namespace) -> int:
     return 0 if table else 1
 
 
-def stub(args: argparse.Namespace) -> int:
+def stub(args: argparse.Namespace, stop: StopSignals) -> int:
     from lattice_sim.stub_vehicle.kinematics import Limits
     from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
 
@@ -210,10 +217,10 @@ def stub(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise MissionError(f"uavsense stub: {exc}") from None
         vehicles.append(StubVehicle(config))
-    return _serve(vehicles, args.flavour, args.speedup)
+    return _serve(vehicles, args.flavour, args.speedup, stop)
 
 
-def _serve(vehicles: list[StubVehicle], flavour: str, speedup: float) -> int:
+def _serve(vehicles: list[StubVehicle], flavour: str, speedup: float, stop: StopSignals) -> int:
     try:
         for v in vehicles:
             v.start()
@@ -223,17 +230,17 @@ def _serve(vehicles: list[StubVehicle], flavour: str, speedup: float) -> int:
                 flush=True,
             )
         print("Ctrl-C stops", flush=True)
-        while True:
-            time.sleep(0.5)
-    except KeyboardInterrupt:
-        print("uavsense: stub vehicles stopped", file=sys.stderr)
-        return 130
+        stop.wait()
+    except KeyboardInterrupt:  # a second Ctrl-C while the vehicles start
+        pass
     finally:
         for v in vehicles:
             v.stop()
+    print("uavsense: stub vehicles stopped", file=sys.stderr)
+    return 130
 
 
-def doctor(args: argparse.Namespace) -> int:
+def doctor(args: argparse.Namespace, stop: StopSignals) -> int:
     from mavlink_bridge.doctor import diagnose
     from mavlink_bridge.errors import BridgeError
 

@@ -13,8 +13,9 @@ import csv
 import itertools
 import json
 import os
-from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+import signal
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,7 @@ import numpy as np
 
 from missions.config import MissionError, Override, load_mission
 from missions.run_folder import prepare_out_dir
+from missions.signals import StopSignals
 from missions.sim import run_sim
 
 __all__ = ["Condition", "conditions_from_vary", "run_experiment"]
@@ -121,6 +123,25 @@ def _write_tables(out: Path, rows: list[dict[str, Any]], table: list[dict[str, A
     (out / "table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
+def _worker_signals() -> None:
+    """A worker runs with Python's own signal handling, not the parent's stop
+    request: Ctrl-C interrupts its run, which still writes its summary."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _as_completed(
+    futures: Iterable[Future[dict[str, Any]]], stop: StopSignals | None
+) -> Iterator[Future[dict[str, Any]]]:
+    """The futures as they finish; raises KeyboardInterrupt once ``stop`` is requested."""
+    pending = set(futures)
+    while pending:
+        done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+        yield from done
+        if stop is not None:
+            stop.check()
+
+
 def run_experiment(
     config: str | Path,
     out: Path,
@@ -133,11 +154,13 @@ def run_experiment(
     overwrite: bool = False,
     executor: Executor | None = None,
     on_result: Callable[[dict[str, Any], int, int], None] | None = None,
+    stop: StopSignals | None = None,
 ) -> list[dict[str, Any]]:
     """Run every condition × seed; returns the per-condition table (mean and std).
 
     Every condition is validated before any run starts, so a bad ``--vary`` value
-    fails at once with the key it names.
+    fails at once with the key it names. A stop requested through ``stop`` ends the
+    sweep (KeyboardInterrupt) with the finished runs in the tables.
     """
     if seeds < 1:
         raise MissionError(f"--seeds {seeds}: must be at least 1")
@@ -172,14 +195,16 @@ def run_experiment(
         for k in range(seeds)
     ]
     own = executor is None
-    pool = executor or ProcessPoolExecutor(max_workers=jobs or max(1, (os.cpu_count() or 1)))
+    pool = executor or ProcessPoolExecutor(
+        max_workers=jobs or max(1, (os.cpu_count() or 1)), initializer=_worker_signals
+    )
     rows: list[dict[str, Any]] = []
     try:
         futures = {
             pool.submit(_run_one, str(config), ov, str(run_dir), plots): (cond, seed, run_dir)
             for cond, seed, ov, run_dir in tasks
         }
-        for fut in as_completed(futures):
+        for fut in _as_completed(futures, stop):
             cond, seed, run_dir = futures[fut]
             row = {"condition": cond.label, "seed": seed, "run_dir": str(run_dir), **fut.result()}
             rows.append(row)

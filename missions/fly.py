@@ -28,6 +28,7 @@ from missions.config import MissionConfig, MissionError
 from missions.fleet import Fleet, check_flight
 from missions.flight_log import FLIGHT_COLUMNS, FlightLog
 from missions.run_folder import RunFolder
+from missions.signals import StopSignals
 
 __all__ = ["fly_mission", "run_fly"]
 
@@ -89,11 +90,15 @@ class _Flight:
 
 
 async def fly_mission(
-    run: RunFolder, *, urls: list[str] | None = None, progress: Progress | None = None
+    run: RunFolder,
+    *,
+    urls: list[str] | None = None,
+    progress: Progress | None = None,
+    stop: StopSignals | None = None,
 ) -> dict[str, Any]:
     """Fly the team of ``run``'s world; rows go to the run folder as they come. Returns
     flight facts (``aborted``, ``abort_reason``, ``vehicles`` after the abort or
-    finish, statistics)."""
+    finish, statistics). A stop requested through ``stop`` aborts like Ctrl-C."""
     fleet = Fleet(run.world, run.out_dir, urls)
     flight = _Flight(run, fleet, progress)
     facts: dict[str, Any] = {"backend": run.world.config.vehicle.backend}
@@ -101,7 +106,7 @@ async def fly_mission(
     try:
         fleet.start()
         facts["urls"] = fleet.urls
-        await _supervise(fleet, flight.mission(), facts)
+        await _supervise(fleet, flight.mission(), facts, stop)
     finally:
         await fleet.close()
         flight.log.write()
@@ -110,13 +115,29 @@ async def fly_mission(
     return facts
 
 
-async def _supervise(fleet: Fleet, mission: Any, facts: dict[str, Any]) -> None:
+async def _supervise(
+    fleet: Fleet, mission: Any, facts: dict[str, Any], stop: StopSignals | None
+) -> None:
     """Run the mission beside one watchdog per UAV; finish, or abort every vehicle.
 
-    Ctrl-C (and SIGTERM, handled as Ctrl-C) makes ``asyncio.run`` cancel us; the abort
-    path must still await the vehicles' RTL. ``facts`` gets how it ended."""
-    v = fleet.world.config.vehicle
+    A stop request (or, without ``stop``, Ctrl-C through ``asyncio.run``) cancels us;
+    the abort path must still await the vehicles' RTL. ``facts`` gets how it ended."""
     main = asyncio.current_task()
+    with contextlib.ExitStack() as stack:
+        if stop is not None and main is not None:
+            loop, task = asyncio.get_running_loop(), main
+
+            def cancel() -> None:  # from the signal handler: thread-safe wake-up only
+                loop.call_soon_threadsafe(task.cancel)
+
+            stack.enter_context(stop.on_stop(cancel))
+        await _fly_or_abort(fleet, mission, facts, main)
+
+
+async def _fly_or_abort(
+    fleet: Fleet, mission: Any, facts: dict[str, Any], main: asyncio.Task[Any] | None
+) -> None:
+    v = fleet.world.config.vehicle
     tasks = [asyncio.create_task(mission)]
     tasks += [asyncio.create_task(fleet.watch(i)) for i in range(len(fleet.vehicles))]
     try:
@@ -167,9 +188,11 @@ def run_fly(
     overwrite: bool = False,
     plots: bool = True,
     progress: Progress | None = None,
+    stop: StopSignals | None = None,
 ) -> dict[str, Any]:
     """Fly one mission into ``out_dir`` on the vehicles of ``vehicle.connect`` (stubs
     started here by default); returns the summary (``sim``'s, plus ``flight``).
+    A stop requested through ``stop`` (Ctrl-C, SIGTERM) aborts the flight.
 
     Raises
     ------
@@ -186,7 +209,8 @@ def run_fly(
     facts: dict[str, Any] = {}
     try:
         with _bridge_log(run.path("bridge.log")):
-            facts = asyncio.run(fly_mission(run, urls=cfg.vehicle.urls(), progress=progress))
+            flight = fly_mission(run, urls=cfg.vehicle.urls(), progress=progress, stop=stop)
+            facts = asyncio.run(flight)
     finally:
         exc = facts.pop("abort_exception", None)
         summary = run.finish(

@@ -13,6 +13,7 @@ from autonomy.comm import COMM_METRICS
 from autonomy.fusion import FUSION_RULES
 from autonomy.params import check_settings, setting
 from autonomy.team import SHARING_MODES
+from lattice_sim.stub_vehicle import PX4_SITL_HOME
 
 __all__ = [
     "PLANNERS",
@@ -24,8 +25,6 @@ __all__ = [
 ]
 
 PLANNERS = ("ig", "igd", "random", "sweep")
-# Where PX4 SITL (Gazebo Classic, jMAVSim) puts home: the default field anchor.
-_PX4_SITL_HOME = (47.397742, 8.545594, 488.0)
 
 
 class _Checked:
@@ -68,14 +67,15 @@ class FieldSection(_Checked):
     smoothing_sigma_cells: float = setting(
         1.0, kind=float, lo=0.0, help="Gaussian smoothing of the binary map, cells"
     )
+    # The default anchor is where PX4 SITL (and our stub) puts home.
     origin_lat_deg: float = setting(
-        _PX4_SITL_HOME[0], kind=float, lo=-90.0, hi=90.0, help="latitude of the SW corner"
+        PX4_SITL_HOME.lat_deg, kind=float, lo=-90.0, hi=90.0, help="latitude of the SW corner"
     )
     origin_lon_deg: float = setting(
-        _PX4_SITL_HOME[1], kind=float, lo=-180.0, hi=180.0, help="longitude of the SW corner"
+        PX4_SITL_HOME.lon_deg, kind=float, lo=-180.0, hi=180.0, help="longitude of the SW corner"
     )
     origin_alt_amsl_m: float = setting(
-        _PX4_SITL_HOME[2], kind=float, lo=-500.0, hi=9000.0, help="ground altitude, AMSL"
+        PX4_SITL_HOME.alt_amsl_m, kind=float, lo=-500.0, hi=9000.0, help="ground altitude, AMSL"
     )
 
 

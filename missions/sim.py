@@ -11,6 +11,7 @@ from autonomy.loop import StepDone
 from lattice_sim.simulator import simulate
 from missions.config import MissionConfig
 from missions.run_folder import RunFolder
+from missions.signals import StopSignals
 
 __all__ = ["Progress", "run_sim"]
 
@@ -25,6 +26,7 @@ def run_sim(
     overwrite: bool = False,
     plots: bool = True,
     progress: Progress | None = None,
+    stop: StopSignals | None = None,
 ) -> dict[str, Any]:
     """Run one offline mission into ``out_dir``; returns the summary.
 
@@ -32,6 +34,8 @@ def run_sim(
     bad value) raises :class:`~missions.config.MissionError` before the folder is
     created. On KeyboardInterrupt the folder still gets its summary (``"interrupted":
     true``), final belief and plots of the steps done, and the interrupt propagates.
+    A stop requested through ``stop`` (Ctrl-C, SIGTERM) ends the run the same way after
+    the step in progress.
     """
     t_start = time.perf_counter()
     run = RunFolder.create(cfg, out_dir, overwrite=overwrite, tool="uavsense sim", plots=plots)
@@ -41,6 +45,8 @@ def run_sim(
         run.step(done)
         if progress is not None:
             progress(done.step, cfg.mission.steps)
+        if stop is not None:
+            stop.check()  # after the step's rows: a stop keeps every step done
 
     interrupted, loop_s = True, 0.0
     try:

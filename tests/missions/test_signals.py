@@ -1,4 +1,4 @@
-"""One way to stop a run: SIGTERM does what Ctrl-C does; final writes finish first."""
+"""One way to stop a run: Ctrl-C and SIGTERM are requests honoured at a safe point."""
 
 import os
 import signal
@@ -6,51 +6,70 @@ import threading
 
 import pytest
 
-from missions.signals import shielded, sigterm_as_ctrl_c
+from missions.signals import StopSignals, shielded
 
 
-def test_sigterm_raises_keyboard_interrupt_like_ctrl_c_and_the_old_handler_comes_back():
-    before = signal.getsignal(signal.SIGTERM)
-    with pytest.raises(KeyboardInterrupt), sigterm_as_ctrl_c():
-        os.kill(os.getpid(), signal.SIGTERM)
-        signal.sigtimedwait([], 0.5)  # let Python run the handler
-    assert signal.getsignal(signal.SIGTERM) == before
+def deliver(signum: int) -> None:
+    """Send ourselves a signal and let Python run its handler."""
+    os.kill(os.getpid(), signum)
+    signal.sigtimedwait([], 0.2)
 
 
-def test_sigterm_goes_to_whatever_handles_ctrl_c_at_that_moment():
-    heard = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: heard.append(signum))
-    try:
-        with sigterm_as_ctrl_c():
-            os.kill(os.getpid(), signal.SIGTERM)
-            signal.sigtimedwait([], 0.5)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    assert heard == [signal.SIGINT]
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_the_first_signal_is_recorded_and_raised_at_the_next_check(signum):
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    with StopSignals().installed() as stop:
+        deliver(signum)  # nothing raised here, in the middle of whatever ran
+        assert stop.requested and stop.signum == signum and stop.wait(0)
+        with pytest.raises(KeyboardInterrupt):
+            stop.check()
+    assert {s: signal.getsignal(s) for s in before} == before
 
 
-def test_shielded_defers_an_interrupt_until_the_block_is_done():
-    done = []
-    with pytest.raises(KeyboardInterrupt), sigterm_as_ctrl_c(), shielded():
-        os.kill(os.getpid(), signal.SIGTERM)
-        signal.sigtimedwait([], 0.5)
-        done.append("wrote summary.json")  # reached: the interrupt waited
-    assert done == ["wrote summary.json"]
+def test_a_second_signal_stops_at_once():
+    with StopSignals().installed() as stop:
+        deliver(signal.SIGTERM)
+        with pytest.raises(KeyboardInterrupt):
+            deliver(signal.SIGINT)
+        assert stop.signum == signal.SIGTERM
+
+
+def test_on_stop_callbacks_run_when_a_stop_is_requested_and_only_within_their_block():
+    calls = []
+    stop = StopSignals()
+    with stop.installed():
+        with stop.on_stop(lambda: calls.append("cancel the mission")):
+            assert calls == []
+            deliver(signal.SIGINT)
+            assert calls == ["cancel the mission"]
+        with stop.on_stop(lambda: calls.append("late")):  # already requested: at once
+            pass
+    assert calls == ["cancel the mission", "late"]
+    assert stop.wait(0)
+
+
+def test_shielded_holds_signals_until_the_block_is_done_then_hands_them_on():
+    written = []
+    with StopSignals().installed() as stop:
+        with shielded():
+            deliver(signal.SIGTERM)
+            written.append("summary.json")
+            assert not stop.requested  # held, not yet handed on
+        assert written == ["summary.json"] and stop.requested
+    # Without a stop request installed, the default Ctrl-C raises after the block.
+    with pytest.raises(KeyboardInterrupt), shielded():
+        deliver(signal.SIGINT)
+        written.append("belief_final.npz")
+    assert written == ["summary.json", "belief_final.npz"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
-def test_shielded_without_an_interrupt_raises_nothing():
-    with shielded():
-        pass
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-
-
-def test_off_the_main_thread_both_do_nothing():
+def test_off_the_main_thread_nothing_is_installed():
     errors = []
 
     def work() -> None:
         try:
-            with sigterm_as_ctrl_c(), shielded():
+            with StopSignals().installed(), shielded():
                 pass
         except Exception as exc:  # signal.signal would raise ValueError here
             errors.append(exc)
