@@ -65,10 +65,22 @@ def union(a: Box | None, b: Box) -> Box:
 
 def bounding_box(boxes: Iterable[Box]) -> Box | None:
     """The smallest box holding every box (None when there are none)."""
-    out: Box | None = None
-    for box in boxes:
-        out = union(out, box)
-    return out
+    it = iter(boxes)
+    first = next(it, None)
+    if first is None:
+        return None
+    # One pass over plain ints: news maps and IG unions call this in the hot loop.
+    r0, r1, c0, c1 = first[0].start, first[0].stop, first[1].start, first[1].stop
+    for rows, cols in it:
+        if rows.start < r0:
+            r0 = rows.start
+        if rows.stop > r1:
+            r1 = rows.stop
+        if cols.start < c0:
+            c0 = cols.start
+        if cols.stop > c1:
+            c1 = cols.stop
+    return slice(r0, r1), slice(c0, c1)
 
 
 def relative(box: Box, origin: Box) -> Box:

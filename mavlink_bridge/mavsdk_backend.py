@@ -29,17 +29,17 @@ import time
 from collections.abc import AsyncIterator, Awaitable, Callable
 from typing import TypeVar, Unpack
 
-from mavsdk.asyncio import (  # type: ignore[import-untyped]
+from mavsdk.asyncio import (
     ComponentType,
     Configuration,
     Mavsdk,
 )
-from mavsdk.asyncio.plugins.action import (  # type: ignore[import-untyped]
+from mavsdk.asyncio.plugins.action import (
     ActionAsync,
     ActionError,
     ActionResult,
 )
-from mavsdk.asyncio.plugins.geofence import (  # type: ignore[import-untyped]
+from mavsdk.asyncio.plugins.geofence import (
     FenceType,
     GeofenceAsync,
     GeofenceData,
@@ -47,12 +47,12 @@ from mavsdk.asyncio.plugins.geofence import (  # type: ignore[import-untyped]
     Point,
     Polygon,
 )
-from mavsdk.asyncio.plugins.offboard import (  # type: ignore[import-untyped]
+from mavsdk.asyncio.plugins.offboard import (
     OffboardAsync,
     OffboardError,
     PositionNedYaw,
 )
-from mavsdk.asyncio.plugins.telemetry import (  # type: ignore[import-untyped]
+from mavsdk.asyncio.plugins.telemetry import (
     FixType,
     GpsInfo,
     Heading,
@@ -62,7 +62,7 @@ from mavsdk.asyncio.plugins.telemetry import (  # type: ignore[import-untyped]
     TelemetryAsync,
     TelemetryError,
 )
-from mavsdk.logging import LogLevel, log_subscribe  # type: ignore[import-untyped]
+from mavsdk.logging import LogLevel, log_subscribe
 
 from mavlink_bridge.errors import CommandRejected, ConnectionTimeout, MissionUploadError
 from mavlink_bridge.field_frame import NedM, Sample

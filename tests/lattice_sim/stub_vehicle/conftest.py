@@ -8,10 +8,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import pytest
 
 from lattice_sim.stub_vehicle.autopilot import Autopilot
 from lattice_sim.stub_vehicle.config import StubConfig
+from lattice_sim.stub_vehicle.frames import PX4_SITL_HOME, LocalFrame
+from lattice_sim.stub_vehicle.missions import MissionItem
 from lattice_sim.stub_vehicle.vehicle import StubVehicle
 from mavlink_bridge.dialect import mav, mavlink2_connection
 from mavlink_bridge.modes import PX4_MODES
@@ -259,3 +262,18 @@ def stub_and_gcs(free_udp_port):
     finally:
         vehicle.stop()
         gcs.close()
+
+
+def _mission_item(seq: int, n: float, e: float, rel_alt_m: float, command: int = 16) -> MissionItem:
+    lat, lon, _ = LocalFrame(PX4_SITL_HOME).to_geodetic(np.array([n, e, 0.0]))
+    return MissionItem(
+        seq, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1,
+        0.0, 0.0, 0.0, math.nan, round(lat * 1e7), round(lon * 1e7), rel_alt_m,
+    )  # fmt: skip
+
+
+@pytest.fixture
+def item() -> Callable[..., MissionItem]:
+    """``item(seq, north_m, east_m, rel_alt_m, command=NAV_WAYPOINT)``: a mission item
+    at a point of the stub's local frame (home at PX4 SITL's), altitude above home."""
+    return _mission_item

@@ -7,7 +7,6 @@ import pytest
 
 from lattice_sim.stub_vehicle.flavours import Behaviour
 from lattice_sim.stub_vehicle.frames import PX4_SITL_HOME, LocalFrame
-from lattice_sim.stub_vehicle.missions import MissionItem
 from lattice_sim.stub_vehicle.setpoints import Setpoint
 from mavlink_bridge.dialect import mav
 
@@ -19,14 +18,6 @@ FRAME = LocalFrame(PX4_SITL_HOME)
 
 def position(n: float, e: float, d: float, mask: int = POSITION_ONLY) -> Setpoint:
     return Setpoint(mask, 0.0, (0.0, 0.0, 0.0), lambda: np.array([n, e, d]))
-
-
-def item(seq: int, n: float, e: float, rel_alt_m: float, command: int = 16) -> MissionItem:
-    lat, lon, _ = FRAME.to_geodetic(np.array([n, e, 0.0]))
-    return MissionItem(
-        seq, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1,
-        0.0, 0.0, 0.0, math.nan, round(lat * 1e7), round(lon * 1e7), rel_alt_m,
-    )  # fmt: skip
 
 
 # ---- modes ---------------------------------------------------------------------------
@@ -75,7 +66,7 @@ def test_modes_it_does_not_implement_are_unsupported(make_autopilot, flavour, na
 
 
 @pytest.mark.parametrize(("flavour", "mode"), [("px4", "MISSION"), ("ardupilot", "AUTO")])
-def test_the_mission_mode_is_refused_without_a_mission(make_autopilot, flavour, mode):
+def test_the_mission_mode_is_refused_without_a_mission(make_autopilot, flavour, mode, item):
     ap, sent, lists = make_autopilot(flavour)
     assert ap.request_mode(mode) == DENIED
     assert sent.texts() == ["Mission refused: no mission"]

@@ -2,8 +2,6 @@
 
 import math
 
-import numpy as np
-
 from lattice_sim.stub_vehicle.flavours import Behaviour
 from lattice_sim.stub_vehicle.frames import PX4_SITL_HOME, LocalFrame
 from lattice_sim.stub_vehicle.missions import MissionItem
@@ -13,19 +11,11 @@ ACCEPTED, DENIED = mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_DENIED
 FRAME = LocalFrame(PX4_SITL_HOME)
 
 
-def item(seq: int, n: float, e: float, rel_alt_m: float, command: int = 16) -> MissionItem:
-    lat, lon, _ = FRAME.to_geodetic(np.array([n, e, 0.0]))
-    return MissionItem(
-        seq, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1,
-        0.0, 0.0, 0.0, math.nan, round(lat * 1e7), round(lon * 1e7), rel_alt_m,
-    )  # fmt: skip
-
-
 def _reached(sent) -> list[int]:
     return [m.seq for m in sent.of_type("MISSION_ITEM_REACHED")]
 
 
-def test_px4_flies_every_item_in_order_and_reports_progress(make_autopilot, fly):
+def test_px4_flies_every_item_in_order_and_reports_progress(make_autopilot, fly, item):
     ap, sent, lists = make_autopilot()
     lists[0] = [item(0, 0, 0, 8, command=mav.MAV_CMD_NAV_TAKEOFF)] + [
         item(i, n, e, 8) for i, (n, e) in enumerate([(10, 0), (10, 10), (0, 10)], start=1)
@@ -52,7 +42,7 @@ def test_px4_flies_every_item_in_order_and_reports_progress(make_autopilot, fly)
     assert math.dist(ap.kin.position_ned_m, (0, 10, -8)) < 0.01  # holds the last waypoint
 
 
-def test_ardupilot_never_flies_item_0_home(airborne, fly):
+def test_ardupilot_never_flies_item_0_home(airborne, fly, item):
     ap, sent, lists = airborne("ardupilot")
     lists[0] = [item(0, 0, 0, 0), item(1, 12, 4, 10), item(2, 12, -6, 10)]
     ap.mission_changed(0)
@@ -62,7 +52,7 @@ def test_ardupilot_never_flies_item_0_home(airborne, fly):
     assert math.dist(ap.kin.position_ned_m, (12, -6, -10)) < 0.2
 
 
-def test_a_mission_starts_where_it_is_told(airborne, fly):
+def test_a_mission_starts_where_it_is_told(airborne, fly, item):
     ap, sent, lists = airborne()
     assert ap.start_mission(0) == DENIED  # nothing to fly
     lists[0] = [item(i, 5 * i, 0, 10) for i in range(4)]
@@ -76,7 +66,7 @@ def test_a_mission_starts_where_it_is_told(airborne, fly):
     assert _reached(sent) == [2, 3, 1, 2, 3]
 
 
-def test_mission_items_that_return_or_change_speed(airborne, fly):
+def test_mission_items_that_return_or_change_speed(airborne, fly, item):
     ap, _, lists = airborne()
     speed = MissionItem(0, 2, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 1.0, 2.0, -1, 0, 0, 0, 0.0)
     home = MissionItem(2, 2, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 1, 0, 0, 0, 0, 0, 0, 0.0)
@@ -90,7 +80,7 @@ def test_mission_items_that_return_or_change_speed(airborne, fly):
     assert fly(ap, 120, until=lambda: not ap.armed)
 
 
-def test_a_new_mission_starts_at_item_0(make_autopilot):
+def test_a_new_mission_starts_at_item_0(make_autopilot, item):
     ap, sent, lists = make_autopilot()
     lists[0] = [item(i, i, 0, 5) for i in range(3)]
     ap.set_mission_current(2)
