@@ -94,6 +94,13 @@ class Spec:
             words += f" in {lb}{lo}, {hi}{rb}"
         return words
 
+    def shown(self, value: Any) -> Any:
+        """``value`` as an error message shows it: a whole number given for a number
+        setting reads as that number (``-30`` as ``-30.0``)."""
+        if self.kind is float and isinstance(value, int) and not isinstance(value, bool):
+            return float(value)
+        return value
+
     def _in_range(self, v: float) -> bool:
         if not math.isfinite(v):
             return False
@@ -162,7 +169,9 @@ def settings_of(cls_or_obj: Any) -> Iterator[tuple[str, Spec]]:
 
 
 def check_settings(obj: Any) -> None:
-    """Check every declared setting of a dataclass instance.
+    """Check every declared setting of a dataclass instance, and keep each value in
+    its setting's type (``17.0`` for an integer setting becomes ``17``, a list of
+    rates a tuple of floats), so that nothing downstream meets a float index.
 
     Raises
     ------
@@ -172,6 +181,8 @@ def check_settings(obj: Any) -> None:
     for name, spec in settings_of(obj):
         value = getattr(obj, name)
         try:
-            spec.convert(value)
+            converted = spec.convert(value)
         except ValueError as exc:
-            raise InvalidSetting(name, value, str(exc)) from None
+            raise InvalidSetting(name, spec.shown(value), str(exc)) from None
+        if converted is not value:
+            object.__setattr__(obj, name, converted)  # frozen: still being built

@@ -62,7 +62,7 @@ def _add_sim_and_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
         "lattice pose the planner chose.",
     )
     _add_run_arguments(sim)
-    sim.set_defaults(func=commands.sim)
+    sim.set_defaults(func=commands.sim, stops_at_safe_points=True)
 
     fly = sub.add_parser(
         "fly",
@@ -82,7 +82,7 @@ def _add_sim_and_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
     )
     fly.add_argument("--backend", choices=("mavsdk", "pymavlink"), help="vehicle.backend")
     fly.add_argument("--speedup", type=float, help="stubs' clock / wall clock (vehicle.speedup)")
-    fly.set_defaults(func=commands.fly)
+    fly.set_defaults(func=commands.fly, stops_at_safe_points=True)
 
 
 def _add_experiment(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -107,7 +107,7 @@ def _add_experiment(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     exp.add_argument("--out", metavar="DIR", help="experiment folder")
     exp.add_argument("--plots", action="store_true", help="also plot every run")
     exp.add_argument("--overwrite", action="store_true")
-    exp.set_defaults(func=commands.experiment)
+    exp.set_defaults(func=commands.experiment, stops_at_safe_points=True)
 
 
 def _add_stub(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -138,7 +138,7 @@ def _add_stub(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     stub.add_argument(
         "--battery-endurance-s", type=float, help="flight time on a full battery (1200)"
     )
-    stub.set_defaults(func=commands.stub)
+    stub.set_defaults(func=commands.stub, stops_at_safe_points=True)
 
 
 def _add_tools(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -188,7 +188,8 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``uavsense`` with ``argv`` (default: the process's arguments)."""
     args = _parser().parse_args(argv)
-    with StopSignals().installed() as stop:
+    stop = StopSignals(at_safe_points=getattr(args, "stops_at_safe_points", False))
+    with stop.installed():
         try:
             code: int = args.func(args, stop)
             return code

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -43,6 +43,7 @@ __all__ = [
     "Override",
     "apply_overrides",
     "dumps_toml",
+    "format_override",
     "load_mission",
     "parse_mission",
     "parse_override",
@@ -65,6 +66,15 @@ class MissionConfig:
     planner: PlannerSection = dataclasses.field(default_factory=PlannerSection)
     team: TeamSection = dataclasses.field(default_factory=TeamSection)
     vehicle: VehicleSection = dataclasses.field(default_factory=VehicleSection)
+
+    def __post_init__(self) -> None:
+        # What one section determines of another is derived here, once, whoever built
+        # the config (the loader, or code with dataclasses.replace).
+        for sname, derive in _DERIVED.items():
+            section = getattr(self, sname)
+            want = derive(self.__dict__)
+            if any(getattr(section, k) != v for k, v in want.items()):
+                object.__setattr__(self, sname, replace(section, **want))
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Every key's value, by section (None for an optional key left unset)."""
@@ -109,7 +119,7 @@ def _values(sname: str, table: Any) -> dict[str, Any]:
         try:
             values[kname] = spec.convert(value)
         except ValueError as exc:
-            raise _fail(f"{sname}.{kname}", value, str(exc)) from None
+            raise _fail(f"{sname}.{kname}", spec.shown(value), str(exc)) from None
     return values
 
 
@@ -122,17 +132,12 @@ def _build(sname: str, values: dict[str, Any], derived: dict[str, Any]) -> Any:
         raise MissionError(f"[{sname}]: {exc}") from None
 
 
-def _derived(sname: str, built: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
-    """The fields of a core settings type that other sections determine."""
-    if sname == "lattice":
-        f = built["field"]
-        return {"field": Field(f.size_m, f.cells)}
-    if sname == "sensor" and any(values.get(k) is not None for k in _RATE_TABLES):
-        return {"level_altitudes_m": tuple(float(h) for h in built["lattice"].altitudes_m())}
-    return {}
-
-
-_RATE_TABLES = ("error_rates", "false_positive_rates", "false_negative_rates")
+_DERIVED: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
+    "lattice": lambda s: {"field": Field(s["field"].size_m, s["field"].cells)},
+    "sensor": lambda s: {"level_altitudes_m": tuple(float(h) for h in s["lattice"].altitudes_m())},
+}
+"""The fields of a core settings type that earlier sections determine: the lattice
+spans the field; the sensor's rate tables are per lattice level."""
 
 
 def _resolve_image(cfg: MissionConfig, base: Path | None) -> MissionConfig:
@@ -185,8 +190,8 @@ def parse_mission(
         )
     built: dict[str, Any] = {}
     for sname in _SECTION_TYPES:  # in order: later sections derive from earlier ones
-        values = _values(sname, data.get(sname, {}))
-        built[sname] = _build(sname, values, _derived(sname, built, values))
+        derived = _DERIVED[sname](built) if sname in _DERIVED else {}
+        built[sname] = _build(sname, _values(sname, data.get(sname, {})), derived)
     cfg = _resolve_image(MissionConfig(**built), base)
     _cross_checks(cfg)
     return cfg
@@ -253,12 +258,27 @@ def apply_overrides(data: dict[str, Any], overrides: Sequence[Override | str]) -
     return out
 
 
+def format_override(override: Override | str) -> str:
+    """An override as ``--set`` spells it: ``"section.key=value"`` (TOML syntax)."""
+    if isinstance(override, str):
+        return override
+    name, value = override
+    return f"{name}={_toml_value(value)}"
+
+
+def _toml_value(value: Any) -> str:
+    """A value in TOML syntax, on one line."""
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return tomli_w.dumps({"v": value})[4:].strip()
+
+
 def dumps_toml(cfg: MissionConfig, *, header: str = "") -> str:
-    """The mission as TOML, every key with its value (optional keys left unset are
-    left out); ``header`` becomes a comment at the top."""
-    tables = {
-        sname: {k: v for k, v in table.items() if v is not None}
-        for sname, table in cfg.to_dict().items()
-    }
-    comment = "".join(f"# {line}\n" for line in header.splitlines())
-    return comment + ("\n" if comment else "") + tomli_w.dumps(tables)
+    """The mission as TOML, every key with its value; an optional key left unset is a
+    comment (``# key = (unset)``); ``header`` becomes a comment at the top."""
+    parts = ["".join(f"# {line}\n" for line in header.splitlines())]
+    for sname, table in cfg.to_dict().items():
+        values = {k: v for k, v in table.items() if v is not None}
+        unset = "".join(f"# {k} = (unset)\n" for k, v in table.items() if v is None)
+        parts.append(tomli_w.dumps({sname: values}) + unset)
+    return "\n".join(p for p in parts if p)

@@ -12,9 +12,10 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from missions.config import MissionError, Override, load_mission
+from missions.config import MissionError, Override, format_override, load_mission
 from missions.run_folder import prepare_out_dir
 from missions.signals import StopSignals
 from missions.sim import run_sim
@@ -130,14 +131,36 @@ def _worker_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _as_completed(
-    futures: Iterable[Future[dict[str, Any]]], stop: StopSignals | None
-) -> Iterator[Future[dict[str, Any]]]:
-    """The futures as they finish; raises KeyboardInterrupt once ``stop`` is requested."""
-    pending = set(futures)
-    while pending:
-        done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
-        yield from done
+def _interrupt_workers() -> None:
+    for worker in multiprocessing.active_children():
+        if worker.pid is not None:
+            os.kill(worker.pid, signal.SIGINT)
+
+
+_Task = tuple["Condition", int, list[Override | str], Path]
+
+
+def _results(
+    pool: Executor,
+    tasks: Sequence[_Task],
+    config: str,
+    plots: bool,
+    workers: int,
+    stop: StopSignals | None,
+) -> Iterator[tuple[_Task, dict[str, Any]]]:
+    """Each task with its result, as runs finish. At most ``workers`` runs are handed
+    to the pool at a time, so that a stop leaves no run queued behind the ones in
+    flight; raises KeyboardInterrupt once ``stop`` is requested."""
+    queue = list(tasks)
+    in_flight: dict[Future[dict[str, Any]], _Task] = {}
+    while queue or in_flight:
+        while queue and len(in_flight) < workers:
+            task = queue.pop(0)
+            _, _, overrides, run_dir = task
+            in_flight[pool.submit(_run_one, config, overrides, str(run_dir), plots)] = task
+        done, _ = wait(in_flight, timeout=0.25, return_when=FIRST_COMPLETED)
+        for fut in done:
+            yield in_flight.pop(fut), fut.result()
         if stop is not None:
             stop.check()
 
@@ -176,7 +199,7 @@ def run_experiment(
                 "vary": list(vary),
                 "seeds": seeds,
                 "seed0": seed0,
-                "overrides": list(base_overrides),
+                "overrides": [format_override(o) for o in base_overrides],
                 "conditions": [c.label for c in conditions],
             },
             indent=2,
@@ -184,7 +207,7 @@ def run_experiment(
         + "\n",
         encoding="utf-8",
     )
-    tasks = [
+    tasks: list[_Task] = [
         (
             cond,
             seed0 + k,
@@ -195,22 +218,22 @@ def run_experiment(
         for k in range(seeds)
     ]
     own = executor is None
-    pool = executor or ProcessPoolExecutor(
-        max_workers=jobs or max(1, (os.cpu_count() or 1)), initializer=_worker_signals
-    )
+    workers = jobs or max(1, (os.cpu_count() or 1))
+    pool = executor or ProcessPoolExecutor(max_workers=workers, initializer=_worker_signals)
     rows: list[dict[str, Any]] = []
     try:
-        futures = {
-            pool.submit(_run_one, str(config), ov, str(run_dir), plots): (cond, seed, run_dir)
-            for cond, seed, ov, run_dir in tasks
-        }
-        for fut in _as_completed(futures, stop):
-            cond, seed, run_dir = futures[fut]
-            row = {"condition": cond.label, "seed": seed, "run_dir": str(run_dir), **fut.result()}
+        for (cond, seed, _, run_dir), result in _results(
+            pool, tasks, str(config), plots, workers, stop
+        ):
+            row = {"condition": cond.label, "seed": seed, "run_dir": str(run_dir), **result}
             rows.append(row)
             _write_tables(out, rows, _aggregate(rows, conditions))
             if on_result is not None:
                 on_result(row, len(rows), len(tasks))
+    except KeyboardInterrupt:
+        if own:
+            _interrupt_workers()  # their runs stop after the step in progress
+        raise
     finally:
         if own:
             pool.shutdown(wait=True, cancel_futures=True)

@@ -109,10 +109,26 @@ async def fly_mission(
         await _supervise(fleet, flight.mission(), facts, stop)
     finally:
         await fleet.close()
-        flight.log.write()
         facts["flight_wall_s"] = time.monotonic() - t0
         facts.update(flight.log.stats())
     return facts
+
+
+class _Interrupter:
+    """Turns a stop request into the cancellation of the mission task, until the
+    abort begins: the abort itself (every vehicle to RTL) must not be cut short."""
+
+    def __init__(self, task: asyncio.Task[Any]) -> None:
+        self.task = task
+        self.loop = asyncio.get_running_loop()
+        self.armed = True
+
+    def __call__(self) -> None:  # from the signal handler: a thread-safe wake-up only
+        self.loop.call_soon_threadsafe(self._fire)
+
+    def _fire(self) -> None:
+        if self.armed:
+            self.task.cancel()
 
 
 async def _supervise(
@@ -120,45 +136,48 @@ async def _supervise(
 ) -> None:
     """Run the mission beside one watchdog per UAV; finish, or abort every vehicle.
 
-    A stop request (or, without ``stop``, Ctrl-C through ``asyncio.run``) cancels us;
-    the abort path must still await the vehicles' RTL. ``facts`` gets how it ended."""
-    main = asyncio.current_task()
-    with contextlib.ExitStack() as stack:
-        if stop is not None and main is not None:
-            loop, task = asyncio.get_running_loop(), main
-
-            def cancel() -> None:  # from the signal handler: thread-safe wake-up only
-                loop.call_soon_threadsafe(task.cancel)
-
-            stack.enter_context(stop.on_stop(cancel))
-        await _fly_or_abort(fleet, mission, facts, main)
-
-
-async def _fly_or_abort(
-    fleet: Fleet, mission: Any, facts: dict[str, Any], main: asyncio.Task[Any] | None
-) -> None:
+    A stop request (or, without ``stop``, Ctrl-C through ``asyncio.run``) cancels the
+    mission; the abort path then still awaits the vehicles' RTL, and a later stop
+    request no longer cancels anything (a second Ctrl-C raises at once).
+    ``facts`` gets how it ended."""
     v = fleet.world.config.vehicle
+    main = asyncio.current_task()
+    interrupter = None if main is None else _Interrupter(main)
+    listening = (
+        stop.on_stop(interrupter)
+        if stop is not None and interrupter is not None
+        else contextlib.nullcontext()
+    )
+    with listening:
+        try:
+            await _fly(fleet, mission)
+            facts["vehicles"] = await fleet.finish(v.on_finish, wait_landed=True)
+            facts["aborted"] = False
+        except (asyncio.CancelledError, Exception) as exc:
+            if interrupter is not None:
+                interrupter.armed = False
+            interrupted = isinstance(exc, asyncio.CancelledError)
+            if interrupted and main is not None:
+                main.uncancel()  # the abort below must still be able to await
+            facts["aborted"] = True
+            facts["abort_reason"] = "interrupted (Ctrl-C or SIGTERM)" if interrupted else str(exc)
+            facts["vehicles"] = await fleet.finish(v.on_abort, wait_landed=False)
+            facts["abort_exception"] = exc
+
+
+async def _fly(fleet: Fleet, mission: Any) -> None:
+    """The mission beside one watchdog per UAV, until either ends; raises what
+    stopped it."""
     tasks = [asyncio.create_task(mission)]
     tasks += [asyncio.create_task(fleet.watch(i)) for i in range(len(fleet.vehicles))]
     try:
-        try:
-            done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
-        finally:
-            for task in tasks:  # the mission ended, or a watchdog stopped it
-                task.cancel()
-            await asyncio.gather(*tasks, return_exceptions=True)
-        for task in done:
-            task.result()  # raises what stopped the mission
-        facts["vehicles"] = await fleet.finish(v.on_finish, wait_landed=True)
-        facts["aborted"] = False
-    except (asyncio.CancelledError, Exception) as exc:
-        interrupted = isinstance(exc, asyncio.CancelledError)
-        if interrupted and main is not None:
-            main.uncancel()  # the abort below must still be able to await
-        facts["aborted"] = True
-        facts["abort_reason"] = "interrupted (Ctrl-C or SIGTERM)" if interrupted else str(exc)
-        facts["vehicles"] = await fleet.finish(v.on_abort, wait_landed=False)
-        facts["abort_exception"] = exc
+        done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for task in tasks:  # the mission ended, or a watchdog stopped it
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+    for task in done:
+        task.result()
 
 
 @contextlib.contextmanager
@@ -211,8 +230,10 @@ def run_fly(
         with _bridge_log(run.path("bridge.log")):
             flight = fly_mission(run, urls=cfg.vehicle.urls(), progress=progress, stop=stop)
             facts = asyncio.run(flight)
+    except asyncio.CancelledError as cancelled:  # where no abort path could catch it
+        facts = {"aborted": True, "abort_reason": "interrupted", "abort_exception": cancelled}
     finally:
-        exc = facts.pop("abort_exception", None)
+        stopped_by = facts.pop("abort_exception", None)
         summary = run.finish(
             loop_s=facts.get("flight_wall_s", 0.0),
             wall_s=time.perf_counter() - t_start,
@@ -220,9 +241,9 @@ def run_fly(
             plots=plots,
             extra={"flight": facts},
         )
-    if isinstance(exc, asyncio.CancelledError):
+    if isinstance(stopped_by, asyncio.CancelledError):
         raise KeyboardInterrupt
-    if exc is not None:
+    if stopped_by is not None:
         raise MissionError(
             f"mission aborted: {facts['abort_reason']}; vehicles: {'; '.join(facts['vehicles'])}"
             f"; outputs so far in {out_dir}"

@@ -10,11 +10,14 @@ installs :class:`StopSignals` for both signals instead: the first one is only
   KeyboardInterrupt there; the run folder then gets its final files;
 - ``fly`` registers :meth:`StopSignals.on_stop` to cancel its mission task, whose abort
   path sends every vehicle to ``vehicle.on_abort`` (RTL) before the interrupt goes on;
+- ``experiment`` checks while it waits for runs, and interrupts its workers;
 - ``stub`` waits on :meth:`StopSignals.wait`.
 
 A second signal raises KeyboardInterrupt at once (the user insists), except inside
 :func:`shielded` blocks, where a run writes its final outputs: there every signal waits
-until the block is done.
+until the block is done. Commands with no safe point to offer (``doctor``, ``terrain``)
+use ``StopSignals(at_safe_points=False)``: the first signal raises at once, as
+Python's own Ctrl-C does.
 """
 
 from __future__ import annotations
@@ -40,13 +43,20 @@ class StopSignals:
 
     Use :meth:`installed` around the work; pass the object to the runs.
 
+    Parameters
+    ----------
+    at_safe_points : bool
+        True: the first signal only records the request. False: it raises
+        KeyboardInterrupt at once (for work that never calls :meth:`check`).
+
     Attributes
     ----------
     signum : int or None
         The first signal received (None: no stop requested).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, *, at_safe_points: bool = True) -> None:
+        self.at_safe_points = at_safe_points
         self.signum: int | None = None
         self._event = threading.Event()
         self._callbacks: list[Callable[[], None]] = []
@@ -78,8 +88,8 @@ class StopSignals:
             self._callbacks.remove(callback)
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
-        if self.requested:
-            raise KeyboardInterrupt  # a second Ctrl-C: stop now
+        if self.requested or not self.at_safe_points:
+            raise KeyboardInterrupt  # a second Ctrl-C (or no safe point): stop now
         self.signum = signum
         self._event.set()
         for callback in list(self._callbacks):

@@ -66,7 +66,7 @@ def test_convert_gives_the_settings_type():
 
 
 def test_core_types_check_their_settings():
-    with pytest.raises(InvalidSetting, match=r"fov_deg = -30: must be a number in \(0, 180\)"):
+    with pytest.raises(InvalidSetting, match=r"fov_deg = -30.0: must be a number in \(0, 180\)"):
         SensorModel(fov_deg=-30)
     with pytest.raises(InvalidSetting, match="levels = 0"):
         Lattice(levels=0)

@@ -51,7 +51,7 @@ def test_defaults_are_the_spec_defaults():
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"sensor": {"fov_deg": -30}}, "sensor.fov_deg = -30"),
+        ({"sensor": {"fov_deg": -30}}, "sensor.fov_deg = -30.0: must be a number in (0, 180)"),
         ({"sensor": {"fov": 30}}, "sensor.fov: unknown key"),
         ({"sensors": {}}, "[sensors]: unknown section"),
         ({"mapping": {"lbp": "full"}}, "one of 'reference', 'evidence', 'none'"),
@@ -179,3 +179,36 @@ def test_overrides_may_be_values_not_toml_text():
     odd = parse_mission(apply_overrides({}, [("mission.name", 'it\'s "odd"')]))
     assert odd.mission.name == 'it\'s "odd"'
     assert parse_mission(tomllib.loads(dumps_toml(odd))) == odd
+
+
+def test_a_config_built_in_code_derives_what_sections_determine():
+    from dataclasses import replace
+
+    from missions.build import build_world
+    from missions.sections import FieldSection
+
+    cfg = MissionConfig(field=FieldSection(size_m=80.0, cells=80))
+    assert (cfg.lattice.field.size_m, cfg.lattice.field.cells) == (80.0, 80)
+    assert cfg.sensor.level_altitudes_m == tuple(cfg.lattice.altitudes_m())
+    world = build_world(cfg)
+    assert world.terrain.shape == world.team.agents[0].mapper.belief.shape == (80, 80)
+    again = replace(cfg, field=FieldSection(cells=40))
+    assert again.lattice.field.cells == 40 and again == parse_mission({"field": {"cells": 40}})
+
+
+def test_settings_keep_their_type():
+    from autonomy.lattice import Lattice
+    from autonomy.params import InvalidSetting
+
+    assert type(Lattice(horizontal=17.0).horizontal) is int  # a float index never escapes
+    with pytest.raises(InvalidSetting, match=r"horizontal = 17\.5: must be an integer"):
+        Lattice(horizontal=17.5)
+    cfg = parse_mission({"sensor": {"error_rates": [0.1, 0.1, 0.2, 0.2, 0.3, 0.3]}})
+    assert cfg.sensor.error_rates == (0.1, 0.1, 0.2, 0.2, 0.3, 0.3)
+
+
+def test_the_resolved_config_lists_unset_optional_keys_as_comments():
+    text = dumps_toml(parse_mission({}), header="as run")
+    assert "# image_gsd_m = (unset)" in text and "# sweep_level = (unset)" in text
+    assert "# error_rates = (unset)" in text
+    assert parse_mission(tomllib.loads(text)) == parse_mission({})

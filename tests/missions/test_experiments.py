@@ -52,3 +52,44 @@ def test_a_bad_condition_fails_before_any_run(tmp_path):
             jobs=1,
         )
     assert not (tmp_path / "exp").exists()
+
+
+def test_a_stop_ends_the_sweep_soon_and_the_running_runs_keep_what_they_did(tmp_path):
+    import json
+    import os
+    import signal
+    import threading
+    import time
+
+    from missions.signals import StopSignals
+
+    out = tmp_path / "exp"
+    stop = StopSignals()
+    # Each run would take minutes: 100000 steps.
+    timer = threading.Timer(2.0, os.kill, (os.getpid(), signal.SIGTERM))
+    t0 = time.monotonic()
+    with stop.installed(), pytest.raises(KeyboardInterrupt):
+        timer.start()
+        run_experiment(
+            QUICK, out, seeds=4, jobs=2, stop=stop,
+            base_overrides=["field.cells=60", "mission.steps=100000"],
+        )  # fmt: skip
+    took = time.monotonic() - t0
+    timer.join()
+    assert stop.signum == signal.SIGTERM and took < 30
+    summaries = [json.loads(p.read_text()) for p in out.glob("base/seed*/summary.json")]
+    assert len(summaries) == 2  # the two runs in flight; the others never started
+    assert all(s["interrupted"] and 0 < s["steps"] < 100000 for s in summaries)
+
+
+def test_the_experiment_file_spells_its_overrides_as_set_does(tmp_path):
+    import json
+
+    from missions.config import parse_override
+
+    out = tmp_path / "exp"
+    overrides = [*TINY, ("vehicle.connect", "udpin://0.0.0.0:14540"), ("sensor.fov_deg", 46)]
+    run_experiment(QUICK, out, seeds=1, base_overrides=overrides, jobs=1)
+    written = json.loads((out / "experiment.json").read_text())["overrides"]
+    assert written[:2] == TINY and all(isinstance(o, str) for o in written)
+    assert [parse_override(o) for o in written[2:]] == overrides[2:]
