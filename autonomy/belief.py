@@ -20,6 +20,8 @@ __all__ = [
     "coverage",
     "entropy",
     "interior_entropy",
+    "logistic",
+    "logit",
     "misalignment",
     "mse",
 ]
@@ -56,6 +58,17 @@ def bayes_update(
     den = num + (1.0 - belief)
     post = np.divide(num, den, out=num)
     return np.clip(post, BELIEF_EPS, 1.0 - BELIEF_EPS, out=post)
+
+
+def logit(p: np.ndarray) -> np.ndarray:
+    """Log-odds ``log(p / (1 − p))``, elementwise (``log1p`` keeps it exact near 0)."""
+    return np.log(p) - np.log1p(-p)
+
+
+def logistic(x: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`logit`, ``1 / (1 + e^(−x))``, as ``(1 + tanh(x/2)) / 2``:
+    no overflow for large ``|x|``."""
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
 
 
 def cell_entropy(p: np.ndarray | float) -> np.ndarray:

@@ -63,12 +63,18 @@ def union(a: Box | None, b: Box) -> Box:
     )
 
 
-def bounding_box(boxes: Iterable[Box]) -> Box | None:
-    """The smallest box holding every box (None when there are none)."""
+def bounding_box(boxes: Iterable[Box]) -> Box:
+    """The smallest box holding every box.
+
+    Raises
+    ------
+    ValueError
+        When there are no boxes.
+    """
     it = iter(boxes)
     first = next(it, None)
     if first is None:
-        return None
+        raise ValueError("bounding_box of no boxes")
     # One pass over plain ints: news maps and IG unions call this in the hot loop.
     r0, r1, c0, c1 = first[0].start, first[0].stop, first[1].start, first[1].stop
     for rows, cols in it:

@@ -14,35 +14,28 @@ the evidence back, so the pairwise factors are never fused twice.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
 
 from autonomy import crf
-from autonomy.belief import BELIEF_EPS
+from autonomy.belief import BELIEF_EPS, logistic, logit
 from autonomy.boxes import Box, grow, shape_of, union
 from autonomy.fusion import FusionParams
-from autonomy.mapping import BayesMapper, MappingConfig
+from autonomy.mapping import MappingConfig, summed_llr
+from autonomy.reference import BayesMapper
 from autonomy.sensor import Observation, SensorModel
 
 if TYPE_CHECKING:
     from autonomy.news import NewsBelief
 
-__all__ = ["EVIDENCE_CLIP", "EvidenceMapper", "evidence_posterior", "solve_evidence"]
+__all__ = ["EVIDENCE_CLIP", "EvidenceMapper", "solve_evidence"]
 
 EVIDENCE_CLIP = 40.0
 """Evidence beyond this log-odds is indistinguishable from certainty once the belief is
 clipped to BELIEF_EPS; clipping keeps exp() finite."""
-
-
-def evidence_posterior(evidence: np.ndarray) -> np.ndarray:
-    """Per-cell posterior ``σ(E)`` of log-odds evidence (a new array)."""
-    return 0.5 * (1.0 + np.tanh(0.5 * evidence))
-
-
-def _logit(p: np.ndarray) -> np.ndarray:
-    return np.log(p) - np.log1p(-p)
 
 
 def solve_evidence(
@@ -159,14 +152,28 @@ class EvidenceMapper(BayesMapper):
         )
         return win
 
+    @classmethod
+    def news_map(
+        cls,
+        observations: Sequence[Observation],
+        box: Box,
+        *,
+        sensor: SensorModel,
+        config: MappingConfig,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The per-cell evidence posterior ``σ(E)`` of the observations over ``box``:
+        news carries evidence, not smoothed marginals, so the receiver smooths it once."""
+        llr, carried = summed_llr(observations, box, sensor=sensor)
+        return logistic(llr), carried
+
     def _fusable(self, box: Box) -> np.ndarray:
         """The per-cell evidence posterior: smoothing stays local, so the pairwise
         factors are never fused twice."""
-        return evidence_posterior(self.evidence[box])
+        return logistic(self.evidence[box])
 
     def _write_fused(
         self, fused: np.ndarray, region: Box, news: NewsBelief, params: FusionParams | None
     ) -> Box:
-        self.evidence[region] = np.clip(_logit(fused), -EVIDENCE_CLIP, EVIDENCE_CLIP)
+        self.evidence[region] = np.clip(logit(fused), -EVIDENCE_CLIP, EVIDENCE_CLIP)
         self._activate((news.rows, news.cols), news.carried)
         return self.solve(self._last_w, *region)

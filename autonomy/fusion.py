@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autonomy.belief import logistic, logit
+
 __all__ = ["FUSION_RULES", "IDENTITY_AT_HALF", "FusionParams", "fuse"]
 
 _EPS = 1e-6
@@ -51,14 +53,6 @@ class FusionParams:
             raise ValueError(f"eps must be in (0, 0.5), got {self.eps!r}")
 
 
-def _logit(p: np.ndarray) -> np.ndarray:
-    return np.log(p) - np.log1p(-p)
-
-
-def _logistic(x: np.ndarray) -> np.ndarray:
-    return 0.5 * (1.0 + np.tanh(0.5 * x))
-
-
 def _bayes(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:
     num = b * n
     den = 1.0 - b
@@ -77,13 +71,13 @@ def _consensus(b: np.ndarray, n: np.ndarray, *, consensus_rate: float, **_: floa
 
 
 def _log_odds(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:
-    return _logistic(_logit(b) + _logit(n))
+    return logistic(logit(b) + logit(n))
 
 
 def _covariance_intersection(
     b: np.ndarray, n: np.ndarray, *, omega: float, **_: float
 ) -> np.ndarray:
-    return _logistic(omega * _logit(b) + (1.0 - omega) * _logit(n))
+    return logistic(omega * logit(b) + (1.0 - omega) * logit(n))
 
 
 def _confidence_weighted(

@@ -1,32 +1,32 @@
-"""A UAV's belief map and the rule that updates it, one class per mode (docs/method.md §3).
+"""How observations become a belief map: the settings, the mapper protocol, the pure
+functions every mode is built on, and :func:`make_mapper` (docs/method.md §3).
 
-- ``"none"`` (:class:`BayesMapper`): per-cell Bayes update only.
-- ``"reference"`` (:class:`ReferenceMapper`): Bayes-update the footprint, run LBP over
-  the region (footprint, footprint plus ``margin_cells``, or the whole map) from
-  uniform messages with the updated beliefs as node potentials, and overwrite the
-  region with the marginals. Revisits re-apply the pairwise factors: this is the
-  reference simulator's scheme.
-- ``"evidence"`` (:class:`autonomy.evidence.EvidenceMapper`): the log-odds sum of all
-  observations kept apart from the marginals, which are re-solved with warm-started
-  messages until converged; solving again without new data changes nothing.
+One mapper class per ``mapping.lbp``:
 
-Every mapper offers the :class:`Mapper` protocol; :func:`make_mapper` builds the one a
-:class:`MappingConfig` asks for. The arithmetic lives in pure functions
-(:func:`update_belief`, :func:`refine_reference`, :func:`fused_values`) that the
-mappers and the tests call.
+- ``"none"``, :class:`autonomy.reference.BayesMapper`: per-cell Bayes update only;
+- ``"reference"``, :class:`autonomy.reference.ReferenceMapper`: Bayes, then LBP over
+  the footprint's region from uniform messages, overwriting it (the reference
+  simulator's scheme; revisits re-apply the pairwise factors);
+- ``"evidence"``, :class:`autonomy.evidence.EvidenceMapper`: the log-odds sum of all
+  observations kept apart from marginals re-solved with warm-started messages until
+  converged; solving again without new data changes nothing.
+
+Every mapper offers the :class:`Mapper` protocol. The arithmetic lives in pure
+functions (:func:`update_belief`, :func:`summed_llr`, :func:`fused_values`, and the
+modes' own ``refine_reference`` and ``solve_evidence``) that mappers and tests call.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from autonomy import crf
-from autonomy.belief import BELIEF_EPS, bayes_update
-from autonomy.boxes import Box, grow, shape_of, whole
+from autonomy.belief import bayes_update
+from autonomy.boxes import Box, relative, shape_of, whole
 from autonomy.fusion import IDENTITY_AT_HALF, FusionParams, fuse
 from autonomy.params import check_settings, setting
 from autonomy.sensor import Observation, SensorModel
@@ -38,13 +38,12 @@ __all__ = [
     "LBP_MODES",
     "REGIONS",
     "WEIGHTS",
-    "BayesMapper",
     "Mapper",
     "MappingConfig",
-    "ReferenceMapper",
     "fused_values",
     "make_mapper",
-    "refine_reference",
+    "mapper_class",
+    "summed_llr",
     "update_belief",
 ]
 
@@ -137,6 +136,23 @@ class Mapper(Protocol):
     observed: np.ndarray
     last_solve: crf.LBPResult | None
 
+    def __init__(
+        self, cells: int | tuple[int, int], sensor: SensorModel, config: MappingConfig
+    ) -> None: ...
+
+    @classmethod
+    def news_map(
+        cls,
+        observations: Sequence[Observation],
+        box: Box,
+        *,
+        sensor: SensorModel,
+        config: MappingConfig,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """What this mode makes of some observations from a map of 0.5 over ``box``:
+        ``(belief, carried)``, the map a news belief sends."""
+        ...
+
     def integrate(self, obs: Observation) -> Box:
         """Fold one observation into the map; returns the region of ``belief`` that
         changed."""
@@ -174,27 +190,25 @@ def update_belief(belief: np.ndarray, obs: Observation, *, sensor: SensorModel) 
     return bayes_update(belief[obs.rows, obs.cols], obs.z, false_positive=fp, false_negative=fn)
 
 
-def refine_reference(
-    belief: np.ndarray, w_same: float, *, iterations: int
-) -> tuple[np.ndarray, crf.LBPResult]:
-    """The reference simulator's refinement of a region: LBP from uniform messages
-    with the beliefs as node potentials, ``iterations`` synchronous sweeps.
-
-    Parameters
-    ----------
-    belief : ndarray, shape (rows, cols)
-        The region's (Bayes-updated) beliefs.
-    w_same : float
-    iterations : int
+def summed_llr(
+    observations: Sequence[Observation], box: Box, *, sensor: SensorModel
+) -> tuple[np.ndarray, np.ndarray]:
+    """The summed log-likelihood ratios of some observations over ``box``.
 
     Returns
     -------
-    marginals : ndarray, shape (rows, cols)
-        Clipped to ``[BELIEF_EPS, 1 − BELIEF_EPS]``, to overwrite the region with.
-    result : crf.LBPResult
+    llr : ndarray, shape of ``box``
+        ``Σ log p(z|1) / p(z|0)`` per cell: the per-cell evidence.
+    carried : ndarray of bool, shape of ``box``
+        Cells some observation saw.
     """
-    res = crf.loopy_bp(belief, w_same, max_iterations=iterations, tol=0.0)
-    return np.clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS), res
+    llr = np.zeros(shape_of(box))
+    carried = np.zeros(llr.shape, dtype=bool)
+    for o in observations:
+        cells = relative((o.rows, o.cols), box)
+        llr[cells] += sensor.log_likelihood_ratio(o.z, o.altitude_m)
+        carried[cells] = True
+    return llr, carried
 
 
 def fused_values(
@@ -250,141 +264,20 @@ def fused_values(
     return fuse(rule, values(box), news.belief, params=params, **rates), box
 
 
-class BayesMapper:
-    """``mapping.lbp = "none"``: per-cell Bayes update, no spatial refinement.
+def mapper_class(config: MappingConfig) -> type[Mapper]:
+    """The mapper class of ``config.lbp``: :class:`BayesMapper`, :class:`ReferenceMapper`
+    or :class:`~autonomy.evidence.EvidenceMapper`."""
+    # The mapper modules build on this one: imported when a mapper is asked for.
+    if config.lbp == "evidence":
+        from autonomy.evidence import EvidenceMapper
 
-    Parameters
-    ----------
-    cells : int or (int, int)
-        The raster is ``(cells, cells)`` (or the given shape).
-    sensor : SensorModel
-    config : MappingConfig
+        return EvidenceMapper
+    from autonomy.reference import BayesMapper, ReferenceMapper
 
-    Attributes
-    ----------
-    See :class:`Mapper`.
-    """
-
-    def __init__(
-        self, cells: int | tuple[int, int], sensor: SensorModel, config: MappingConfig
-    ) -> None:
-        shape = (cells, cells) if isinstance(cells, int) else tuple(cells)
-        self.shape: tuple[int, int] = (int(shape[0]), int(shape[1]))
-        self.sensor = sensor
-        self.config = config
-        self.belief = np.full(self.shape, 0.5)
-        self.observed = np.zeros(self.shape, dtype=bool)
-        self.last_solve: crf.LBPResult | None = None
-
-    @property
-    def cells(self) -> int:
-        return self.shape[0]
-
-    def weight(self, z: np.ndarray) -> float:
-        """``w_same`` of the pairwise factors for an observation patch."""
-        c = self.config
-        return crf.pairwise_weight(
-            c.weights, observation=z, normalisation=c.normalisation, biased_w=c.biased_w, k=c.soft_k
-        )
-
-    def _observe(self, obs: Observation) -> bool:
-        """Check the observation's shape and mark its cells; False if it saw none."""
-        rows, cols = obs.rows, obs.cols
-        if obs.z.shape != shape_of((rows, cols)):
-            r, c = shape_of((rows, cols))
-            raise ValueError(f"observation z has shape {obs.z.shape}, footprint is {r}x{c}")
-        self.observed[rows, cols] = True
-        return obs.z.size > 0
-
-    def integrate(self, obs: Observation) -> Box:
-        """Fold one observation into the map; returns the region that changed."""
-        if self._observe(obs):
-            self.belief[obs.rows, obs.cols] = update_belief(self.belief, obs, sensor=self.sensor)
-            return self._refine(obs)
-        return obs.rows, obs.cols
-
-    def _refine(self, obs: Observation) -> Box:
-        self.last_solve = None
-        return obs.rows, obs.cols
-
-    def _fusable(self, box: Box) -> np.ndarray:
-        """What fusion combines with news over ``box``: the belief itself."""
-        return self.belief[box]
-
-    def fuse(
-        self,
-        news: NewsBelief,
-        rule: str,
-        *,
-        masked: bool = False,
-        params: FusionParams | None = None,
-        local_altitude_m: float | None = None,
-    ) -> tuple[Box, int]:
-        """Fuse a neighbour's news belief into this map (see :func:`fused_values`).
-
-        Returns
-        -------
-        region : Box
-            The region of ``belief`` that changed.
-        newly_known : int
-            Cells this map had no information on before.
-        """
-        rates = {
-            "local_error_rate": 0.0
-            if local_altitude_m is None
-            else self.sensor.error_rate(local_altitude_m),
-            "sender_error_rate": self.sensor.error_rate(news.sender_altitude_m),
-        }
-        fused, region = fused_values(
-            self._fusable, self.shape, news, rule, masked=masked, params=params, rates=rates
-        )
-        box = (news.rows, news.cols)
-        newly = int(np.count_nonzero(news.carried & ~self.observed[box]))
-        self.observed[box] |= news.carried
-        return self._write_fused(fused, region, news, params), newly
-
-    def _write_fused(
-        self, fused: np.ndarray, region: Box, news: NewsBelief, params: FusionParams | None
-    ) -> Box:
-        # fuse() clips to [eps, 1 - eps]; BELIEF_EPS is only needed below a smaller eps.
-        eps = (params or FusionParams()).eps
-        self.belief[region] = (
-            fused if eps >= BELIEF_EPS else np.clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
-        )
-        return region
-
-
-class ReferenceMapper(BayesMapper):
-    """``mapping.lbp = "reference"``: Bayes update, then :func:`refine_reference` over
-    the footprint's region (footprint, footprint ± ``margin_cells``, or the map)."""
-
-    def _refine(self, obs: Observation) -> Box:
-        w = self.weight(obs.z)
-        if w == 0.5:  # equal weights: LBP would leave the Bayes posterior unchanged
-            self.last_solve = None
-            return obs.rows, obs.cols
-        region = self._region(obs.rows, obs.cols)
-        self.belief[region], self.last_solve = refine_reference(
-            self.belief[region], w, iterations=self.config.iterations
-        )
-        return region
-
-    def _region(self, rows: slice, cols: slice) -> Box:
-        region = self.config.region
-        if region == "footprint":
-            return rows, cols
-        if region == "margin":
-            return grow((rows, cols), self.config.margin_cells, self.shape)
-        return whole(self.shape)
+    return ReferenceMapper if config.lbp == "reference" else BayesMapper
 
 
 def make_mapper(cells: int | tuple[int, int], sensor: SensorModel, config: MappingConfig) -> Mapper:
-    """The mapper of ``config.lbp``: :class:`BayesMapper`, :class:`ReferenceMapper` or
-    :class:`~autonomy.evidence.EvidenceMapper`, on a ``(cells, cells)`` raster."""
-    if config.lbp == "evidence":
-        from autonomy.evidence import EvidenceMapper  # it builds on this module
-
-        return EvidenceMapper(cells, sensor, config)
-    if config.lbp == "reference":
-        return ReferenceMapper(cells, sensor, config)
-    return BayesMapper(cells, sensor, config)
+    """The mapper of ``config.lbp`` on a ``(cells, cells)`` raster (see
+    :func:`mapper_class`)."""
+    return mapper_class(config)(cells, sensor, config)

@@ -14,10 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autonomy.belief import BELIEF_EPS
-from autonomy.boxes import Box, bounding_box, relative, shape_of
-from autonomy.evidence import evidence_posterior
-from autonomy.mapping import MappingConfig, make_mapper
+from autonomy.boxes import bounding_box
+from autonomy.mapping import MappingConfig, mapper_class
 from autonomy.sensor import Observation, SensorModel
 
 __all__ = ["NewsBelief", "NewsLog", "build_news"]
@@ -108,19 +106,6 @@ class NewsLog:
         return len(self._entries)
 
 
-def _summed_evidence(
-    observations: Sequence[Observation], box: Box, sensor: SensorModel
-) -> tuple[np.ndarray, np.ndarray]:
-    """The summed log-likelihood ratios over ``box`` and the cells they cover."""
-    llr = np.zeros(shape_of(box))
-    carried = np.zeros(llr.shape, dtype=bool)
-    for o in observations:
-        cells = relative((o.rows, o.cols), box)
-        llr[cells] += sensor.log_likelihood_ratio(o.z, o.altitude_m)
-        carried[cells] = True
-    return llr, carried
-
-
 def build_news(
     observations: Sequence[Observation],
     *,
@@ -129,23 +114,12 @@ def build_news(
     sender: int,
     sender_altitude_m: float,
 ) -> NewsBelief | None:
-    """The news belief of some observations: each applied, in order, with the same
-    update as the sender's own belief, to a map that starts at 0.5, over the bounding
-    box of the observations. None when there is nothing to send."""
+    """The news belief of some observations: what the sender's mapping mode makes of
+    them from a map of 0.5 (its ``news_map``), over their bounding box. None when
+    there is nothing to send."""
     obs = [o for o in observations if o.z.size]
-    box = bounding_box((o.rows, o.cols) for o in obs)
-    if box is None:
+    if not obs:
         return None
-    if config.lbp != "reference" or config.weights == "equal":
-        # No reference-mode smoothing: the update is per-cell Bayes (or evidence), whose
-        # result from 0.5 is the logistic of the summed log-likelihood ratios.
-        llr, carried = _summed_evidence(obs, box, sensor)
-        belief = evidence_posterior(llr)
-        if config.lbp != "evidence":
-            belief = np.clip(belief, BELIEF_EPS, 1.0 - BELIEF_EPS, out=belief)
-        return NewsBelief(*box, belief, carried, sender, sender_altitude_m)
-    local = make_mapper(shape_of(box), sensor, config)
-    for o in obs:
-        rows, cols = relative((o.rows, o.cols), box)
-        local.integrate(Observation(rows, cols, o.z, o.north_m, o.east_m, o.altitude_m))
-    return NewsBelief(*box, local.belief.copy(), local.observed.copy(), sender, sender_altitude_m)
+    box = bounding_box((o.rows, o.cols) for o in obs)
+    belief, carried = mapper_class(config).news_map(obs, box, sensor=sensor, config=config)
+    return NewsBelief(*box, belief, carried, sender, sender_altitude_m)

@@ -141,8 +141,6 @@ class IGPlanner:
         for level, cands in by_level.items():
             # Same-level candidates overlap heavily: evaluate IG once on their union.
             box = bounding_box(fp for _, fp in cands)
-            if box is None:
-                continue
             fpr, fnr = self._rates[level]
             ig = information_gain(belief[box], false_positive=fpr, false_negative=fnr)
             for a, fp in cands:

@@ -40,7 +40,9 @@ def test_grow_stays_inside_the_raster_and_contains_the_box(a, by):
 def test_bounding_box_relative_shape_and_whole():
     a, b = (slice(2, 5), slice(1, 3)), (slice(4, 9), slice(0, 2))
     box = bounding_box([a, b])
-    assert box == (slice(2, 9), slice(0, 3)) and bounding_box([]) is None
+    assert box == (slice(2, 9), slice(0, 3))
+    with pytest.raises(ValueError, match="no boxes"):
+        bounding_box([])
     assert relative(b, box) == (slice(2, 7), slice(0, 2))
     assert shape_of(box) == (7, 3) and shape_of((slice(4, 2), slice(0, 1))) == (0, 1)
     assert whole((4, 6)) == (slice(0, 4), slice(0, 6))
@@ -60,3 +62,14 @@ def test_iou_of_identical_and_disjoint_footprints():
     assert iou(a, a) == 1.0
     assert iou(a, (slice(10, 20), slice(0, 10))) == 0.0
     assert iou(a, (slice(5, 15), slice(0, 10))) == pytest.approx(50 / 150)
+
+
+@given(st.lists(boxes, min_size=1, max_size=6))
+def test_bounding_box_is_the_smallest_box_holding_them_all(bs):
+    from functools import reduce
+
+    box = bounding_box(bs)
+    assert box == reduce(union, bs[1:], bs[0])
+    # Minimal: each of its four edges touches one of the boxes.
+    assert box[0].start == min(b[0].start for b in bs) and box[0].stop == max(b[0].stop for b in bs)
+    assert box[1].start == min(b[1].start for b in bs) and box[1].stop == max(b[1].stop for b in bs)

@@ -1,0 +1,224 @@
+"""Per-cell Bayes (``mapping.lbp = "none"``) and the reference simulator's refinement
+(``"reference"``) (docs/method.md §3).
+
+:class:`BayesMapper` updates the observed cells by Bayes' rule and nothing else.
+:class:`ReferenceMapper` then runs LBP over the footprint's region (footprint,
+footprint ± ``margin_cells``, or the whole map) from uniform messages with the updated
+beliefs as node potentials, and overwrites the region with the marginals. Revisits
+re-apply the pairwise factors: this is the reference simulator's scheme, which
+reproduces the paper's numbers and over-counts evidence on revisits (evidence mode,
+:mod:`autonomy.evidence`, does not).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from autonomy import crf
+from autonomy.belief import BELIEF_EPS, logistic
+from autonomy.boxes import Box, grow, relative, shape_of, whole
+from autonomy.fusion import FusionParams
+from autonomy.mapping import MappingConfig, fused_values, summed_llr, update_belief
+from autonomy.sensor import Observation, SensorModel
+
+if TYPE_CHECKING:
+    from autonomy.news import NewsBelief
+
+__all__ = ["BayesMapper", "ReferenceMapper", "refine_reference"]
+
+
+def refine_reference(
+    belief: np.ndarray, w_same: float, *, iterations: int
+) -> tuple[np.ndarray, crf.LBPResult]:
+    """The reference simulator's refinement of a region: LBP from uniform messages
+    with the beliefs as node potentials, ``iterations`` synchronous sweeps.
+
+    Parameters
+    ----------
+    belief : ndarray, shape (rows, cols)
+        The region's (Bayes-updated) beliefs.
+    w_same : float
+    iterations : int
+
+    Returns
+    -------
+    marginals : ndarray, shape (rows, cols)
+        Clipped to ``[BELIEF_EPS, 1 − BELIEF_EPS]``, to overwrite the region with.
+    result : crf.LBPResult
+    """
+    res = crf.loopy_bp(belief, w_same, max_iterations=iterations, tol=0.0)
+    return np.clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS), res
+
+
+class BayesMapper:
+    """``mapping.lbp = "none"``: per-cell Bayes update, no spatial refinement.
+
+    Parameters
+    ----------
+    cells : int or (int, int)
+        The raster is ``(cells, cells)`` (or the given shape).
+    sensor : SensorModel
+    config : MappingConfig
+
+    Attributes
+    ----------
+    See :class:`Mapper`.
+    """
+
+    def __init__(
+        self, cells: int | tuple[int, int], sensor: SensorModel, config: MappingConfig
+    ) -> None:
+        shape = (cells, cells) if isinstance(cells, int) else tuple(cells)
+        self.shape: tuple[int, int] = (int(shape[0]), int(shape[1]))
+        self.sensor = sensor
+        self.config = config
+        self.belief = np.full(self.shape, 0.5)
+        self.observed = np.zeros(self.shape, dtype=bool)
+        self.last_solve: crf.LBPResult | None = None
+
+    @property
+    def cells(self) -> int:
+        return self.shape[0]
+
+    def weight(self, z: np.ndarray) -> float:
+        """``w_same`` of the pairwise factors for an observation patch."""
+        c = self.config
+        return crf.pairwise_weight(
+            c.weights, observation=z, normalisation=c.normalisation, biased_w=c.biased_w, k=c.soft_k
+        )
+
+    def _observe(self, obs: Observation) -> bool:
+        """Check the observation's shape and mark its cells; False if it saw none."""
+        rows, cols = obs.rows, obs.cols
+        if obs.z.shape != shape_of((rows, cols)):
+            r, c = shape_of((rows, cols))
+            raise ValueError(f"observation z has shape {obs.z.shape}, footprint is {r}x{c}")
+        self.observed[rows, cols] = True
+        return obs.z.size > 0
+
+    def integrate(self, obs: Observation) -> Box:
+        """Fold one observation into the map; returns the region that changed."""
+        if self._observe(obs):
+            self.belief[obs.rows, obs.cols] = update_belief(self.belief, obs, sensor=self.sensor)
+            return self._refine(obs)
+        return obs.rows, obs.cols
+
+    def _refine(self, obs: Observation) -> Box:
+        self.last_solve = None
+        return obs.rows, obs.cols
+
+    def _fusable(self, box: Box) -> np.ndarray:
+        """What fusion combines with news over ``box``: the belief itself."""
+        return self.belief[box]
+
+    @classmethod
+    def news_map(
+        cls,
+        observations: Sequence[Observation],
+        box: Box,
+        *,
+        sensor: SensorModel,
+        config: MappingConfig,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """What this mode makes of some observations from a map of 0.5 over ``box``:
+        ``(belief, carried)``, the map a news belief sends. Per-cell Bayes from 0.5
+        is the logistic of the summed log-likelihood ratios."""
+        llr, carried = summed_llr(observations, box, sensor=sensor)
+        belief = logistic(llr)
+        return np.clip(belief, BELIEF_EPS, 1.0 - BELIEF_EPS, out=belief), carried
+
+    def fuse(
+        self,
+        news: NewsBelief,
+        rule: str,
+        *,
+        masked: bool = False,
+        params: FusionParams | None = None,
+        local_altitude_m: float | None = None,
+    ) -> tuple[Box, int]:
+        """Fuse a neighbour's news belief into this map (see :func:`fused_values`).
+
+        Returns
+        -------
+        region : Box
+            The region of ``belief`` that changed.
+        newly_known : int
+            Cells this map had no information on before.
+        """
+        rates = {
+            "local_error_rate": 0.0
+            if local_altitude_m is None
+            else self.sensor.error_rate(local_altitude_m),
+            "sender_error_rate": self.sensor.error_rate(news.sender_altitude_m),
+        }
+        fused, region = fused_values(
+            self._fusable, self.shape, news, rule, masked=masked, params=params, rates=rates
+        )
+        box = (news.rows, news.cols)
+        newly = int(np.count_nonzero(news.carried & ~self.observed[box]))
+        self.observed[box] |= news.carried
+        return self._write_fused(fused, region, news, params), newly
+
+    def _write_fused(
+        self, fused: np.ndarray, region: Box, news: NewsBelief, params: FusionParams | None
+    ) -> Box:
+        # fuse() clips to [eps, 1 - eps]; BELIEF_EPS is only needed below a smaller eps.
+        eps = (params or FusionParams()).eps
+        self.belief[region] = (
+            fused if eps >= BELIEF_EPS else np.clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
+        )
+        return region
+
+
+class ReferenceMapper(BayesMapper):
+    """``mapping.lbp = "reference"``: Bayes update, then :func:`refine_reference` over
+    the footprint's region (footprint, footprint ± ``margin_cells``, or the map)."""
+
+    def _refine(self, obs: Observation) -> Box:
+        w = self.weight(obs.z)
+        if w == 0.5:  # equal weights: LBP would leave the Bayes posterior unchanged
+            self.last_solve = None
+            return obs.rows, obs.cols
+        region = self._region(obs.rows, obs.cols)
+        self.belief[region], self.last_solve = refine_reference(
+            self.belief[region], w, iterations=self.config.iterations
+        )
+        return region
+
+    @staticmethod
+    def smooths(config: MappingConfig) -> bool:
+        """Whether the pairwise factors can couple cells at all (not with equal
+        weights, nor with biased ones at 0.5; adaptive ones depend on the photo)."""
+        return not (
+            config.weights == "equal" or (config.weights == "biased" and config.biased_w == 0.5)
+        )
+
+    @classmethod
+    def news_map(
+        cls,
+        observations: Sequence[Observation],
+        box: Box,
+        *,
+        sensor: SensorModel,
+        config: MappingConfig,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The observations applied in order, with this mode's smoothing, to a map of
+        0.5 over ``box`` (see :meth:`BayesMapper.news_map`)."""
+        if not cls.smooths(config):
+            return super().news_map(observations, box, sensor=sensor, config=config)
+        local = cls(shape_of(box), sensor, config)
+        for o in observations:
+            rows, cols = relative((o.rows, o.cols), box)
+            local.integrate(Observation(rows, cols, o.z, o.north_m, o.east_m, o.altitude_m))
+        return local.belief.copy(), local.observed.copy()
+
+    def _region(self, rows: slice, cols: slice) -> Box:
+        region = self.config.region
+        if region == "footprint":
+            return rows, cols
+        if region == "margin":
+            return grow((rows, cols), self.config.margin_cells, self.shape)
+        return whole(self.shape)
