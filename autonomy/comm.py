@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autonomy.lattice import Lattice
+from autonomy.params import check_settings, setting
 
 __all__ = ["COMM_METRICS", "CommGraph"]
 
@@ -38,15 +39,16 @@ class CommGraph:
     """
 
     lattice: Lattice
-    metric: str = "euclidean"
-    range_m: float = 25.0
-    range_steps: float = 5.0
+    metric: str = setting(
+        "euclidean", kind=str, choices=COMM_METRICS, help="who counts as a neighbour"
+    )
+    range_m: float = setting(25.0, kind=float, lo=0.0, help="Euclidean range, metres")
+    range_steps: float = setting(
+        5.0, kind=float, lo=0.0, help="lattice-box range, lattice steps per axis"
+    )
 
     def __post_init__(self) -> None:
-        if self.metric not in COMM_METRICS:
-            raise ValueError(f"metric {self.metric!r} is not one of {', '.join(COMM_METRICS)}")
-        if self.range_m < 0 or self.range_steps < 0:
-            raise ValueError("communication ranges must be >= 0")
+        check_settings(self)
 
     def in_range(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
         """Whether two positions ``(north_m, east_m, altitude_m)`` are neighbours."""

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autonomy.belief import logistic, logit
+from autonomy.params import check_settings, setting
 
 __all__ = ["FUSION_RULES", "IDENTITY_AT_HALF", "FusionParams", "fuse"]
 
@@ -40,17 +41,21 @@ class FusionParams:
         Clip of inputs and output to ``[eps, 1 − eps]`` (1e-6).
     """
 
-    alpha: float = 0.5
-    consensus_rate: float = 0.5
-    omega: float = 0.5
-    eps: float = _EPS
+    alpha: float = setting(0.5, kind=float, lo=0.0, hi=1.0, help="α of weighted fusion")
+    consensus_rate: float = setting(0.5, kind=float, lo=0.0, hi=1.0, help="ε_c of consensus fusion")
+    omega: float = setting(0.5, kind=float, lo=0.0, hi=1.0, help="ω of covariance intersection")
+    eps: float = setting(
+        _EPS,
+        kind=float,
+        lo=0.0,
+        hi=0.5,
+        lo_open=True,
+        hi_open=True,
+        help="clip ε of fusion inputs and output",
+    )
 
     def __post_init__(self) -> None:
-        for name in ("alpha", "consensus_rate", "omega"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
-        if not 0.0 < self.eps < 0.5:
-            raise ValueError(f"eps must be in (0, 0.5), got {self.eps!r}")
+        check_settings(self)
 
 
 def _bayes(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:

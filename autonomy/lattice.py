@@ -31,14 +31,11 @@ _EDGE_TOL_CELLS = 1e-9
 class Field:
     """A square field of ``size_m`` metres rasterised into ``cells × cells``."""
 
-    size_m: float = 50.0
-    cells: int = 400
+    size_m: float = setting(50.0, kind=float, lo=0.0, lo_open=True, help="side of the field")
+    cells: int = setting(400, kind=int, lo=2, hi=20000, help="raster cells per side")
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.size_m, int | float) and self.size_m > 0):
-            raise ValueError(f"size_m must be a positive number of metres, got {self.size_m!r}")
-        if not (isinstance(self.cells, int) and self.cells >= 2):
-            raise ValueError(f"cells must be an integer >= 2, got {self.cells!r}")
+        check_settings(self)
 
     @property
     def cell_m(self) -> float:

@@ -20,6 +20,7 @@ __all__ = [
     "Spec",
     "check_settings",
     "format_value",
+    "same_as",
     "setting",
     "settings_of",
 ]
@@ -158,6 +159,17 @@ class Spec:
 def setting(default: Any, *, kind: type | str, help: str, **spec: Any) -> Any:
     """A dataclass field with its :class:`Spec` (``setting(30.0, kind=float, lo=0, ...)``)."""
     return dataclasses.field(default=default, metadata={"spec": Spec(kind, help=help, **spec)})
+
+
+def same_as(cls: Any, name: str, *, help: str | None = None) -> Any:
+    """A dataclass field that is the setting ``cls.name`` under another name: the same
+    default and the same allowed values (a mission key that feeds a core setting
+    declares nothing of its own), with its own ``help`` if given."""
+    core = {f.name: f for f in dataclasses.fields(cls)}[name]
+    spec: Spec = core.metadata["spec"]
+    if help is not None:
+        spec = dataclasses.replace(spec, help=help)
+    return dataclasses.field(default=core.default, metadata={"spec": spec})
 
 
 def settings_of(cls_or_obj: Any) -> Iterator[tuple[str, Spec]]:

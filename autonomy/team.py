@@ -26,6 +26,7 @@ from autonomy.fusion import FUSION_RULES, FusionParams
 from autonomy.lattice import Pose
 from autonomy.mapping import Mapper
 from autonomy.news import NewsBelief, NewsLog, build_news
+from autonomy.params import check_settings, setting
 from autonomy.planners import Planner
 from autonomy.sensor import Observation
 
@@ -57,16 +58,13 @@ class Sharing:
     params : FusionParams
     """
 
-    mode: str = "none"
-    rule: str = "bayes"
-    masked: bool = False
+    mode: str = setting("none", kind=str, choices=SHARING_MODES, help="belief sharing")
+    rule: str = setting("bayes", kind=str, choices=tuple(FUSION_RULES), help="fusion rule")
+    masked: bool = setting(False, kind=bool, help="fuse only the cells the news carries")
     params: FusionParams = field(default_factory=FusionParams)
 
     def __post_init__(self) -> None:
-        if self.mode not in SHARING_MODES:
-            raise ValueError(f"sharing {self.mode!r} is not one of {', '.join(SHARING_MODES)}")
-        if self.rule not in FUSION_RULES:
-            raise ValueError(f"fusion {self.rule!r} is not one of {', '.join(FUSION_RULES)}")
+        check_settings(self)
 
 
 @dataclass(frozen=True)

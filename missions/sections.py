@@ -9,10 +9,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from autonomy.comm import COMM_METRICS
-from autonomy.fusion import FUSION_RULES
-from autonomy.params import check_settings, setting
-from autonomy.team import SHARING_MODES
+from autonomy.comm import CommGraph
+from autonomy.fusion import FusionParams
+from autonomy.lattice import Field
+from autonomy.params import check_settings, same_as, setting
+from autonomy.team import Sharing
 from lattice_sim.stub_vehicle import PX4_SITL_HOME
 
 __all__ = [
@@ -43,8 +44,8 @@ class MissionSection(_Checked):
 
 @dataclass(frozen=True)
 class FieldSection(_Checked):
-    size_m: float = setting(50.0, kind=float, lo=0.0, lo_open=True, help="side of the field")
-    cells: int = setting(400, kind=int, lo=4, hi=20000, help="raster cells per side")
+    size_m: float = same_as(Field, "size_m")
+    cells: int = same_as(Field, "cells")
     terrain: str = setting(
         "synthetic", kind=str, choices=("synthetic", "image", "mask"), help="ground truth source"
     )
@@ -90,32 +91,17 @@ class PlannerSection(_Checked):
 @dataclass(frozen=True)
 class TeamSection(_Checked):
     uavs: int = setting(1, kind=int, lo=1, hi=256, help="UAVs in the team")
-    comm_range_m: float = setting(25.0, kind=float, lo=0.0, help="Euclidean range, metres")
-    comm_range_steps: float = setting(
-        5.0, kind=float, lo=0.0, help="lattice-box range, lattice steps per axis"
-    )
-    comm_metric: str = setting(
-        "euclidean", kind=str, choices=COMM_METRICS, help="who counts as a neighbour"
-    )
-    sharing: str = setting("none", kind=str, choices=SHARING_MODES, help="belief sharing")
-    fusion: str = setting("bayes", kind=str, choices=tuple(FUSION_RULES), help="fusion rule")
-    masked: bool = setting(False, kind=bool, help="fuse only the cells the news carries")
-    fusion_alpha: float = setting(0.5, kind=float, lo=0.0, hi=1.0, help="α of weighted fusion")
-    fusion_consensus_eps: float = setting(
-        0.5, kind=float, lo=0.0, hi=1.0, help="ε_c of consensus fusion"
-    )
-    fusion_omega: float = setting(
-        0.5, kind=float, lo=0.0, hi=1.0, help="ω of covariance intersection"
-    )
-    fusion_clip: float = setting(
-        1e-6,
-        kind=float,
-        lo=0.0,
-        hi=0.5,
-        lo_open=True,
-        hi_open=True,
-        help="clip ε of fusion inputs and output",
-    )
+    # The [team] keys that feed the core's settings types reuse their declarations.
+    comm_range_m: float = same_as(CommGraph, "range_m")
+    comm_range_steps: float = same_as(CommGraph, "range_steps")
+    comm_metric: str = same_as(CommGraph, "metric")
+    sharing: str = same_as(Sharing, "mode")
+    fusion: str = same_as(Sharing, "rule")
+    masked: bool = same_as(Sharing, "masked")
+    fusion_alpha: float = same_as(FusionParams, "alpha")
+    fusion_consensus_eps: float = same_as(FusionParams, "consensus_rate")
+    fusion_omega: float = same_as(FusionParams, "omega")
+    fusion_clip: float = same_as(FusionParams, "eps")
     start: str = setting("auto", kind=str, choices=("auto", "corner", "random"), help="start poses")
     start_level: int = setting(0, kind=int, lo=0, help="start level of a lone UAV")
 

@@ -159,10 +159,35 @@ def test_each_key_is_declared_once_with_help_and_the_core_sections_are_core_type
     assert (cfg.lattice.field.size_m, cfg.lattice.field.cells) == (80.0, 160)
     assert cfg.sensor.level_altitudes_m == tuple(cfg.lattice.altitudes_m())
     assert cfg.sensor.rates(cfg.lattice.altitude_m(2)) == (0.3, 0.3)
-    # Every key has a range or choices and a line of help; derived fields are no keys.
+    # Every key has a line of help, and every number a bound; derived fields are no keys.
     for section, keys in SCHEMA.items():
         for key, spec in keys.items():
             assert spec.help, f"{section}.{key} has no help"
+            if spec.kind in (int, float, "floats"):
+                assert spec.lo is not None or spec.hi is not None, f"{section}.{key}"
+    # A key that feeds a core setting is that setting's declaration, not a copy.
+    from autonomy.comm import CommGraph
+    from autonomy.fusion import FusionParams
+    from autonomy.lattice import Field
+    from autonomy.params import settings_of
+    from autonomy.team import Sharing
+
+    fed = {
+        ("field", "size_m"): (Field, "size_m"),
+        ("field", "cells"): (Field, "cells"),
+        ("team", "comm_metric"): (CommGraph, "metric"),
+        ("team", "comm_range_m"): (CommGraph, "range_m"),
+        ("team", "comm_range_steps"): (CommGraph, "range_steps"),
+        ("team", "sharing"): (Sharing, "mode"),
+        ("team", "fusion"): (Sharing, "rule"),
+        ("team", "masked"): (Sharing, "masked"),
+        ("team", "fusion_alpha"): (FusionParams, "alpha"),
+        ("team", "fusion_consensus_eps"): (FusionParams, "consensus_rate"),
+        ("team", "fusion_omega"): (FusionParams, "omega"),
+        ("team", "fusion_clip"): (FusionParams, "eps"),
+    }
+    for (section, key), (core, name) in fed.items():
+        assert SCHEMA[section][key] is dict(settings_of(core))[name], f"{section}.{key}"
     assert "field" not in SCHEMA["lattice"] and "level_altitudes_m" not in SCHEMA["sensor"]
     # The resolved file writes keys, not derived fields, and reads back the same.
     text = dumps_toml(cfg, header="as run")
