@@ -24,9 +24,9 @@ from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
 
 from autonomy.sensor import Observation
-from autonomy.team import AgentState, PhotoRequest, Team
+from autonomy.team import AgentState, PhotoRequest, Team, TeamSteps
 
-__all__ = ["Mission", "PhotoRequest", "StepDone", "run_mission"]
+__all__ = ["Mission", "StepDone", "run_mission"]
 
 
 @dataclass(frozen=True)
@@ -57,9 +57,7 @@ def _steps(team: Team, steps: int) -> Generator[PhotoRequest | StepDone, Observa
         yield StepDone(step, tuple(states))
 
 
-def _photos(
-    round_: Generator[PhotoRequest, Observation, list[AgentState]],
-) -> Generator[PhotoRequest, Observation | None, list[AgentState]]:
+def _photos(round_: TeamSteps) -> Generator[PhotoRequest, Observation | None, list[AgentState]]:
     """Pass a round's photo requests up and the answers down."""
     request = next(round_)
     while True:
@@ -89,17 +87,28 @@ class Mission:
         self.steps = steps
         self._gen = _steps(team, steps)
         self._answer: Observation | None = None
+        self._asking: PhotoRequest | None = None
 
     def __iter__(self) -> Iterator[PhotoRequest | StepDone]:
         return self
 
     def __next__(self) -> PhotoRequest | StepDone:
         answer, self._answer = self._answer, None
-        return self._gen.send(answer) if answer is not None else next(self._gen)
+        item = self._gen.send(answer) if answer is not None else next(self._gen)
+        self._asking = item if isinstance(item, PhotoRequest) else None
+        return item
 
     def answer(self, observation: Observation) -> None:
-        """The photo the last :class:`PhotoRequest` asked for."""
-        self._answer = observation
+        """The photo the last :class:`~autonomy.team.PhotoRequest` asked for.
+
+        Raises
+        ------
+        RuntimeError
+            When the last item was no photo request (or it was answered already).
+        """
+        if self._asking is None:
+            raise RuntimeError("Mission.answer(): no photo request is waiting for a photo")
+        self._asking, self._answer = None, observation
 
 
 def run_mission(team: Team, steps: int, sense: Sense, on_step: OnStep | None = None) -> None:

@@ -79,10 +79,6 @@ class BayesMapper:
         self.observed = np.zeros(self.shape, dtype=bool)
         self.last_solve: crf.LBPResult | None = None
 
-    @property
-    def cells(self) -> int:
-        return self.shape[0]
-
     def weight(self, z: np.ndarray) -> float:
         """``w_same`` of the pairwise factors for an observation patch."""
         c = self.config

@@ -18,9 +18,13 @@ from typing import Any
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-__all__ = ["DIALECT", "mav", "mavlink2_connection", "use_mavlink2"]
+__all__ = ["DIALECT", "Connection", "Message", "mav", "mavlink2_connection", "use_mavlink2"]
 
 DIALECT = "ardupilotmega"
+Message = Any
+"""A pymavlink message (pymavlink ships no type information)."""
+Connection = Any
+"""A pymavlink connection (``mavutil.mavfile``), untyped too."""
 
 
 def use_mavlink2() -> None:
@@ -30,7 +34,7 @@ def use_mavlink2() -> None:
         mavutil.set_dialect(DIALECT)
 
 
-def mavlink2_connection(device: str, **kwargs: Any) -> Any:
+def mavlink2_connection(device: str, **kwargs: Any) -> Connection:
     """``mavutil.mavlink_connection(device, **kwargs)`` speaking MAVLink 2.
 
     Returns pymavlink's ``mavfile`` (untyped: pymavlink ships no type information).

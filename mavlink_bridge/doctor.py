@@ -10,10 +10,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from mavlink_bridge.dialect import mav, mavlink2_connection
+from mavlink_bridge.dialect import Connection, Message, mav, mavlink2_connection
 from mavlink_bridge.errors import ConnectionTimeout, LinkOpenError
 from mavlink_bridge.frames import parse_url
-from mavlink_bridge.link import GCS_COMPONENT, GCS_SYSTEM, Connection, Message
+from mavlink_bridge.link import GCS_COMPONENT, GCS_SYSTEM
 from mavlink_bridge.modes import flavour_of, mode_name
 
 __all__ = ["Component", "Diagnosis", "diagnose"]

@@ -246,6 +246,15 @@ class FieldFrame:
         """
         return self._anchor_and_origin()[0]
 
+    def home_field_m(self) -> FieldM | None:
+        """Home in the field frame, ``(north_m, east_m, up_m)`` from the anchor (None
+        until both are known): where the vehicle takes off, and how high above the
+        field's ground."""
+        if self.home is None or self.anchor is None:
+            return None
+        h = self.home
+        return self.anchor.to_local(h.lat_deg, h.lon_deg, h.alt_amsl_m)
+
     def _anchor_and_origin(self) -> tuple[Anchor, Anchor]:
         if self.anchor is None or self.origin is None:
             raise FieldFrameUnknown(self.url)

@@ -16,17 +16,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from mavlink_bridge.dialect import mav, mavlink2_connection
+from mavlink_bridge.dialect import Connection, Message, mav, mavlink2_connection
 from mavlink_bridge.errors import LinkOpenError
 from mavlink_bridge.frames import ConnectionUrl, parse_url
 from mavlink_bridge.logs import TlogWriter
 
-__all__ = ["GCS_COMPONENT", "GCS_SYSTEM", "Connection", "Link", "Message", "MessageHandler"]
-
-Message = Any
-"""A parsed pymavlink message (``MAVLink_message``; pymavlink ships no types)."""
-Connection = Any
-"""An open pymavlink connection (``mavutil.mavfile``), untyped for the same reason."""
+__all__ = ["GCS_COMPONENT", "GCS_SYSTEM", "Link", "MessageHandler"]
 
 _log = logging.getLogger("mavlink_bridge.link")
 GCS_SYSTEM = 255  # a ground station's usual system id

@@ -20,11 +20,10 @@ import math
 import time
 from typing import Unpack
 
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.errors import CommandRejected
 from mavlink_bridge.field_frame import NedM, Sample
 from mavlink_bridge.frames import Anchor
-from mavlink_bridge.link import Message
 from mavlink_bridge.modes import HOLD_MODE, Flavour, mode_request
 from mavlink_bridge.pymavlink_commands import Commands, result_name
 from mavlink_bridge.pymavlink_fence import FENCE_MESSAGES, FenceUpload

@@ -12,15 +12,14 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable
 
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.errors import CommandRejected
-from mavlink_bridge.link import GCS_SYSTEM, Link, Message
+from mavlink_bridge.link import GCS_SYSTEM, Link
 
 __all__ = ["ACK_RETRIES", "ACK_TIMEOUT_S", "Commands", "command_name", "result_name"]
 
 ACK_TIMEOUT_S = 0.5  # MAVSDK's and QGroundControl's
 ACK_RETRIES = 3
-_AUTOPILOT_COMPONENT = 1
 
 
 def result_name(result: int) -> str:
@@ -79,7 +78,7 @@ class Commands:
     def send(self, command: int, *params: float, confirmation: int = 0) -> None:
         """COMMAND_LONG with its 7 params, once, without waiting for an answer."""
         self._link.mav.command_long_send(
-            self._system_id(), _AUTOPILOT_COMPONENT, command, confirmation, *params
+            self._system_id(), mav.MAV_COMP_ID_AUTOPILOT1, command, confirmation, *params
         )
 
     async def result(self, command: int, params: tuple[float, ...]) -> int:

@@ -13,9 +13,9 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable
 
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.errors import MissionUploadError
-from mavlink_bridge.link import Link, Message
+from mavlink_bridge.link import Link
 
 __all__ = ["FENCE_MESSAGES", "FenceUpload"]
 
@@ -23,7 +23,6 @@ FENCE_MESSAGES = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
 """What the vehicle answers during an upload (those of mission_type FENCE are ours)."""
 _ANSWER_TIMEOUT_S = 0.5
 _RESENDS = 5
-_AUTOPILOT_COMPONENT = 1
 
 
 class FenceUpload:
@@ -66,7 +65,7 @@ class FenceUpload:
         items = []
         for seq, (lat, lon) in enumerate(vertices_deg):
             # current 0, autocontinue 1, param1 the polygon's vertex count
-            items.append(encode(system, _AUTOPILOT_COMPONENT, seq, frame, vertex, 0, 1, count,
+            items.append(encode(system, mav.MAV_COMP_ID_AUTOPILOT1, seq, frame, vertex, 0, 1, count,
                                 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 0.0,
                                 mav.MAV_MISSION_TYPE_FENCE))  # fmt: skip
         return items
@@ -85,7 +84,7 @@ class FenceUpload:
         while not self._inbox.empty():
             self._inbox.get_nowait()  # answers to an earlier upload
         last = self._link.mav.mission_count_encode(
-            self._system_id(), _AUTOPILOT_COMPONENT, len(items), mav.MAV_MISSION_TYPE_FENCE
+            self._system_id(), mav.MAV_COMP_ID_AUTOPILOT1, len(items), mav.MAV_MISSION_TYPE_FENCE
         )
         while True:
             msg = await self._answer_to(last)

@@ -14,8 +14,8 @@ import math
 import time
 from collections.abc import Callable
 
-from mavlink_bridge.dialect import mav
-from mavlink_bridge.link import Link, Message
+from mavlink_bridge.dialect import Message, mav
+from mavlink_bridge.link import Link
 
 __all__ = ["PositionTarget"]
 
@@ -29,7 +29,6 @@ _POSITION_ONLY = (
     | mav.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 )
 _STALL_S = 1.0  # without progress for this long, a GUIDED target counts as lost
-_AUTOPILOT_COMPONENT = 1
 
 
 class PositionTarget:
@@ -74,7 +73,7 @@ class PositionTarget:
         mask = _POSITION_ONLY | (mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE if math.isnan(yaw) else 0)
         self._link.mav.set_position_target_local_ned_send(
             int((time.monotonic() - self._boot_s) * 1e3) & 0xFFFFFFFF,
-            self._system_id(), _AUTOPILOT_COMPONENT, mav.MAV_FRAME_LOCAL_NED, mask,
+            self._system_id(), mav.MAV_COMP_ID_AUTOPILOT1, mav.MAV_FRAME_LOCAL_NED, mask,
             n, e, d, 0, 0, 0, 0, 0, 0, 0.0 if math.isnan(yaw) else yaw, 0,
         )  # fmt: skip
 

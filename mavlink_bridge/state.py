@@ -16,8 +16,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 
-from mavlink_bridge.dialect import mav
-from mavlink_bridge.link import Message
+from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.modes import Flavour, flavour_of, mode_name
 
 __all__ = ["StatusTexts", "VehicleState"]
@@ -26,7 +25,6 @@ __all__ = ["StatusTexts", "VehicleState"]
 _AUTOPILOT_INVALID = mav.MAV_AUTOPILOT_INVALID
 _TYPE_GCS = mav.MAV_TYPE_GCS
 _SAFETY_ARMED = mav.MAV_MODE_FLAG_SAFETY_ARMED
-_AUTOPILOT_COMPONENT = 1
 
 
 class StatusTexts:
@@ -107,7 +105,7 @@ class VehicleState:
         src, comp = msg.get_srcSystem(), msg.get_srcComponent()
         if self.system_id == 0 and not self._adopt(kind, src, comp, msg):
             return None
-        if src != self.system_id or comp != _AUTOPILOT_COMPONENT:
+        if src != self.system_id or comp != mav.MAV_COMP_ID_AUTOPILOT1:
             return None
         self.last_heard_s = self._clock()
         if kind == "HEARTBEAT":
@@ -119,7 +117,7 @@ class VehicleState:
 
     def _adopt(self, kind: str, src: int, comp: int, msg: Message) -> bool:
         """Whether this message makes its sender our vehicle (the first autopilot)."""
-        if kind != "HEARTBEAT" or comp != _AUTOPILOT_COMPONENT:
+        if kind != "HEARTBEAT" or comp != mav.MAV_COMP_ID_AUTOPILOT1:
             return False
         if msg.autopilot == _AUTOPILOT_INVALID or msg.type == _TYPE_GCS:
             return False

@@ -42,7 +42,7 @@ from mavlink_bridge.field_frame import NedM, VehiclePose
 from mavlink_bridge.modes import HOLD_MODES, mode_request
 from mavlink_bridge.vehicle_base import VehicleBase
 
-__all__ = ["Vehicle", "VehiclePose"]
+__all__ = ["Vehicle"]
 
 
 class Vehicle(VehicleBase):
@@ -344,30 +344,49 @@ class Vehicle(VehicleBase):
         if self.target_field is None:
             raise BridgeError(f"{self.url}: wait_arrived() before any goto()")
         target = self.target_field
-        deadline = time.monotonic() + timeout_s
-        inside_since: float | None = None
-        distance = math.inf
-        last_time = -math.inf
-        while True:
-            self._updates.clear()
-            pose = self.pose()
-            if pose is not None and pose.time_s != last_time:
-                last_time = pose.time_s
-                distance = math.dist((pose.north_m, pose.east_m, pose.up_m), target)
-                if distance <= tolerance_m and pose.speed_m_s <= speed_tolerance_m_s:
-                    inside_since = pose.time_s if inside_since is None else inside_since
-                    if pose.time_s - inside_since >= settle_s:
-                        return pose
-                else:
-                    inside_since = None
-            self.check_link()
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise ArrivalTimeout(
-                    self.url, "({:.2f}, {:.2f}, {:.2f}) m".format(*target), distance, timeout_s
-                )
-            await self._updates.next(min(left, 0.2))
+        arrival = _Arrival(target, tolerance_m, speed_tolerance_m_s, settle_s)
+        arrived = await self._until(lambda: arrival.seen(self.pose()), timeout_s, check_link=True)
+        if arrived and arrival.pose is not None:  # seen() holds only with a pose
+            return arrival.pose
+        raise ArrivalTimeout(
+            self.url, "({:.2f}, {:.2f}, {:.2f}) m".format(*target), arrival.distance_m, timeout_s
+        )
 
     async def wait_landed(self, timeout_s: float = 60.0) -> bool:
         """Until the vehicle has disarmed (landed); False at the deadline."""
         return await self._until(lambda: not self.state.armed, timeout_s)
+
+
+class _Arrival:
+    """The arrival rule, fed the telemetry one sample at a time: within the tolerance
+    of the target and slow enough, for ``settle_s`` seconds of samples in a row."""
+
+    def __init__(
+        self,
+        target: tuple[float, float, float],
+        tolerance_m: float,
+        speed_tolerance_m_s: float,
+        settle_s: float,
+    ) -> None:
+        self.target, self.tolerance_m = target, tolerance_m
+        self.speed_tolerance_m_s, self.settle_s = speed_tolerance_m_s, settle_s
+        self.distance_m = math.inf
+        self.pose: VehiclePose | None = None
+        self._inside_since: float | None = None
+        self._last_time = -math.inf
+
+    def seen(self, pose: VehiclePose | None) -> bool:
+        """Whether the vehicle counts as arrived, given the latest pose."""
+        if pose is None or pose.time_s == self._last_time:
+            return False  # no new sample since the last look
+        self._last_time = pose.time_s
+        self.distance_m = math.dist((pose.north_m, pose.east_m, pose.up_m), self.target)
+        if self.distance_m > self.tolerance_m or pose.speed_m_s > self.speed_tolerance_m_s:
+            self._inside_since = None
+            return False
+        if self._inside_since is None:
+            self._inside_since = pose.time_s
+        if pose.time_s - self._inside_since >= self.settle_s:
+            self.pose = pose
+            return True
+        return False

@@ -17,10 +17,11 @@ from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any, Self, TypedDict
 
+from mavlink_bridge.dialect import Message
 from mavlink_bridge.errors import BackgroundTaskFailed, ConnectionTimeout, LinkLost
 from mavlink_bridge.field_frame import FieldFrame, FieldM, NedM, Sample, VehiclePose
 from mavlink_bridge.frames import Anchor
-from mavlink_bridge.link import Link, Message
+from mavlink_bridge.link import Link
 from mavlink_bridge.modes import GUIDED_MODE, Flavour
 from mavlink_bridge.state import VehicleState
 from mavlink_bridge.tasks import BackgroundTasks, Updates
@@ -202,6 +203,11 @@ class VehicleBase(abc.ABC):
     def anchor(self) -> Anchor | None:
         """Origin of the field frame: the one given, or home once ``wait_ready()``."""
         return self.frames.anchor
+
+    @property
+    def home_field_m(self) -> tuple[float, float, float] | None:
+        """Home in the field frame: ``(north_m, east_m, up_m)`` from the anchor."""
+        return self.frames.home_field_m()
 
     def texts_since(self, t_s: float) -> list[str]:
         """STATUSTEXT lines the vehicle sent since ``time.monotonic()`` = ``t_s`` (and

@@ -63,14 +63,23 @@ class World:
     """Everything a simulated mission needs."""
 
     config: MissionConfig
-    field: Field
-    lattice: Lattice
-    sensor: SensorModel
     terrain: np.ndarray
     team: Team
     camera: VirtualCamera
     streams: Streams
     sweep_level: int
+
+    @property
+    def lattice(self) -> Lattice:
+        return self.config.lattice
+
+    @property
+    def field(self) -> Field:
+        return self.config.lattice.field
+
+    @property
+    def sensor(self) -> SensorModel:
+        return self.config.sensor
 
 
 def build_terrain(cfg: MissionConfig, rng: np.random.Generator) -> np.ndarray:
@@ -162,9 +171,6 @@ def build_world(cfg: MissionConfig) -> World:
     )
     return World(
         cfg,
-        fld,
-        lattice,
-        sensor,
         terrain,
         Team(agents, streams.order, comm=comm, sharing=sharing),
         VirtualCamera(terrain, fld, sensor),

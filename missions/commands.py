@@ -178,8 +178,9 @@ def experiment(args: argparse.Namespace, stop: StopSignals) -> int:
 
 
 def stub(args: argparse.Namespace, stop: StopSignals) -> int:
+    from lattice_sim.stub_vehicle.config import StubConfig
     from lattice_sim.stub_vehicle.kinematics import Limits
-    from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+    from lattice_sim.stub_vehicle.vehicle import StubVehicle
 
     if args.instances < 1:
         raise MissionError(f"--instances {args.instances}: must be at least 1")

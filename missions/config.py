@@ -169,9 +169,7 @@ def _cross_checks(cfg: MissionConfig) -> None:
         raise _fail("team.uavs", cfg.team.uavs, "more UAVs than lattice poses")
 
 
-def parse_mission(
-    data: dict[str, Any], *, base: Path | None = None, source: str = ""
-) -> MissionConfig:
+def parse_mission(data: dict[str, Any], *, base: Path | None = None) -> MissionConfig:
     """Validate a parsed mission table into a :class:`MissionConfig`.
 
     Parameters
@@ -180,8 +178,6 @@ def parse_mission(
         ``{section: {key: value}}`` as ``tomllib`` gives it.
     base : Path, optional
         Folder that relative paths are relative to.
-    source : str
-        Where the table came from (for messages).
     """
     unknown = [s for s in data if s not in _SECTION_TYPES]
     if unknown:
@@ -219,7 +215,7 @@ def load_mission(path: str | Path, overrides: Sequence[Override | str] = ()) -> 
     except tomllib.TOMLDecodeError as exc:
         raise MissionError(f"{path}: not valid TOML ({exc})") from None
     data = apply_overrides(data, overrides)
-    return parse_mission(data, base=path.resolve().parent, source=str(path))
+    return parse_mission(data, base=path.resolve().parent)
 
 
 Override = tuple[str, Any]

@@ -18,8 +18,9 @@ from pathlib import Path
 from autonomy.lattice import Pose
 from mavlink_bridge.connect import make_vehicle
 from mavlink_bridge.errors import BridgeError
+from mavlink_bridge.field_frame import VehiclePose
 from mavlink_bridge.frames import Anchor, parse_url
-from mavlink_bridge.vehicle import Vehicle, VehiclePose
+from mavlink_bridge.vehicle import Vehicle
 from missions.build import World
 from missions.config import MissionConfig, MissionError
 from missions.stubs import StubProcess, start_stub
@@ -115,7 +116,7 @@ class Fleet:
         vehicle, v, scale = self.vehicles[uav], self.v, self.time_scale
         await vehicle.open(v.connect_timeout_s)
         await vehicle.wait_ready(v.ready_timeout_s)
-        self.check_home(uav)
+        home_up_m = self.check_home(uav)
         if v.geofence_margin_m > 0:
             lo, hi = -v.geofence_margin_m, self.world.field.size_m + v.geofence_margin_m
             await vehicle.upload_geofence([(lo, lo), (hi, lo), (hi, hi), (lo, hi)])
@@ -123,7 +124,7 @@ class Fleet:
         start = self.world.lattice.to_metres(self.world.team.agents[uav].pose)
         # The start pose is above the field's ground; a take-off altitude is above home.
         await vehicle.takeoff(
-            max(start[2] - self._home_up_m(uav), 2.0), timeout_s=v.goto_timeout_s / scale + 5.0
+            max(start[2] - home_up_m, 2.0), timeout_s=v.goto_timeout_s / scale + 5.0
         )
         # Into OFFBOARD / GUIDED now, all UAVs at once (PX4 wants a second of setpoints).
         await vehicle.goto(*start)
@@ -151,7 +152,7 @@ class Fleet:
         while True:
             await asyncio.sleep(0.1)
             vehicle.check_link()
-            if vehicle.mode != vehicle.guided_mode and vehicle.target_field is not None:
+            if vehicle.mode != vehicle.guided_mode:
                 texts = vehicle.texts_since(time.monotonic() - 5.0)
                 self.taken_over[uav] = vehicle.mode  # not ours any more: the abort leaves it
                 raise BridgeError(
@@ -160,19 +161,15 @@ class Fleet:
                     + "; a failsafe or the pilot took over, so the mission stops"
                 )
 
-    def _home_up_m(self, uav: int) -> float:
-        """How far the vehicle's home is above the field's ground (the anchor)."""
-        h = self.vehicles[uav].home
-        return 0.0 if h is None else self.anchor.to_local(h.lat_deg, h.lon_deg, h.alt_amsl_m)[2]
-
-    def check_home(self, uav: int) -> None:
+    def check_home(self, uav: int) -> float:
         """Refuse to fly a field that is not where the vehicle is: a wrong
-        ``field.origin_*`` would send it hundreds of metres away (or up)."""
+        ``field.origin_*`` would send it hundreds of metres away (or up). Returns how
+        high home is above the field's ground."""
         vehicle, cfg = self.vehicles[uav], self.world.config
-        h = vehicle.home
-        if h is None:
+        h, home = vehicle.home, vehicle.home_field_m
+        if h is None or home is None:
             raise MissionError(f"UAV {uav} ({vehicle.url}): the vehicle reported no home")
-        north, east, up = self.anchor.to_local(h.lat_deg, h.lon_deg, h.alt_amsl_m)
+        north, east, up = home
         size = cfg.field.size_m
         off_m = math.hypot(north - size / 2, east - size / 2)
         limit_m = max(_HOME_OFF_M, 2.0 * size)
@@ -186,6 +183,7 @@ class Fleet:
                 f"south-west corner where the vehicle is (limits: {limit_m:.0f} m, "
                 f"{_HOME_UP_M:.0f} m)"
             )
+        return up
 
     async def finish(self, action: str, *, wait_landed: bool) -> list[str]:
         """Send every vehicle to RTL / land / hold; returns one line per vehicle."""

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from mavlink_bridge.vehicle import VehiclePose
+from mavlink_bridge.field_frame import VehiclePose
 from missions.run_folder import Table
 
 __all__ = ["FLIGHT_COLUMNS", "FlightLog"]
@@ -66,7 +66,7 @@ class FlightLog:
     overheads_ms: list[float] = field(default_factory=list)
     flights_s: list[float] = field(default_factory=list)
     errors_m: list[float] = field(default_factory=list)
-    _pending: list[tuple[object, ...]] = field(default_factory=list)
+    _pending: list[tuple[object, ...]] = field(default_factory=list, init=False, repr=False)
 
     def target_sent(self, now_s: float) -> float | None:
         """A target went out at ``now_s``: the overhead since the last arrival (ms)."""

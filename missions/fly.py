@@ -17,7 +17,7 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -27,12 +27,11 @@ from autonomy.team import PhotoRequest
 from missions.config import MissionConfig, MissionError
 from missions.fleet import Fleet, check_flight
 from missions.flight_log import FLIGHT_COLUMNS, FlightLog
+from missions.progress import Progress
 from missions.run_folder import RunFolder
 from missions.signals import StopSignals
 
 __all__ = ["fly_mission", "run_fly"]
-
-Progress = Callable[[int, int], None]
 
 
 class _Flight:

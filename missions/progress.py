@@ -8,11 +8,15 @@ at the end.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from typing import Never
 
 from tqdm import tqdm
 
-__all__ = ["StepProgress"]
+__all__ = ["Progress", "StepProgress"]
+
+Progress = Callable[[int, int], None]
+"""``progress(step, steps)``: called by a run after every step."""
 
 
 class StepProgress:

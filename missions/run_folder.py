@@ -124,7 +124,7 @@ class RunFolder:
     def __init__(self, world: World, out_dir: Path) -> None:
         self.world = world
         self.out_dir = out_dir
-        self.steps: list[tuple[int, tuple[AgentState, ...], float]] = []
+        self.steps: list[tuple[int, tuple[AgentState, ...], float | None]] = []
         self._team_rows = world.config.team.uavs > 1
         self._tables: list[Table] = []
         self._metrics = self.table("metrics.csv", METRICS_COLUMNS)
@@ -211,9 +211,7 @@ class RunFolder:
             metrics.append((done.step, -1, *means, "", "", _num(misalignment)))
         self._metrics.write(metrics)
         self._trajectory.write(trajectory)
-        self.steps.append(
-            (done.step, done.states, math.nan if misalignment is None else misalignment)
-        )
+        self.steps.append((done.step, done.states, misalignment))
 
     def finish(
         self,
@@ -255,7 +253,7 @@ class RunFolder:
     def _summary(self, loop_s: float, wall_s: float, interrupted: bool) -> dict[str, Any]:
         cfg, world = self.world.config, self.world
         last = self.steps[-1] if self.steps else None
-        misalign = last[2] if last is not None and cfg.team.uavs > 1 else None
+        misalign = last[2] if last is not None else None
         altitudes = [s.altitude_m for _, states, _ in self.steps for s in states]
         exact = [a.metrics.exact() for a in world.team.agents]
         done = max(self.steps_done, 0)

@@ -3,20 +3,17 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from autonomy.loop import StepDone
 from lattice_sim.simulator import simulate
 from missions.config import MissionConfig
+from missions.progress import Progress
 from missions.run_folder import RunFolder
 from missions.signals import StopSignals
 
-__all__ = ["Progress", "run_sim"]
-
-Progress = Callable[[int, int], None]
-"""``progress(step, steps)`` after every step."""
+__all__ = ["run_sim"]
 
 
 def run_sim(

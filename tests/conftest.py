@@ -11,7 +11,6 @@ from __future__ import annotations
 import ast
 import os
 import shutil
-import socket
 import subprocess
 import sys
 from collections.abc import Callable
@@ -41,16 +40,12 @@ RUN_FILES = frozenset(
 )
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture
 def free_udp_port() -> Callable[[], int]:
     """A function that returns a UDP port on loopback that nobody holds right now."""
-    return _free_udp_port
+    from missions.stubs import free_udp_port as free
+
+    return free
 
 
 def _module_imports(path: Path) -> set[str]:

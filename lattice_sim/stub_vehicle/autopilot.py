@@ -28,12 +28,11 @@ from lattice_sim.stub_vehicle.fence import Geofence
 from lattice_sim.stub_vehicle.flavours import Behaviour, Setting, flavour_named
 from lattice_sim.stub_vehicle.frames import LocalFrame
 from lattice_sim.stub_vehicle.kinematics import Kinematics
-from lattice_sim.stub_vehicle.link import Message
 from lattice_sim.stub_vehicle.mission_runner import MissionRunner
 from lattice_sim.stub_vehicle.missions import MissionItem
 from lattice_sim.stub_vehicle.mode_state import ModeState
 from lattice_sim.stub_vehicle.setpoints import Setpoint
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 
 __all__ = ["Autopilot", "Outbox"]
 

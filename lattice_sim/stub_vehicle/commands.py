@@ -11,9 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from lattice_sim.stub_vehicle.autopilot import Autopilot
-from lattice_sim.stub_vehicle.link import Message
 from lattice_sim.stub_vehicle.telemetry import Telemetry
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.modes import requested_mode
 
 __all__ = ["COMMANDS", "Command", "CommandHandler", "Commands"]

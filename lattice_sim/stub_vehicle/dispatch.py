@@ -13,11 +13,10 @@ from collections.abc import Callable
 
 from lattice_sim.stub_vehicle.autopilot import Autopilot, Outbox
 from lattice_sim.stub_vehicle.commands import Command, Commands
-from lattice_sim.stub_vehicle.link import Message
 from lattice_sim.stub_vehicle.missions import MissionProtocol
 from lattice_sim.stub_vehicle.params import ParamProtocol
 from lattice_sim.stub_vehicle.setpoints import global_setpoint, local_setpoint
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.modes import lookup_mode
 
 __all__ = ["MISSION_MESSAGES", "Dispatcher"]

@@ -17,12 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from mavlink_bridge.dialect import mavlink2_connection
+from mavlink_bridge.dialect import Connection, Message, mavlink2_connection
 
-__all__ = ["Connection", "Faults", "FaultyLink", "Message"]
-
-Message = Any  # pymavlink messages are untyped
-Connection = Any  # pymavlink's mavfile, untyped too
+__all__ = ["Faults", "FaultyLink"]
 
 
 @dataclass(frozen=True)

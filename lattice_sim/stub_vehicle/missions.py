@@ -17,8 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from lattice_sim.stub_vehicle.link import Message
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 
 __all__ = ["AMSL_FRAMES", "GLOBAL_FRAMES", "RELATIVE_FRAMES", "MissionItem", "MissionProtocol"]
 

@@ -11,8 +11,7 @@ from __future__ import annotations
 import math
 
 from lattice_sim.stub_vehicle.autopilot import Autopilot, Outbox
-from lattice_sim.stub_vehicle.link import Message
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 
 __all__ = ["ParamProtocol"]
 

@@ -17,9 +17,8 @@ import numpy as np
 
 from lattice_sim.stub_vehicle.frames import LocalFrame
 from lattice_sim.stub_vehicle.kinematics import Kinematics
-from lattice_sim.stub_vehicle.link import Message
 from lattice_sim.stub_vehicle.missions import AMSL_FRAMES, GLOBAL_FRAMES
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 
 __all__ = ["Setpoint", "global_setpoint", "local_setpoint"]
 

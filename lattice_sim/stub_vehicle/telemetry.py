@@ -20,8 +20,7 @@ import numpy as np
 
 from lattice_sim.stub_vehicle.autopilot import Autopilot, Outbox
 from lattice_sim.stub_vehicle.flavours import Behaviour
-from lattice_sim.stub_vehicle.link import Message
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 
 __all__ = ["DEFAULT_PERIODS_S", "ENCODERS", "Telemetry"]
 

@@ -19,15 +19,14 @@ from lattice_sim.stub_vehicle.autopilot import Autopilot
 from lattice_sim.stub_vehicle.commands import Commands
 from lattice_sim.stub_vehicle.config import StubConfig
 from lattice_sim.stub_vehicle.dispatch import Dispatcher
-from lattice_sim.stub_vehicle.flavours import FLAVOURS
 from lattice_sim.stub_vehicle.kinematics import Kinematics
-from lattice_sim.stub_vehicle.link import Faults, FaultyLink
+from lattice_sim.stub_vehicle.link import FaultyLink
 from lattice_sim.stub_vehicle.missions import MissionProtocol
 from lattice_sim.stub_vehicle.params import ParamProtocol
 from lattice_sim.stub_vehicle.telemetry import Telemetry
 from mavlink_bridge.dialect import mav
 
-__all__ = ["FLAVOURS", "Faults", "StubConfig", "StubVehicle"]
+__all__ = ["StubVehicle"]
 
 
 class StubVehicle:
@@ -66,7 +65,6 @@ class StubVehicle:
         )
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
 
     # ---- what tests and logs look at ----------------------------------------------------
 
@@ -128,8 +126,7 @@ class StubVehicle:
             now = time.monotonic()
             dt_s = (now - last) * self.config.speedup
             last = now
-            with self._lock:
-                self._tick(dt_s)
+            self._tick(dt_s)
             self._stop.wait(self.config.tick_s)
 
     def _tick(self, dt_s: float) -> None:
@@ -143,7 +140,7 @@ class StubVehicle:
         for msg in self.link.incoming():
             try:
                 self._dispatch(msg)
-            except (ValueError, TypeError, AttributeError) as exc:
+            except (ValueError, OverflowError) as exc:  # odd values, not our own bugs
                 text = f"Ignored bad {msg.get_type()}: {exc}"[:50]
                 self.autopilot.say(text, mav.MAV_SEVERITY_WARNING)
 

@@ -111,3 +111,18 @@ def test_an_error_in_on_step_ends_the_mission_after_that_step():
     with pytest.raises(KeyboardInterrupt):
         run_mission(team, 10, lambda r: photograph(lat, sensor, r), on_step)
     assert seen == [0, 1, 2]
+
+
+def test_an_answer_without_a_waiting_request_is_an_error():
+    team, lat, sensor = team_of(1)
+    mission = Mission(team, 1)
+    request = next(mission)
+    assert isinstance(request, PhotoRequest)
+    photo = photograph(lat, sensor, request)
+    mission.answer(photo)
+    with pytest.raises(RuntimeError, match="no photo request"):
+        mission.answer(photo)  # twice
+    done = next(mission)
+    assert isinstance(done, StepDone)
+    with pytest.raises(RuntimeError, match="no photo request"):
+        mission.answer(photo)  # after a StepDone

@@ -7,7 +7,8 @@ import time
 
 import pytest
 
-from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+from lattice_sim.stub_vehicle.config import StubConfig
+from lattice_sim.stub_vehicle.vehicle import StubVehicle
 from mavlink_bridge.connect import BACKENDS, connect, make_vehicle
 from mavlink_bridge.dialect import mavlink2_connection
 from mavlink_bridge.errors import (

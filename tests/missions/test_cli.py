@@ -264,3 +264,26 @@ def test_no_plots_writes_no_picture_at_all(tmp_path, uavsense):
     names = {p.name for p in out.iterdir()}
     assert not [n for n in names if n.endswith(".png")]
     assert {"summary.json", "metrics.csv", "belief_final.npz"} <= names
+
+
+def test_doctor_stops_at_the_first_sigterm_while_it_listens(free_udp_port):
+    import signal
+    import time
+
+    exe = shutil.which("uavsense")
+    cmd = [exe] if exe else [sys.executable, "-m", "missions.cli"]
+    proc = subprocess.Popen(
+        [*cmd, "doctor", f"udpin://127.0.0.1:{free_udp_port()}", "--timeout-s", "60"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        time.sleep(1.5)  # listening for a heartbeat that never comes
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=10)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and took < 5, err
+    assert "interrupted" in err

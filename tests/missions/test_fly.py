@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from autonomy.lattice import Pose
+from lattice_sim.stub_vehicle.config import StubConfig
 from lattice_sim.stub_vehicle.kinematics import Limits
-from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+from lattice_sim.stub_vehicle.vehicle import StubVehicle
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.logs import read_tlog
 from missions.build import build_world
@@ -248,9 +249,17 @@ def test_a_failsafe_mid_mission_aborts_and_leaves_that_vehicle_to_its_failsafe(
     assert 1 < len(done) < 301  # the steps flown are kept
 
 
-@pytest.mark.parametrize(("on_abort", "expected"), [("rtl", "RTL"), ("hold", "HOLD")])
-def test_sigint_mid_mission_sends_the_vehicle_home_and_keeps_the_outputs(
-    on_abort, expected, tmp_path, with_stub
+@pytest.mark.parametrize(
+    ("on_abort", "expected", "signum"),
+    [
+        ("rtl", "RTL", signal.SIGINT),
+        ("hold", "HOLD", signal.SIGINT),
+        ("rtl", "RTL", signal.SIGTERM),
+    ],
+    ids=["ctrl-c-rtl", "ctrl-c-hold", "sigterm-rtl"],
+)
+def test_ctrl_c_or_sigterm_mid_mission_sends_the_vehicle_home_and_keeps_the_outputs(
+    on_abort, expected, signum, tmp_path, with_stub
 ):
     stub, url = with_stub(speedup=5.0)
     out = tmp_path / "run"
@@ -269,7 +278,7 @@ def test_sigint_mid_mission_sends_the_vehicle_home_and_keeps_the_outputs(
             time.sleep(0.1)
         else:
             pytest.fail("the mission did not start")
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         _, err = proc.communicate(timeout=20)
         mode, armed, texts = stub.mode, stub.armed, list(stub.statustexts)
     finally:

@@ -49,7 +49,8 @@ def test_stub_bad_arguments_get_one_line_errors():
 def test_the_readme_mavsdk_script_flies_two_stub_vehicles(free_udp_port):
     from pathlib import Path
 
-    from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+    from lattice_sim.stub_vehicle.config import StubConfig
+    from lattice_sim.stub_vehicle.vehicle import StubVehicle
 
     script = Path(__file__).parents[2] / "examples" / "mavsdk_two_vehicles.py"
     ports = [free_udp_port(), free_udp_port()]

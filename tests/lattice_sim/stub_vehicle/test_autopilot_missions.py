@@ -3,12 +3,10 @@
 import math
 
 from lattice_sim.stub_vehicle.flavours import Behaviour
-from lattice_sim.stub_vehicle.frames import PX4_SITL_HOME, LocalFrame
 from lattice_sim.stub_vehicle.missions import MissionItem
 from mavlink_bridge.dialect import mav
 
 ACCEPTED, DENIED = mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_DENIED
-FRAME = LocalFrame(PX4_SITL_HOME)
 
 
 def _reached(sent) -> list[int]:

@@ -12,7 +12,9 @@ from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
-from lattice_sim.stub_vehicle.vehicle import Faults, StubConfig, StubVehicle
+from lattice_sim.stub_vehicle.config import StubConfig
+from lattice_sim.stub_vehicle.link import Faults
+from lattice_sim.stub_vehicle.vehicle import StubVehicle
 
 SPEEDUP = 8.0
 HOME = (47.397742, 8.545594, 488.0)

@@ -5,7 +5,8 @@ import socket
 
 import numpy as np
 
-from lattice_sim.stub_vehicle.vehicle import StubConfig, StubVehicle
+from lattice_sim.stub_vehicle.config import StubConfig
+from lattice_sim.stub_vehicle.vehicle import StubVehicle
 from mavlink_bridge.dialect import mav
 from mavlink_bridge.modes import PX4_MODES
 

@@ -52,7 +52,7 @@ def test_low_battery_returns_to_launch(free_udp_port, ground_station, stub_with)
 
 
 def test_loss_latency_and_a_cut_link(free_udp_port, ground_station, stub_with):
-    from lattice_sim.stub_vehicle.vehicle import Faults
+    from lattice_sim.stub_vehicle.link import Faults
 
     port = free_udp_port()
     gcs = ground_station(port)
