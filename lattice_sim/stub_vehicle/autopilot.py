@@ -291,6 +291,10 @@ class Autopilot:
     def _step_takeoff(self, target: np.ndarray | None, arrived: bool) -> None:
         if arrived:
             self._enter(self.flavour.after_takeoff, "takeoff complete")
+            if target is not None:
+                # Hold the take-off altitude, not wherever the tick that saw the arrival
+                # left the vehicle: that depends on the tick's length (the machine's load).
+                self.kin.set_position_target(target)
 
     def _step_rtl(self, target: np.ndarray | None, arrived: bool) -> None:
         if not arrived or target is None:

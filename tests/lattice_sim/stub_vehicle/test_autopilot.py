@@ -145,6 +145,22 @@ def test_px4_takes_off_to_an_amsl_altitude_then_holds(make_autopilot, fly):
     assert sent.texts()[-2:] == ["Mode TAKEOFF", "Mode HOLD: takeoff complete"]
 
 
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+@pytest.mark.parametrize("dt_s", [0.005, 0.05, 0.4])
+def test_after_a_take_off_it_settles_at_the_take_off_altitude_whatever_the_tick(
+    make_autopilot, fly, flavour, dt_s
+):
+    # The tick's length depends on the machine's load; where the vehicle ends must not.
+    ap, _, _ = make_autopilot(flavour=flavour)
+    ap.arm()
+    if flavour == "ardupilot":
+        ap.request_mode("GUIDED")
+    ap.takeoff(HOME_ALT + 10 if flavour == "px4" else 10.0)
+    assert fly(ap, 30, dt_s, until=lambda: ap.behaviour != Behaviour.TAKEOFF)
+    fly(ap, 20, dt_s)
+    assert ap.kin.altitude_m == pytest.approx(10.0, abs=1e-6)
+
+
 def test_px4_take_off_without_an_altitude_uses_mis_takeoff_alt(make_autopilot, fly):
     ap, _, _ = make_autopilot(takeoff_altitude_m=4.0)
     assert ap.params["MIS_TAKEOFF_ALT"] == 4.0
