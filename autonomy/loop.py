@@ -23,8 +23,9 @@ from __future__ import annotations
 from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
 
+from autonomy.lattice import Pose
 from autonomy.sensor import Observation
-from autonomy.team import AgentState, PhotoRequest, Team, TeamSteps
+from autonomy.team import AgentState, Photo, PhotoRequest, Team, TeamSteps
 
 __all__ = ["Mission", "StepDone", "run_mission"]
 
@@ -49,7 +50,7 @@ Sense = Callable[[PhotoRequest], Observation]
 OnStep = Callable[[StepDone], None]
 
 
-def _steps(team: Team, steps: int) -> Generator[PhotoRequest | StepDone, Observation | None, None]:
+def _steps(team: Team, steps: int) -> Generator[PhotoRequest | StepDone, Photo | None, None]:
     states = yield from _photos(team.start_steps())
     yield StepDone(0, tuple(states))
     for step in range(1, steps + 1):
@@ -57,7 +58,7 @@ def _steps(team: Team, steps: int) -> Generator[PhotoRequest | StepDone, Observa
         yield StepDone(step, tuple(states))
 
 
-def _photos(round_: TeamSteps) -> Generator[PhotoRequest, Observation | None, list[AgentState]]:
+def _photos(round_: TeamSteps) -> Generator[PhotoRequest, Photo | None, list[AgentState]]:
     """Pass a round's photo requests up and the answers down."""
     request = next(round_)
     while True:
@@ -86,7 +87,7 @@ class Mission:
         self.team = team
         self.steps = steps
         self._gen = _steps(team, steps)
-        self._answer: Observation | None = None
+        self._answer: Photo | None = None
         self._asking: PhotoRequest | None = None
 
     def __iter__(self) -> Iterator[PhotoRequest | StepDone]:
@@ -98,8 +99,10 @@ class Mission:
         self._asking = item if isinstance(item, PhotoRequest) else None
         return item
 
-    def answer(self, observation: Observation) -> None:
-        """The photo the last :class:`~autonomy.team.PhotoRequest` asked for.
+    def answer(self, observation: Observation, *, reached: Pose | None = None) -> None:
+        """The photo the last :class:`~autonomy.team.PhotoRequest` asked for, and the
+        lattice pose the UAV is at (default: the one requested; a replay gives the pose
+        the logged flight was at).
 
         Raises
         ------
@@ -108,7 +111,8 @@ class Mission:
         """
         if self._asking is None:
             raise RuntimeError("Mission.answer(): no photo request is waiting for a photo")
-        self._asking, self._answer = None, observation
+        asking, self._asking = self._asking, None
+        self._answer = (observation, asking.pose if reached is None else reached)
 
 
 def run_mission(team: Team, steps: int, sense: Sense, on_step: OnStep | None = None) -> None:

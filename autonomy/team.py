@@ -34,6 +34,7 @@ __all__ = [
     "SHARING_MODES",
     "Agent",
     "AgentState",
+    "Photo",
     "PhotoRequest",
     "Sharing",
     "Team",
@@ -171,7 +172,11 @@ class Agent:
         )
 
 
-TeamSteps = Generator[PhotoRequest, Observation, list[AgentState]]
+Photo = tuple[Observation, Pose]
+"""The answer to a photo request: the observation, and the lattice pose it was taken
+at (the requested one offline and in flight; the logged one in replay)."""
+
+TeamSteps = Generator[PhotoRequest, Photo, list[AgentState]]
 
 
 class Team:
@@ -232,8 +237,8 @@ class Team:
         A generator: yields a :class:`PhotoRequest` per UAV, is sent its observation,
         returns the states."""
         for agent in self.agents:
-            obs = yield PhotoRequest(0, agent.uav_id, agent.pose)
-            agent.integrate(agent.pose, obs)
+            obs, reached = yield PhotoRequest(0, agent.uav_id, agent.pose)
+            agent.integrate(reached, obs)
         for agent in self.agents:
             self._share(agent)
         return self.states()
@@ -245,8 +250,8 @@ class Team:
         for i in order:
             agent = self.agents[int(i)]
             target = agent.decide([b.pose for b in self.neighbours(agent)])
-            obs = yield PhotoRequest(step, agent.uav_id, target)
-            agent.integrate(target, obs)
+            obs, reached = yield PhotoRequest(step, agent.uav_id, target)
+            agent.integrate(reached, obs)
             self._share(agent)
         return self.states()
 

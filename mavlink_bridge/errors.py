@@ -11,6 +11,7 @@ __all__ = [
     "FieldFrameUnknown",
     "LinkLost",
     "LinkOpenError",
+    "LogError",
     "MissionUploadError",
     "NotReady",
 ]
@@ -126,3 +127,14 @@ class BackgroundTaskFailed(BridgeError):
         self.url, self.error = url, error
         self.hint = "a fault of the bridge or its backend; the mavlink_bridge log has it"
         super().__init__(f"{url}: a background task of the bridge failed: {error!r}")
+
+
+class LogError(BridgeError):
+    """A flight log that cannot be read (as far as it was read, ``reason`` says)."""
+
+    def __init__(self, path: object, reason: str, hint: str = "") -> None:
+        self.path, self.reason = path, reason
+        self.hint = hint or (
+            "uavsense reads .tlog (MAVLink telemetry), PX4 .ulg and ArduPilot DataFlash .bin"
+        )
+        super().__init__(f"{path}: {reason} ({self.hint})")

@@ -19,7 +19,9 @@ from typing import Any
 from mavlink_bridge.dialect import Connection, Message, mav, mavlink2_connection
 from mavlink_bridge.errors import LinkOpenError
 from mavlink_bridge.frames import ConnectionUrl, parse_url
-from mavlink_bridge.logs import TlogWriter
+from mavlink_bridge.logs.markers import encode_marker
+from mavlink_bridge.logs.records import PhotoMarker
+from mavlink_bridge.logs.tlog import TlogWriter
 
 __all__ = ["GCS_COMPONENT", "GCS_SYSTEM", "Link", "MessageHandler"]
 
@@ -52,6 +54,8 @@ class Link:
         self.url = url
         self.parsed: ConnectionUrl = parse_url(url)
         self.tlog = TlogWriter(tlog) if tlog is not None else None
+        self._notes = 0
+        self._note_encoder = mav.MAVLink(None, srcSystem=GCS_SYSTEM, srcComponent=GCS_COMPONENT)
         self.closed = False
         self.peer_closed = False
         self._conn: Connection | None = None
@@ -82,6 +86,7 @@ class Link:
         except OSError as exc:  # no such device, port taken, TCP refused
             raise LinkOpenError(self.url, exc) from exc
         conn.mav.set_send_callback(self._sent_message)
+        self._note_encoder = mav.MAVLink(None, srcSystem=source_system, srcComponent=GCS_COMPONENT)
         self._conn = conn
         self._loop = asyncio.get_running_loop()
         self._watch()
@@ -175,6 +180,16 @@ class Link:
         """pymavlink's encoder for this link: ``link.mav.command_long_send(...)``."""
         assert self._conn is not None, "open() the link first"
         return self._conn.mav
+
+    def note_photo(self, marker: PhotoMarker) -> None:
+        """Write a photo marker into the ``.tlog`` (only there: the vehicle never sees
+        it), from this link's own system and component."""
+        if self.tlog is None:
+            return
+        self._notes += 1
+        text_id = (self._notes - 1) % 65535 + 1
+        for packet in encode_marker(self._note_encoder, marker, text_id):
+            self.tlog.write(packet)
 
     def _sent_message(self, msg: Message) -> None:
         if self.tlog is not None:

@@ -22,6 +22,7 @@ from mavlink_bridge.errors import BackgroundTaskFailed, ConnectionTimeout, LinkL
 from mavlink_bridge.field_frame import FieldFrame, FieldM, NedM, Sample, VehiclePose
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.link import Link
+from mavlink_bridge.logs.records import PhotoMarker
 from mavlink_bridge.modes import GUIDED_MODE, Flavour
 from mavlink_bridge.state import VehicleState
 from mavlink_bridge.tasks import BackgroundTasks, Updates
@@ -208,6 +209,11 @@ class VehicleBase(abc.ABC):
     def home_field_m(self) -> tuple[float, float, float] | None:
         """Home in the field frame: ``(north_m, east_m, up_m)`` from the anchor."""
         return self.frames.home_field_m()
+
+    def record_photo(self, marker: PhotoMarker) -> None:
+        """Note a photo taken from this vehicle in its ``.tlog`` (a replay finds it
+        there, with the exact pose); nothing is sent to the vehicle."""
+        self.link.note_photo(marker)
 
     def texts_since(self, t_s: float) -> list[str]:
         """STATUSTEXT lines the vehicle sent since ``time.monotonic()`` = ``t_s`` (and

@@ -33,6 +33,9 @@ examples:
   uavsense experiment missions/configs/table1-synthetic-30.toml \\
       --vary planner.kind=ig,sweep,random --seeds 5             the paper's Table I
   uavsense doctor udpin://0.0.0.0:14540                         what a vehicle reports
+  uavsense replay flight.tlog --terrain field.tif               a log's belief map
+  uavsense replay runs/FLY-RUN --set mapping.lbp=evidence       a flight re-processed
+  uavsense replay flight.ulg --live --speed 4                   a log as a live vehicle
 
 Each run writes a folder (runs/NAME-seedN-TIME by default) with the resolved mission,
 per-step metrics and trajectory, the final beliefs, plots and a summary; see
@@ -110,6 +113,41 @@ def _add_experiment(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     exp.set_defaults(func=commands.experiment, stops_at_safe_points=True)
 
 
+def _add_replay(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    rep = sub.add_parser(
+        "replay",
+        help="rebuild the belief map from a flight log, or re-publish it live",
+        description="Replay a flight: a run folder of 'uavsense fly' (its photo markers "
+        "give every photo's exact pose: the beliefs come out as in flight, unless --set "
+        "changes the mapping) or any .tlog, PX4 .ulg or ArduPilot .bin (its photos found "
+        "by --observe). Writes sim's run folder plus replay.json. With --live, sends the "
+        "log as a live, read-only MAVLink vehicle instead.",
+    )
+    rep.add_argument("source", help="a .tlog, .ulg or .bin, or a run folder of uavsense fly")
+    rep.add_argument("--mission", metavar="CONFIG", help="mission file for a log (field, camera)")
+    rep.add_argument(
+        "--terrain", metavar="synthetic|IMAGE", help="ground truth: 'synthetic' or an image file"
+    )
+    rep.add_argument("--out", metavar="DIR", help="run folder (default runs/replay-NAME-TIME)")
+    rep.add_argument("--sysid", type=int, help="the vehicle of a .tlog of several (system id)")
+    rep.add_argument(
+        "--observe",
+        metavar="RULE",
+        help="where photos were taken: markers, camera, hover[:SPEED_M_S[:DWELL_S]] or "
+        "every:SECONDS (default: markers, else camera triggers, else hover)",
+    )
+    rep.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    rep.add_argument("--overwrite", action="store_true", help="reuse a non-empty --out folder")
+    rep.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    live = rep.add_argument_group("live re-publication")
+    live.add_argument("--live", action="store_true", help="send the log as a live vehicle")
+    live.add_argument("--speed", type=float, default=1.0, help="log seconds per second (1)")
+    live.add_argument("--to", metavar="URL", help="where to (default udpout:127.0.0.1:14550)")
+    live.add_argument("--start-s", type=float, default=0.0, help="skip this much of the log")
+    live.add_argument("--duration-s", type=float, help="send only this much of the log")
+    rep.set_defaults(func=commands.replay, stops_at_safe_points=True)
+
+
 def _add_stub(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     stub = sub.add_parser(
         "stub",
@@ -180,6 +218,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_sim_and_fly(sub)
     _add_experiment(sub)
+    _add_replay(sub)
     _add_stub(sub)
     _add_tools(sub)
     return p

@@ -23,7 +23,7 @@ from missions.signals import StopSignals
 if TYPE_CHECKING:
     from lattice_sim.stub_vehicle.vehicle import StubVehicle
 
-__all__ = ["doctor", "experiment", "fly", "sim", "stub", "terrain"]
+__all__ = ["doctor", "experiment", "fly", "replay", "sim", "stub", "terrain"]
 
 
 def _default_out(name: str, seed: int) -> Path:
@@ -108,6 +108,12 @@ def fly(args: argparse.Namespace, stop: StopSignals) -> int:
     print("vehicles: " + "; ".join(fl["vehicles"]))
     print(f"run folder: {out}")
     return 0
+
+
+def replay(args: argparse.Namespace, stop: StopSignals) -> int:
+    from missions.replay.command import replay as run
+
+    return run(args, stop)
 
 
 def terrain(args: argparse.Namespace, stop: StopSignals) -> int:

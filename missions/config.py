@@ -47,6 +47,7 @@ __all__ = [
     "load_mission",
     "parse_mission",
     "parse_override",
+    "read_mission_file",
 ]
 
 
@@ -193,6 +194,27 @@ def parse_mission(data: dict[str, Any], *, base: Path | None = None) -> MissionC
     return cfg
 
 
+def read_mission_file(path: str | Path) -> dict[str, Any]:
+    """A mission file's tables as ``tomllib`` gives them (not yet validated).
+
+    Raises
+    ------
+    MissionError
+        No such file, unreadable, or not TOML.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionError(f"{path}: mission file not found") from None
+    except OSError as exc:
+        raise MissionError(f"{path}: cannot read mission file ({exc.strerror})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MissionError(f"{path}: not valid TOML ({exc})") from None
+
+
 def load_mission(path: str | Path, overrides: Sequence[Override | str] = ()) -> MissionConfig:
     """Read, override and validate a mission file.
 
@@ -203,19 +225,8 @@ def load_mission(path: str | Path, overrides: Sequence[Override | str] = ()) -> 
         ``"section.key=value"`` strings (values in TOML syntax, bare words are
         strings) or ``("section.key", value)`` pairs, applied in order.
     """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionError(f"{path}: mission file not found") from None
-    except OSError as exc:
-        raise MissionError(f"{path}: cannot read mission file ({exc.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise MissionError(f"{path}: not valid TOML ({exc})") from None
-    data = apply_overrides(data, overrides)
-    return parse_mission(data, base=path.resolve().parent)
+    data = apply_overrides(read_mission_file(path), overrides)
+    return parse_mission(data, base=Path(path).resolve().parent)
 
 
 Override = tuple[str, Any]

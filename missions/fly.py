@@ -24,6 +24,7 @@ from typing import Any
 from autonomy.loop import Mission, StepDone
 from autonomy.sensor import Observation
 from autonomy.team import PhotoRequest
+from mavlink_bridge.logs.records import PhotoMarker
 from missions.config import MissionConfig, MissionError
 from missions.fleet import Fleet, check_flight
 from missions.flight_log import FLIGHT_COLUMNS, FlightLog
@@ -43,6 +44,7 @@ class _Flight:
         # A round's outputs wait for the next target to be sent: they are not part of
         # the decision, and nothing changes the maps until the next photo arrives.
         self._deferred: list[StepDone] = []
+        self._photos = [0] * len(run.world.team.agents)  # each UAV's camera-stream position
 
     async def sense(self, request: PhotoRequest) -> Observation:
         """Fly UAV ``request.uav`` to ``request.pose``; the photo from where it got."""
@@ -55,6 +57,13 @@ class _Flight:
         self.log.arrived(
             request.step, request.uav, target, arrived, time.monotonic() - sent, overhead
         )
+        pose = request.pose
+        marker = PhotoMarker(
+            time.time(), request.step, request.uav, self._photos[request.uav],
+            arrived.north_m, arrived.east_m, arrived.up_m, (pose.north, pose.east, pose.level),
+        )  # fmt: skip
+        self.fleet.vehicles[request.uav].record_photo(marker)
+        self._photos[request.uav] += 1
         world = self.run.world
         return world.camera.observe(
             arrived.north_m, arrived.east_m, arrived.up_m, rng=world.streams.cameras[request.uav]

@@ -40,6 +40,21 @@ RUN_FILES = frozenset(
 )
 
 
+LOGS = ROOT / "tests" / "data" / "logs"
+
+
+@pytest.fixture(scope="session")
+def shipped_log() -> Callable[[str], Path]:
+    """``shipped_log(name)``: the path of a real flight log in ``tests/data/logs``."""
+
+    def path(name: str) -> Path:
+        p = LOGS / name
+        assert p.is_file(), f"no shipped log {name} (tests/data/logs/README.md lists them)"
+        return p
+
+    return path
+
+
 @pytest.fixture
 def free_udp_port() -> Callable[[], int]:
     """A function that returns a UDP port on loopback that nobody holds right now."""

@@ -20,26 +20,35 @@ def test_mavlink_bridge_does_not_import_the_brain_or_the_world(imports_of):
     assert {p.name: imports_of(p) & FORBIDDEN for p in modules} == {p.name: set() for p in modules}
 
 
+def _name(path: Path) -> str:
+    """``logs.tlog`` for ``mavlink_bridge/logs/tlog.py``, ``logs`` for its package."""
+    parts = path.relative_to(PACKAGE).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts) or "__init__"
+
+
 def _bridge_imports_at_import_time(path: Path) -> set[str]:
     """The bridge modules ``path`` imports when it is imported (top-level statements;
-    imports inside functions run later, if at all)."""
+    imports inside functions run later, if at all), as :func:`_name` names them."""
     names = set()
     for node in ast.parse(path.read_text(encoding="utf-8")).body:
         if isinstance(node, ast.ImportFrom) and node.module == "mavlink_bridge":
             names |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("mavlink_bridge."):
-            names.add(node.module.split(".")[1])
+            names.add(node.module.removeprefix("mavlink_bridge."))
         elif isinstance(node, ast.Import):
             names |= {
-                a.name.split(".")[1] for a in node.names if a.name.startswith("mavlink_bridge.")
+                a.name.removeprefix("mavlink_bridge.")
+                for a in node.names
+                if a.name.startswith("mavlink_bridge.")
             }
     return names
 
 
 def test_the_modules_import_each_other_without_a_circle():
-    graph = {p.stem: _bridge_imports_at_import_time(p) for p in PACKAGE.glob("*.py")}
+    graph = {_name(p): _bridge_imports_at_import_time(p) for p in PACKAGE.rglob("*.py")}
     assert "vehicle" in graph["pymavlink_backend"] and "vehicle" in graph["mavsdk_backend"]
     assert {"pymavlink_backend", "mavsdk_backend"} <= graph["connect"]
+    assert {"logs.tlog", "logs.markers"} <= graph["link"] and "logs" in graph["logs.track"]
     assert [m for m, deps in graph.items() if "connect" in deps] == []
     done: set[str] = set()
 
@@ -57,7 +66,7 @@ def test_the_modules_import_each_other_without_a_circle():
 
 def test_importing_every_module_changes_nothing_in_the_process():
     modules = sorted(
-        f"mavlink_bridge.{p.stem}" for p in PACKAGE.glob("*.py") if p.stem != "__init__"
+        f"mavlink_bridge.{_name(p)}" for p in PACKAGE.rglob("*.py") if _name(p) != "__init__"
     )
     script = (
         "import os, sys\n"

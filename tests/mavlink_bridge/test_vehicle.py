@@ -19,7 +19,7 @@ from mavlink_bridge.errors import (
     NotReady,
 )
 from mavlink_bridge.frames import Anchor
-from mavlink_bridge.logs import read_tlog
+from mavlink_bridge.logs.track import read_track
 from mavlink_bridge.modes import custom_mode
 
 SPEEDUP = 20.0
@@ -94,7 +94,7 @@ def test_each_backend_flies_each_flavour_to_the_targets_and_home(backend, flavou
     assert landed, texts
     assert any(t.startswith("Mode RTL") for t in texts)
     assert math.hypot(at[0], at[1]) < 0.3 and abs(at[2]) < 0.05, at  # home, on the ground
-    track = read_tlog(tlog)  # both directions, readable by pymavlink
+    track = read_track(tlog)  # both directions, readable by pymavlink
     assert track.system == 1 and len(track) > 20
     assert track.alt_rel_m.max() > 15.0
 

@@ -18,7 +18,7 @@ from lattice_sim.stub_vehicle.config import StubConfig
 from lattice_sim.stub_vehicle.kinematics import Limits
 from lattice_sim.stub_vehicle.vehicle import StubVehicle
 from mavlink_bridge.frames import Anchor
-from mavlink_bridge.logs import read_tlog
+from mavlink_bridge.logs.track import read_track
 from missions.build import build_world
 from missions.cli import main
 from missions.config import load_mission
@@ -85,7 +85,7 @@ def test_each_backend_and_flavour_flies_a_mission_to_the_planned_poses(backend, 
         assert math.dist(measured, target) <= 1e-3  # vehicle.stub_arrival_tolerance_m
         # The photo was taken from the measured pose (trajectory.csv holds it).
         assert [float(p[k]) for k in ("north_m", "east_m", "altitude_m")] == measured
-    track = read_tlog(out / "flight_0.tlog")
+    track = read_track(out / "flight_0.tlog")
     assert track.system == 1 and track.alt_rel_m.max() > 5.0
     assert summary["flight"]["bridge_overhead_ms"]["max"] < 1000.0
 
@@ -119,7 +119,7 @@ def test_four_uavs_with_belief_merging_fly_and_log_each_vehicle(tmp_path):
         learnt += int(np.count_nonzero(observed[uav] & ~own))
     assert learnt > 0
     for uav in range(4):
-        track = read_tlog(out / f"flight_{uav}.tlog")
+        track = read_track(out / f"flight_{uav}.tlog")
         assert track.system == uav + 1  # each log holds its own vehicle
         last = [r for r in flown if r["uav"] == str(uav)][-1]
         # The vehicle's own GLOBAL_POSITION_INT passed where the flight log says it arrived.
@@ -297,4 +297,4 @@ def test_ctrl_c_or_sigterm_mid_mission_sends_the_vehicle_home_and_keeps_the_outp
     assert summary["interrupted"] is True
     assert summary["flight"]["vehicles"] == [f"UAV 0: {expected}"]
     assert len(rows(out / "metrics.csv")) == summary["steps"] + 1
-    assert read_tlog(out / "flight_0.tlog").system == 1
+    assert read_track(out / "flight_0.tlog").system == 1
