@@ -38,6 +38,7 @@ horizontal = 9
 [vehicle]
 backend = "pymavlink"
 speedup = 20
+stub_battery_endurance_s = 10800  # a one-hour flight on one battery
 """
 
 
@@ -104,13 +105,15 @@ def survey() -> None:
 
 
 def _long_run(hours: float, folder: Path) -> Path:
-    steps = int(hours * 3600 / 8.9)  # a step is about 8.9 s of vehicle time
+    steps = int(hours * 3600 / 5.0)  # a step is about 5 s of vehicle time
     cfg = folder / "long.toml"
     cfg.write_text(LONG_MISSION.format(steps=steps), encoding="utf-8")
     out = folder / "run"
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "missions.cli", "fly", str(cfg), "--out", str(out),
-                    "--no-plots"], cwd=ROOT, check=True, capture_output=True)  # fmt: skip
+    cmd = [sys.executable, "-m", "missions.cli", "fly", str(cfg), "--out", str(out), "--no-plots"]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f"the long flight failed:\n{done.stdout}{done.stderr}")
     print(f"flew {steps} steps on a stub at 20x in {time.perf_counter() - t0:.0f} s")
     return out
 

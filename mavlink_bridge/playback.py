@@ -6,7 +6,9 @@ timestamps (``speed`` times faster) and sent to a ground station, MAVProxy or
 byte (the ground station's own side and our photo markers stay out); a ``.ulg`` or
 ``.bin`` holds no MAVLink, so its samples are sent as the telemetry an autopilot
 would have sent (:mod:`mavlink_bridge.logs.synth`). The vehicle is read-only: every
-command is answered with a COMMAND_ACK that denies it, a mission download finds an
+command is answered with a COMMAND_ACK that denies it — but a request for home
+(MAV_CMD_GET_HOME_POSITION, or MAV_CMD_REQUEST_MESSAGE of HOME_POSITION) is answered
+with the log's latest HOME_POSITION when it has one — and a mission download finds an
 empty mission.
 """
 
@@ -19,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mavlink_bridge.dialect import Connection, Message, mav, mavlink2_connection
-from mavlink_bridge.errors import LinkOpenError
+from mavlink_bridge.errors import LinkOpenError, LogError
 from mavlink_bridge.frames import parse_url
 from mavlink_bridge.logs import open_log
 from mavlink_bridge.logs.records import Home, VehicleSample
@@ -30,6 +32,13 @@ __all__ = ["DEFAULT_TO", "Playback", "PlaybackStats"]
 
 DEFAULT_TO = "udpout:127.0.0.1:14550"  # where QGroundControl and MAVProxy listen
 _POLL_S = 0.01
+_HOME_ID = mav.MAVLINK_MSG_ID_HOME_POSITION
+
+
+def _msgid(packet: bytes) -> int:
+    if packet[0] == 0xFD:  # MAVLink 2: a 24-bit id at bytes 7..9
+        return int.from_bytes(packet[7:10], "little")
+    return packet[5]
 
 
 @dataclass
@@ -44,7 +53,8 @@ class PlaybackStats:
     wall_s : float
         Wall time it took.
     refused : int
-        Commands answered with a denial.
+        Commands answered with a denial (a request for home the log can answer is
+        not refused).
     stopped : bool
         Whether ``stop`` ended it before the log's end.
     """
@@ -78,7 +88,8 @@ class Playback:
     ValueError
         A speed or window that is not positive, or a bad URL.
     LogError
-        Not a log.
+        Not a log (here), or (from :meth:`run`) one that is unreadable part-way or has
+        nothing to send.
     """
 
     def __init__(
@@ -100,8 +111,17 @@ class Playback:
         self.start_s, self.duration_s = start_s, duration_s
         self.reader = open_log(path, system=system)
         self.system = system or 1
+        self._home: bytes | None = None  # the latest HOME_POSITION of the log
 
     def _stream(self) -> Iterator[tuple[float, bytes]]:
+        """The packets to send, with their log times; damage part-way is a LogError."""
+        try:
+            yield from self._packets()
+        except Exception as exc:  # DFReader and pyulog raise bare Exceptions on damage
+            raise LogError(self.reader.path, f"unreadable part-way: {type(exc).__name__}: "
+                           f"{exc}") from exc  # fmt: skip
+
+    def _packets(self) -> Iterator[tuple[float, bytes]]:
         reader = self.reader
         if isinstance(reader, TlogReader):
             for t, packet in reader.packets():
@@ -135,6 +155,8 @@ class Playback:
         wall0 = time.monotonic()
         try:
             for t, packet in self._stream():
+                if _msgid(packet) == _HOME_ID:
+                    self._home = packet
                 first = t if first is None else first
                 if t - first < self.start_s:
                     continue
@@ -151,6 +173,11 @@ class Playback:
         finally:
             stats.wall_s = time.monotonic() - wall0
             conn.close()
+        if stats.packets == 0 and not stats.stopped:
+            heard = ", ".join(map(str, sorted(self.reader.systems))) or "none"
+            raise LogError(self.reader.path, f"has nothing to send in the window from "
+                           f"{self.start_s:g} s for {self.duration_s:g} s (vehicles heard: "
+                           f"{heard})")  # fmt: skip
         return stats
 
     def _wait(
@@ -176,8 +203,18 @@ class Playback:
         src, comp = msg.get_srcSystem(), msg.get_srcComponent()
         conn.mav.srcSystem = self.system
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            if self._home is not None and _asks_home(msg):
+                conn.mav.command_ack_send(msg.command, mav.MAV_RESULT_ACCEPTED, 0, 0, src, comp)
+                conn.write(self._home)
+                return 0
             conn.mav.command_ack_send(msg.command, mav.MAV_RESULT_DENIED, 0, 0, src, comp)
             return 1
         if kind == "MISSION_REQUEST_LIST":
             conn.mav.mission_count_send(src, comp, 0, getattr(msg, "mission_type", 0))
         return 0
+
+
+def _asks_home(msg: Message) -> bool:
+    if msg.command == mav.MAV_CMD_GET_HOME_POSITION:
+        return True
+    return msg.command == mav.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) == _HOME_ID

@@ -42,19 +42,24 @@ per-step metrics and trajectory, the final beliefs, plots and a summary; see
 docs/run-folder.md. "uavsense COMMAND --help" lists a command's options."""
 
 
-def _add_run_arguments(p: argparse.ArgumentParser) -> None:
-    """What ``sim`` and ``fly`` share: the mission, its folder and overrides."""
-    p.add_argument("config", help="mission file (TOML), e.g. missions/configs/quickstart.toml")
-    p.add_argument("--out", metavar="DIR", help="run folder (default runs/NAME-seedN-TIME)")
+def _add_folder_arguments(p: argparse.ArgumentParser, default_out: str) -> None:
+    """What every command that writes a run folder takes: where, overrides, plots."""
+    p.add_argument("--out", metavar="DIR", help=f"run folder (default {default_out})")
     p.add_argument(
         "--set",
         action="append",
         metavar="SECTION.KEY=VALUE",
         help="override a mission key, e.g. --set sensor.fov_deg=46 (repeatable)",
     )
-    p.add_argument("--seed", type=int, help="override mission.seed")
     p.add_argument("--overwrite", action="store_true", help="reuse a non-empty --out folder")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+
+def _add_run_arguments(p: argparse.ArgumentParser) -> None:
+    """What ``sim`` and ``fly`` share: the mission, its folder and overrides."""
+    p.add_argument("config", help="mission file (TOML), e.g. missions/configs/quickstart.toml")
+    _add_folder_arguments(p, "runs/NAME-seedN-TIME")
+    p.add_argument("--seed", type=int, help="override mission.seed")
 
 
 def _add_sim_and_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -128,7 +133,7 @@ def _add_replay(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     rep.add_argument(
         "--terrain", metavar="synthetic|IMAGE", help="ground truth: 'synthetic' or an image file"
     )
-    rep.add_argument("--out", metavar="DIR", help="run folder (default runs/replay-NAME-TIME)")
+    _add_folder_arguments(rep, "runs/replay-NAME-TIME")
     rep.add_argument("--sysid", type=int, help="the vehicle of a .tlog of several (system id)")
     rep.add_argument(
         "--observe",
@@ -136,9 +141,6 @@ def _add_replay(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         help="where photos were taken: markers, camera, hover[:SPEED_M_S[:DWELL_S]] or "
         "every:SECONDS (default: markers, else camera triggers, else hover)",
     )
-    rep.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
-    rep.add_argument("--overwrite", action="store_true", help="reuse a non-empty --out folder")
-    rep.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     live = rep.add_argument_group("live re-publication")
     live.add_argument("--live", action="store_true", help="send the log as a live vehicle")
     live.add_argument("--speed", type=float, default=1.0, help="log seconds per second (1)")

@@ -37,6 +37,7 @@ _ORGN_EKF_ORIGIN = 0
 @dataclass
 class _State:
     velocity: tuple[float, float, float] | None = None
+    ekf_velocity: bool = False  # the EKF's velocity seen: GPS speed no longer used
     attitude: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     armed: bool | None = None
     has_pos: bool = False
@@ -105,8 +106,11 @@ class DataflashReader:
                 with _quiet(sink):
                     batch = _batch(log)
                 self._note(log, sink, len(batch))
+                types = self.stats.types
                 for m, mode, mav_type in batch:
                     self.messages += 1
+                    kind = m.get_type()
+                    types[kind] = types.get(kind, 0) + 1
                     self.mav_type = mav_type
                     record = self._record(state, m, mode)
                     if record is not None:
@@ -166,7 +170,7 @@ def _pos(state: _State, m: Message, t: float, mode: str | None) -> VehicleSample
 
 
 def _gps(state: _State, m: Message, t: float, mode: str | None) -> VehicleSample | None:
-    if state.velocity is None or not state.has_pos:
+    if not state.ekf_velocity:
         course = math.radians(float(m.GCrs))
         spd = float(m.Spd)
         state.velocity = (spd * math.cos(course), spd * math.sin(course), float(m.VZ))
@@ -178,6 +182,7 @@ def _gps(state: _State, m: Message, t: float, mode: str | None) -> VehicleSample
 def _ekf(state: _State, m: Message, t: float, mode: str | None) -> None:
     if getattr(m, "C", 0) == 0:  # the primary core only
         state.velocity = (float(m.VN), float(m.VE), float(m.VD))
+        state.ekf_velocity = True
 
 
 def _att(state: _State, m: Message, t: float, mode: str | None) -> None:

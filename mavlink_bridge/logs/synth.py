@@ -67,7 +67,7 @@ class Synthesizer:
             self._t0 = s.time_s
         if self._home is None and s.has_global and math.isfinite(s.alt_amsl_m):
             self._home = Anchor(s.lat_deg, s.lon_deg, s.alt_amsl_m - _finite(s.alt_rel_m))
-        ms = int(max(s.time_s - self._t0, 0.0) * 1000) & 0xFFFFFFFF
+        ms = round(max(s.time_s - self._t0, 0.0) * 1000) & 0xFFFFFFFF
         msgs = []
         if s.time_s - self._last_heartbeat >= _EVERY_S:
             self._last_heartbeat = s.time_s

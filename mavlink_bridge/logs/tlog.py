@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
+from pymavlink import mavutil
+
 from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.logs.markers import MarkerReader
 from mavlink_bridge.logs.records import CameraTrigger, Home, LogRecord, VehicleSample
@@ -232,15 +234,19 @@ class TlogReader:
         v = _Vehicle(system=self.wanted or 0)
         with open(self.path, "rb") as f:
             for time_s, msg in _Records(f, self.stats):
-                if v.system == 0:
-                    self._vehicle_record(v, time_s, msg)  # learns which system it is
+                if v.system == 0 or msg.get_type() == "HEARTBEAT":
+                    self._vehicle_record(v, time_s, msg)  # which system, which are heard
                 if v.system != 0 and msg.get_srcSystem() == v.system:
                     yield time_s, bytes(msg.get_msgbuf())
 
     def _vehicle_record(self, v: _Vehicle, time_s: float, msg: Message) -> LogRecord | None:
         kind, src = msg.get_type(), msg.get_srcSystem()
         if msg.get_srcComponent() != mav.MAV_COMP_ID_AUTOPILOT1:
-            return None  # a ground station, a camera, a companion computer
+            # a ground station, a companion computer; a camera of the vehicle says when
+            # it took a photo
+            if kind in _CAMERA and src == v.system:
+                return _HANDLERS[kind](v, time_s, msg)
+            return None
         if kind == "HEARTBEAT":
             if msg.type == mav.MAV_TYPE_GCS or msg.autopilot == mav.MAV_AUTOPILOT_INVALID:
                 return None
@@ -252,10 +258,20 @@ class TlogReader:
         if kind == "HEARTBEAT":
             v.autopilot = msg.autopilot
             v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
-            v.mode = mode_name(flavour_of(msg.autopilot), msg.custom_mode)
+            v.mode = _mode(msg)
             return None
         handle = _HANDLERS.get(kind)
         return None if handle is None else handle(v, time_s, msg)
+
+
+def _mode(hb: Message) -> str:
+    """A heartbeat's mode, by the autopilot family and, for ArduPilot, the vehicle type
+    (Copter, Plane and Rover number their modes differently)."""
+    if flavour_of(hb.autopilot) == "ardupilot":
+        names = mavutil.mode_mapping_bynumber(hb.type)
+        if names is not None:
+            return str(names.get(hb.custom_mode, f"UNKNOWN({hb.custom_mode})"))
+    return mode_name(flavour_of(hb.autopilot), hb.custom_mode)
 
 
 def _sample(
@@ -271,8 +287,10 @@ def _sample(
 
 def _global(v: _Vehicle, time_s: float, m: Message) -> VehicleSample:
     v.has_global = True
-    lat, lon = (m.lat / 1e7, m.lon / 1e7) if (m.lat, m.lon) != (0, 0) else (math.nan, math.nan)
-    s = _sample(v, time_s, "GLOBAL_POSITION_INT", lat, lon, m.alt / 1e3, m.relative_alt / 1e3)
+    fix = (m.lat, m.lon) != (0, 0)  # 0, 0: no fix yet, and no altitude either
+    nan = math.nan
+    lat, lon, amsl = (m.lat / 1e7, m.lon / 1e7, m.alt / 1e3) if fix else (nan, nan, nan)
+    s = _sample(v, time_s, "GLOBAL_POSITION_INT", lat, lon, amsl, m.relative_alt / 1e3)
     if s.velocity_ned_m_s is None:  # no LOCAL_POSITION_NED: this message's own velocity
         s = dataclasses.replace(s, velocity_ned_m_s=(m.vx / 100.0, m.vy / 100.0, m.vz / 100.0))
     return s
@@ -308,6 +326,7 @@ def _image_captured(v: _Vehicle, time_s: float, m: Message) -> CameraTrigger:
     return CameraTrigger(time_s, m.lat / 1e7, m.lon / 1e7, m.alt / 1e3, int(m.image_index))
 
 
+_CAMERA = ("CAMERA_FEEDBACK", "CAMERA_TRIGGER", "CAMERA_IMAGE_CAPTURED")
 _Handler = Callable[[_Vehicle, float, Message], LogRecord | None]
 _HANDLERS: dict[str, _Handler] = {
     "GLOBAL_POSITION_INT": _global,

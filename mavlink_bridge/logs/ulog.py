@@ -9,7 +9,8 @@ log has, in order of preference:
 - local position and velocity: ``vehicle_local_position``;
 - attitude: ``vehicle_attitude`` (quaternion);
 - arming and mode: ``vehicle_status`` (``arming_state``, ``nav_state``);
-- home: ``home_position``; photos: ``camera_capture``.
+- home: ``home_position`` (its local ``z`` makes heights above home; without it they
+  are above the EKF's origin); photos: ``camera_capture``.
 
 One sample per message of the position topic, with the latest of the others at that
 time (never interpolated). Times are Unix seconds when the GPS gives UTC
@@ -20,6 +21,9 @@ loaded).
 
 from __future__ import annotations
 
+import contextlib
+import heapq
+import io
 import math
 from collections.abc import Iterator
 from pathlib import Path
@@ -57,7 +61,8 @@ _NAV_STATES = {
 def _ulog(path: Path) -> Any:
     from pyulog import ULog  # here, not at import: most runs read no .ulg
 
-    return ULog(str(path), message_name_filter_list=_TOPICS)
+    with contextlib.redirect_stdout(io.StringIO()):  # pyulog prints what it finds odd
+        return ULog(str(path), message_name_filter_list=_TOPICS)
 
 
 def _geodetic(topic: str, d: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
@@ -75,11 +80,19 @@ def _geodetic(topic: str, d: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
 def _euler_deg(q: np.ndarray) -> np.ndarray:
     """Roll, pitch (±180°) and yaw (0–360°) of quaternions ``(w, x, y, z)``, shape
     ``(n, 4)``; shape ``(n, 3)``."""
-    w, x, y, z = q.T
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.degrees(np.stack([roll, pitch, yaw % (2 * np.pi)], axis=1))
+    w, x, y, z = q.T.astype(np.float64)
+    with np.errstate(all="ignore"):  # a damaged log's quaternion gives NaN, not a warning
+        roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        return np.degrees(np.stack([roll, pitch, yaw % (2 * np.pi)], axis=1))
+
+
+_Record = VehicleSample | Home | CameraTrigger
+
+
+def _time_of(r: _Record) -> float:
+    return r.time_s
 
 
 class _Latest:
@@ -114,6 +127,7 @@ class UlogReader:
         self.systems = {1}
         self.topics: list[str] = []
         self.mav_type = mav.MAV_TYPE_QUADROTOR
+        self.warnings: list[str] = []
 
     def records(self) -> Iterator[LogRecord]:
         """Every record of the log, in time order."""
@@ -122,12 +136,15 @@ class UlogReader:
         self.topics = sorted(data)
         self._vehicle_type(data.get("vehicle_status"))
         offset_s = self._clock(data)
-        records: list[VehicleSample | Home | CameraTrigger] = []
-        records += self._samples(data, offset_s)
-        records += _homes(data, offset_s)
-        records += _captures(data, offset_s)
-        records.sort(key=lambda r: r.time_s)  # stable: a sample before its home
-        yield from records
+        if getattr(log, "file_corruption", False):
+            self.warnings.append("pyulog found the file corrupt: read what it could")
+        # merged, not sorted: each topic is in time order (a sample before its home)
+        streams: list[Iterator[_Record]] = [
+            self._samples(data, offset_s),
+            _homes(data, offset_s),
+            _captures(data, offset_s),
+        ]
+        yield from heapq.merge(*streams, key=_time_of)
 
     def _vehicle_type(self, status: dict[str, np.ndarray] | None) -> None:
         if status is None or not status["timestamp"].size:
@@ -151,7 +168,7 @@ class UlogReader:
 
     def _samples(
         self, data: dict[str, dict[str, np.ndarray]], offset_s: float
-    ) -> list[VehicleSample]:
+    ) -> Iterator[VehicleSample]:
         topic = next((t for t in _POSITION_TOPICS if t in data), None)
         local = data.get("vehicle_local_position")
         if topic is not None:
@@ -161,21 +178,22 @@ class UlogReader:
             t_us = local["timestamp"]
             lat = lon = amsl = np.full(t_us.size, np.nan)
         else:
-            return []
+            return
         context = _Context(data)
         source = topic or "vehicle_local_position"
-        return [
-            context.sample(int(t), float(t) / 1e6 + offset_s, float(la), float(lo), float(al),
-                           source)
-            for t, la, lo, al in zip(t_us, lat, lon, amsl, strict=True)
-        ]  # fmt: skip
+        for t, la, lo, al in zip(t_us, lat, lon, amsl, strict=True):
+            yield context.sample(int(t), float(t) / 1e6 + offset_s, float(la), float(lo),
+                                 float(al), source)  # fmt: skip
 
 
 class _Context:
     """What the other topics say at a time."""
 
     def __init__(self, data: dict[str, dict[str, np.ndarray]]) -> None:
-        self.local = self.velocity = self.attitude = self.status = None
+        self.local = self.velocity = self.attitude = self.status = self.home_z = None
+        home = data.get("home_position")
+        if home is not None and "z" in home:  # home in the local frame: heights from it
+            self.home_z = _Latest(home["timestamp"], home["z"])
         lp = data.get("vehicle_local_position")
         if lp is not None:
             self.local = _Latest(lp["timestamp"], np.stack([lp["x"], lp["y"], lp["z"]], 1))
@@ -197,9 +215,11 @@ class _Context:
         vel = None if self.velocity is None else self.velocity.at(t_us)
         att = None if self.attitude is None else self.attitude.at(t_us)
         st = None if self.status is None else self.status.at(t_us)
+        home_z = None if self.home_z is None else self.home_z.at(t_us)
         nan = math.nan
+        rel = nan if local is None else float(home_z or 0.0) - float(local[2])
         return VehicleSample(
-            time_s, 1, lat, lon, amsl, nan if local is None else -float(local[2]),
+            time_s, 1, lat, lon, amsl, rel,
             None if local is None else (float(local[0]), float(local[1]), float(local[2])),
             None if vel is None else (float(vel[0]), float(vel[1]), float(vel[2])),
             *((nan, nan, nan) if att is None else (float(att[0]), float(att[1]), float(att[2]))),
@@ -209,23 +229,19 @@ class _Context:
         )  # fmt: skip
 
 
-def _homes(data: dict[str, dict[str, np.ndarray]], offset_s: float) -> list[Home]:
+def _homes(data: dict[str, dict[str, np.ndarray]], offset_s: float) -> Iterator[Home]:
     d = data.get("home_position")
     if d is None:
-        return []
-    return [
-        Home(float(t) / 1e6 + offset_s, float(la), float(lo), float(al))
-        for t, la, lo, al in zip(d["timestamp"], d["lat"], d["lon"], d["alt"], strict=True)
-    ]
+        return
+    for t, la, lo, al in zip(d["timestamp"], d["lat"], d["lon"], d["alt"], strict=True):
+        yield Home(float(t) / 1e6 + offset_s, float(la), float(lo), float(al))
 
 
-def _captures(data: dict[str, dict[str, np.ndarray]], offset_s: float) -> list[CameraTrigger]:
+def _captures(data: dict[str, dict[str, np.ndarray]], offset_s: float) -> Iterator[CameraTrigger]:
     d = data.get("camera_capture")
     if d is None:
-        return []
+        return
     index = d["seq"] if "seq" in d else np.arange(d["timestamp"].size)
-    return [
-        CameraTrigger(float(t) / 1e6 + offset_s, float(la), float(lo), float(al), int(k))
-        for t, la, lo, al, k in zip(d["timestamp"], d["lat"], d["lon"], d["alt"], index,
-                                    strict=True)
-    ]  # fmt: skip
+    for t, la, lo, al, k in zip(d["timestamp"], d["lat"], d["lon"], d["alt"], index,
+                                strict=True):  # fmt: skip
+        yield CameraTrigger(float(t) / 1e6 + offset_s, float(la), float(lo), float(al), int(k))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -53,7 +54,8 @@ def _live(args: argparse.Namespace, stop: StopSignals) -> int:
     from mavlink_bridge.playback import DEFAULT_TO, Playback
 
     to = args.to or DEFAULT_TO
-    window = {"start_s": args.start_s, "duration_s": args.duration_s or math.inf}
+    duration_s = math.inf if args.duration_s is None else args.duration_s
+    window = {"start_s": args.start_s, "duration_s": duration_s}
     try:
         playback = Playback(args.source, to, speed=args.speed, system=args.sysid, **window)
     except (BridgeError, ValueError) as exc:
@@ -79,9 +81,13 @@ def replay(args: argparse.Namespace, stop: StopSignals) -> int:
     observe = parse_observe(args.observe) if args.observe else None
     try:
         plan = plan_replay(args.source, mission=args.mission, overrides=_overrides(args),
-                           observe=observe, system=args.sysid)  # fmt: skip
+                           observe=observe, system=args.sysid,
+                           stop=lambda: stop.requested)  # fmt: skip
     except BridgeError as exc:
         raise MissionError(str(exc)) from None
+    except KeyboardInterrupt:
+        print("\nuavsense: interrupted while reading the logs; nothing written", file=sys.stderr)
+        return 130
     cfg = plan.config
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = Path(args.out) if args.out else Path("runs") / f"replay-{cfg.mission.name}-{stamp}"
@@ -94,11 +100,14 @@ def replay(args: argparse.Namespace, stop: StopSignals) -> int:
         bar.close()
     f, r = summary["final"], summary["replay"]
     d = r["decisions"]
-    print(
-        f"{cfg.mission.name}: {summary['steps']} steps replayed, entropy {f['entropy']:.1f} "
-        f"nats, MSE {f['mse']:.4f}, coverage {f['coverage']:.3f}; the planner chose the "
-        f"flown pose {d['as_flown']} of {d['total']} times"
-    )
+    if f:
+        print(
+            f"{cfg.mission.name}: {summary['steps']} steps replayed, entropy "
+            f"{f['entropy']:.1f} nats, MSE {f['mse']:.4f}, coverage {f['coverage']:.3f}; the "
+            f"planner chose the flown pose {d['as_flown']} of {d['total']} times"
+        )
+    else:
+        print(f"{cfg.mission.name}: no step replayed")
     if "missing" in r:
         m = r["missing"]
         print(f"stopped at step {m['step']}: the logs have no photo of UAV {m['uav']} there")

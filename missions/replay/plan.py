@@ -16,7 +16,7 @@ ground (before take-off, after landing) are left out and counted.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -108,7 +108,33 @@ def _set(data: dict[str, Any], items: Sequence[Override]) -> dict[str, Any]:
     return apply_overrides(data, items)
 
 
-def _plan_run_folder(folder: Path, overrides: Sequence[Override]) -> ReplayPlan:
+# What a run folder's flight fixed: its poses, its UAVs, its field frame.
+_FLOWN_KEYS = ("lattice.", "field.size_m", "field.origin_", "team.uavs")
+
+
+def _refuse_flown(folder: Path, overrides: Sequence[Override]) -> None:
+    for name, _ in overrides:
+        if name.startswith(_FLOWN_KEYS):
+            raise MissionError(
+                f"--set {name}: the flight of {folder} fixed it (its poses, UAVs and field "
+                "frame are the logged ones); a replay re-processes the same photos: change "
+                "the mapping, fusion, sensor or terrain keys"
+            )
+
+
+def _marker_poses(scans: list[LogScan]) -> dict[tuple[int, int], tuple[FieldPose, Pose | None]]:
+    poses: dict[tuple[int, int], tuple[FieldPose, Pose | None]] = {}
+    for scan in scans:
+        for m in (p.marker for p in scan.photos["markers"]):
+            if m is not None:
+                lattice = None if m.lattice is None else Pose(*m.lattice)
+                poses[(m.step, m.uav)] = ((m.north_m, m.east_m, m.up_m), lattice)
+    return poses
+
+
+def _plan_run_folder(
+    folder: Path, overrides: Sequence[Override], stop: Callable[[], bool] | None
+) -> ReplayPlan:
     resolved = folder / "config.resolved.toml"
     logs = sorted(folder.glob("flight_*.tlog"))
     if not resolved.is_file() or not logs:
@@ -116,19 +142,19 @@ def _plan_run_folder(folder: Path, overrides: Sequence[Override]) -> ReplayPlan:
             f"{folder}: not a run folder of uavsense fly (it needs config.resolved.toml "
             "and flight_<uav>.tlog files); give a log file to replay any other flight"
         )
+    _refuse_flown(folder, overrides)
     rule = ObserveRule("markers")
-    scans = [scan_log(p, rules=(rule,)) for p in logs]
-    poses: dict[tuple[int, int], tuple[FieldPose, Pose | None]] = {}
-    for scan in scans:
-        for m in (p.marker for p in scan.photos["markers"]):
-            if m is not None:
-                lattice = None if m.lattice is None else Pose(*m.lattice)
-                poses[(m.step, m.uav)] = ((m.north_m, m.east_m, m.up_m), lattice)
-    if not poses:
-        raise MissionError(f"{folder}: its .tlogs hold no photo markers (flown before markers?)")
+    scans = [scan_log(p, rules=(rule,), stop=stop) for p in logs]
+    poses = _marker_poses(scans)
     data = _set(read_mission_file(resolved), overrides)
-    data = _set(data, [("mission.steps", max(step for step, _ in poses))])
     cfg = parse_mission(data, base=folder.resolve())
+    first = [u for u in range(cfg.team.uavs) if (0, u) not in poses]
+    if first:
+        raise MissionError(
+            f"{folder}: its .tlogs hold no photo marker of UAV {first[0]} at step 0 (no "
+            "marker at all: flown before markers; a log cut short: nothing to replay)"
+        )
+    cfg = parse_mission(_set(data, [("mission.steps", max(s for s, _ in poses))]), base=folder)
     info = {
         "source": str(folder),
         "kind": "run folder",
@@ -173,15 +199,31 @@ def _log_mission(
     return data, base, source
 
 
+def _markers_mission(log: Path) -> Path:
+    """The mission a marked log flew: its poses are in that mission's field frame."""
+    resolved = log.parent / "config.resolved.toml"
+    if not resolved.is_file():
+        raise MissionError(
+            f"{log}: its photo markers are poses in the field frame of the mission that flew "
+            "them: give that mission (--mission, its config.resolved.toml), or replay the "
+            "whole run folder"
+        )
+    return resolved
+
+
 def _plan_log(
     path: Path,
     mission: Path | None,
     overrides: Sequence[Override],
     rule: ObserveRule | None,
     system: int | None,
+    stop: Callable[[], bool] | None,
 ) -> ReplayPlan:
-    scan = scan_log(path, system=system, rules=AUTO_RULES if rule is None else (rule,))
+    scan = scan_log(path, system=system, rules=AUTO_RULES if rule is None else (rule,),
+                    stop=stop)  # fmt: skip
     rule, photos = _choose(scan, rule)
+    if rule.kind == "markers" and mission is None:
+        mission = _markers_mission(path)
     data, base, anchor_from = _log_mission(scan, mission, overrides)
     anchor = _anchor_of(parse_mission(data, base=base))
     origin = scan.origin_anchor()
@@ -194,7 +236,9 @@ def _plan_log(
         if pose[2] < MIN_ALT_M and p.marker is None:
             low += 1  # on the ground: the camera would see its own shadow
             continue
-        poses[(len(poses), 0)] = (pose, None)
+        m = p.marker
+        at = Pose(*m.lattice) if m is not None and m.lattice is not None else None
+        poses[(len(poses), 0)] = (pose, at)
     if not poses:
         counts = ", ".join(f"{k}: {len(v)}" for k, v in scan.photos.items())
         raise LogError(path, f"no photo found by the {rule.describe()} rule ({counts}"
@@ -223,6 +267,7 @@ def plan_replay(
     overrides: Sequence[Override | str] = (),
     observe: ObserveRule | None = None,
     system: int | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> ReplayPlan:
     """What replaying ``source`` (a ``fly`` run folder, or a log file) replays.
 
@@ -239,6 +284,8 @@ def plan_replay(
         hovers).
     system : int, optional
         Which vehicle of a ``.tlog`` of several.
+    stop : callable, optional
+        Asked while the logs are read: True ends the planning (KeyboardInterrupt).
 
     Raises
     ------
@@ -255,5 +302,6 @@ def plan_replay(
                 f"{src}: a run folder replays its own mission by its photo markers "
                 "(drop --mission and --observe, or give one of its .tlogs)"
             )
-        return _plan_run_folder(src, sets)
-    return _plan_log(src, None if mission is None else Path(mission), sets, observe, system)
+        return _plan_run_folder(src, sets, stop)
+    mission_path = None if mission is None else Path(mission)
+    return _plan_log(src, mission_path, sets, observe, system, stop)

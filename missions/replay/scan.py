@@ -10,7 +10,7 @@ part-way keeps what was read, with a warning that says where.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,7 @@ from missions.replay.photos import LoggedPhoto, ObserveRule, PhotoFinder
 
 __all__ = ["AUTO_RULES", "LogScan", "scan_log"]
 
+_ASK_EVERY = 2000  # records between two looks at a stop request
 AUTO_RULES = (ObserveRule("markers"), ObserveRule("camera"), ObserveRule("hover"))
 # A name a log's content contradicts (".tlog" holding a DataFlash log, say).
 _SUFFIXES = {"tlog": (".tlog",), "ulog": (".ulg",), "dataflash": (".bin", ".log")}
@@ -91,11 +92,11 @@ def _guarded(reader: LogReader, scan: LogScan) -> Iterator[LogRecord]:
     """The reader's records; a read error part-way ends them with a warning."""
     try:
         yield from reader.records()
-    except (OSError, ValueError, IndexError, KeyError, EOFError) as exc:
+    except Exception as exc:  # DFReader and pyulog raise bare Exceptions on damaged bytes
         last = f"t = {scan.last_s - scan.first_s:.1f} s" if scan.samples else "the start"
         scan.warnings.append(
-            f"the log is unreadable after {scan.samples} samples (at {last}): {exc!r}; "
-            "replayed what was read"
+            f"the log is unreadable after {scan.samples} samples (at {last}): "
+            f"{type(exc).__name__}: {exc}; the rest is not read"
         )
 
 
@@ -118,14 +119,29 @@ def _note(scan: LogScan, r: LogRecord, gaps: GapFinder) -> None:
 
 
 def scan_log(
-    path: str | Path, *, system: int | None = None, rules: tuple[ObserveRule, ...] = AUTO_RULES
+    path: str | Path,
+    *,
+    system: int | None = None,
+    rules: tuple[ObserveRule, ...] = AUTO_RULES,
+    stop: Callable[[], bool] | None = None,
 ) -> LogScan:
     """Read a log once, finding photos by each of ``rules``.
+
+    Parameters
+    ----------
+    path : str or Path
+    system : int, optional
+        The vehicle of a ``.tlog`` of several.
+    rules : tuple of ObserveRule
+    stop : callable, optional
+        Asked every few thousand records; True ends the scan (a long log, a Ctrl-C).
 
     Raises
     ------
     LogError
         Not a log, or no position and no photo marker in it.
+    KeyboardInterrupt
+        ``stop()`` was true.
     """
     reader = open_log(path, system=system)
     scan = LogScan(Path(path), reader.format)
@@ -135,13 +151,16 @@ def scan_log(
     finders = [PhotoFinder(rule) for rule in rules]
     found: list[list[LoggedPhoto]] = [[] for _ in rules]
     gaps = GapFinder()
-    for r in _guarded(reader, scan):
+    for k, r in enumerate(_guarded(reader, scan)):
+        if stop is not None and k % _ASK_EVERY == 0 and stop():
+            raise KeyboardInterrupt
         _note(scan, r, gaps)
         for finder, photos in zip(finders, found, strict=True):
             photo = finder.feed(r)
             if photo is not None:
                 photos.append(photo)
     scan.time_base, scan.systems = reader.time_base, sorted(reader.systems)
+    scan.warnings += getattr(reader, "warnings", [])
     scan.photos = {rule.kind: photos for rule, photos in zip(rules, found, strict=True)}
     _read_stats(reader, scan)
     if scan.samples == 0 and not scan.photos.get("markers"):
@@ -178,10 +197,11 @@ def _read_stats(reader: LogReader, scan: LogScan) -> None:
 
 def _what_was_read(reader: LogReader, scan: LogScan) -> str:
     stats = getattr(reader, "stats", None)
+    last = f"; {scan.warnings[-1]}" if scan.warnings else ""
     if stats is not None:
         kinds = ", ".join(sorted(stats.types)) or "none"
         return (
             f"read {stats.records} records, {stats.bytes_read} of {stats.bytes_total} bytes; "
-            f"message types: {kinds}"
+            f"message types: {kinds}{last}"
         )
-    return f"read it as {reader.format}" + (f"; {scan.warnings[-1]}" if scan.warnings else "")
+    return f"read it as {reader.format}{last}"

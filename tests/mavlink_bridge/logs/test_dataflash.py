@@ -3,6 +3,8 @@
 import math
 from collections import Counter
 
+import pytest
+
 from mavlink_bridge.logs import open_log
 from mavlink_bridge.logs.records import Home, VehicleSample
 
@@ -31,3 +33,19 @@ def test_a_bin_cut_off_mid_message_reads_up_to_the_cut(shipped_log):
     assert len(samples) == 23
     # the mode is unknown until the log's first MODE message, then Plane's names
     assert samples[0].mode is None and samples[-1].mode == "MANUAL"
+
+
+def test_gps_speed_is_the_velocity_until_the_ekf_gives_one():
+    from types import SimpleNamespace
+
+    from mavlink_bridge.logs import dataflash
+
+    state = dataflash._State()
+    pos = SimpleNamespace(Lat=47.0, Lng=8.0, Alt=500.0, RelHomeAlt=20.0)
+    dataflash._pos(state, pos, 0.0, "AUTO")
+    for speed in (5.0, 0.0):  # a log with POS but no XKF1 / NKF1 (EK3_LOG_LEVEL = 3)
+        dataflash._gps(state, SimpleNamespace(GCrs=90.0, Spd=speed, VZ=0.0), 0.0, "AUTO")
+        assert state.velocity == pytest.approx((0.0, speed, 0.0), abs=1e-12)
+    dataflash._ekf(state, SimpleNamespace(C=0, VN=1.0, VE=2.0, VD=3.0), 0.0, "AUTO")
+    dataflash._gps(state, SimpleNamespace(GCrs=0.0, Spd=9.0, VZ=0.0), 0.0, "AUTO")
+    assert state.velocity == (1.0, 2.0, 3.0)  # the EKF's, once it has one

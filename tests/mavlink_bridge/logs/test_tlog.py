@@ -110,6 +110,7 @@ def test_samples_carry_the_latest_attitude_mode_arming_and_local_state(tmp_path)
     assert local.source == "LOCAL_POSITION_NED" and local.alt_rel_m == 10.0
     assert not local.has_global and local.local_ned_m == (3.0, 4.0, -10.0)
     assert math.isnan(no_fix.lat_deg) and not no_fix.has_global  # lat = lon = 0: no fix
+    assert math.isnan(no_fix.alt_amsl_m) and no_fix.alt_rel_m == 10.0
     assert fix.has_global and fix.lat_deg == pytest.approx(47.397744)
     assert fix.alt_amsl_m == pytest.approx(498.0) and fix.alt_rel_m == pytest.approx(10.0)
     assert fix.local_ned_m == (3.0, 4.0, -10.0)
@@ -178,3 +179,24 @@ def test_reading_streams_in_constant_memory(tmp_path):
         tracemalloc.stop()
     assert n == 10_000
     assert peak < 400_000, peak  # a chunk or two of the file (64 kB each), not all of it
+
+
+def test_a_vehicles_camera_component_and_a_planes_modes(tmp_path):
+    m = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    cam = mav.MAVLink(None, srcSystem=1, srcComponent=mav.MAV_COMP_ID_CAMERA)
+    other = mav.MAVLink(None, srcSystem=9, srcComponent=mav.MAV_COMP_ID_CAMERA)
+    flags = mav.MAV_MODE_FLAG_SAFETY_ARMED | mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    packets = [
+        m.heartbeat_encode(mav.MAV_TYPE_FIXED_WING, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, flags, 11,
+                           4).pack(m),
+        m.global_position_int_encode(0, 473977420, 85455940, 498000, 10_000, 0, 0, 0, 0).pack(m),
+        cam.camera_image_captured_encode(0, 0, 0, 473977500, 85456000, 500_000, 10_000,
+                                         [1, 0, 0, 0], 3, 1, b"").pack(cam),
+        other.camera_image_captured_encode(0, 0, 0, 0, 0, 0, 0, [1, 0, 0, 0], 4, 1,
+                                           b"").pack(other),
+    ]  # fmt: skip
+    records = list(TlogReader(_write(tmp_path / "p.tlog", packets)).records())
+    (sample,) = (r for r in records if isinstance(r, VehicleSample))
+    assert sample.mode == "RTL"  # ArduPlane's 11 (ArduCopter's would be DRIFT)
+    (trigger,) = (r for r in records if isinstance(r, CameraTrigger))
+    assert trigger.index == 3 and trigger.alt_amsl_m == pytest.approx(500.0)  # not system 9's

@@ -4,14 +4,17 @@ partly readable, and never a hang."""
 import json
 import random
 import re
+import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
 
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import mav, mavlink2_connection
 from mavlink_bridge.logs.tlog import TlogWriter
+from mavlink_bridge.playback import Playback
 from missions.cli import main
 
 
@@ -115,3 +118,94 @@ def test_bad_options_are_one_clear_line(shipped_log, tmp_path, capsys):
         assert main(["replay", log, "--out", str(tmp_path / "o"), *args]) == 2
         err = capsys.readouterr().err
         assert says in err and err.startswith("uavsense: error: "), err
+
+
+def _heard_positions(lis, proc, timeout_s=30.0):
+    n, t_end = 0, time.monotonic() + timeout_s
+    while proc.poll() is None and time.monotonic() < t_end:
+        m = lis.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.1)
+        n += m is not None
+    return n
+
+
+def test_live_sends_the_log_to_a_port_and_says_what_it_sent(shipped_log, free_udp_port):
+    port = free_udp_port()
+    lis = mavlink2_connection(f"udpin:127.0.0.1:{port}")
+    cmd = [sys.executable, "-m", "missions.cli", "replay",
+           str(shipped_log("arducopter-sitl-survey.BIN")), "--live", "--speed", "10",
+           "--start-s", "60", "--duration-s", "10", "--to", f"udpout:127.0.0.1:{port}"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        heard = _heard_positions(lis, proc)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        lis.close()
+    assert proc.returncode == 0, err
+    assert heard > 40  # 10 s of a 10 Hz POS at 10x
+    first, last = out.strip().splitlines()
+    assert first.startswith("re-publishing ") and "(dataflash)" in first and "at 10x" in first
+    sent = re.fullmatch(r"sent \d+ packets: ([\d.]+) s of log in ([\d.]+) s, 0 commands "
+                        r"refused", last)  # fmt: skip
+    assert sent, last
+    log_s, wall_s = (float(x) for x in sent.groups())
+    assert 9.5 <= log_s <= 10.0 and log_s / wall_s == pytest.approx(10.0, rel=0.15)
+
+
+def test_ctrl_c_ends_a_live_re_publication_at_once(shipped_log, free_udp_port):
+    cmd = [sys.executable, "-m", "missions.cli", "replay",
+           str(shipped_log("arducopter-sitl-survey.tlog")), "--live",
+           "--to", f"udpout:127.0.0.1:{free_udp_port()}"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    assert proc.stdout.readline().startswith("re-publishing ")
+    time.sleep(1.0)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=10)
+    assert time.monotonic() - t0 < 2.0
+    assert proc.returncode == 130 and out.startswith("sent ")
+
+
+def test_uavsense_doctor_sees_the_re_published_vehicle(shipped_log, free_udp_port, capsys):
+    port = free_udp_port()
+    playback = Playback(shipped_log("arducopter-sitl-survey.tlog"),
+                        f"udpout:127.0.0.1:{port}", speed=2.0, start_s=100.0,
+                        duration_s=12.0)  # fmt: skip
+    runner = threading.Thread(target=playback.run)
+    runner.start()
+    try:
+        main(["doctor", f"udpin://127.0.0.1:{port}", "--listen-s", "2"])
+    finally:
+        runner.join()
+    out = capsys.readouterr().out
+    assert "autopilot: system 1, ardupilot, mode GUIDED, armed" in out, out
+    assert "home: 40.19135" in out and "MISSING" not in out, out  # the log's home, asked for
+
+
+@pytest.mark.parametrize("name", ["fmt.BIN", "damaged.ulg"])
+def test_a_damaged_bin_or_ulg_is_a_clear_line_or_a_warning(tmp_path, shipped_log, name):
+    if name == "fmt.BIN":  # a format record, then noise: DFReader's own bare Exception
+        data = b"\xa3\x95\x80" + random.Random(3).randbytes(5000)
+    else:
+        data = bytearray(shipped_log("px4-sample.ulg").read_bytes())
+        data[300_000:303_000] = random.Random(0).randbytes(3000)
+    (tmp_path / name).write_bytes(bytes(data))
+    p, took_s = _replay(tmp_path / name, "--out", tmp_path / "out", "--no-plots",
+                        "--observe", "every:1", "--set", "field.origin_alt_amsl_m=44")  # fmt: skip
+    assert "Traceback" not in p.stderr and took_s < 30
+    if name == "fmt.BIN":
+        assert p.returncode == 2 and p.stderr.count("\n") == 1
+        assert "holds no position" in p.stderr and "Unsupported format char" in p.stderr
+    else:
+        assert p.returncode == 0, p.stderr
+        assert "warning: pyulog found the file corrupt: read what it could" in p.stdout
+
+
+def test_live_with_nothing_to_send_says_so(shipped_log, free_udp_port, capsys):
+    log = str(shipped_log("arducopter-sitl-survey.tlog"))
+    to = f"udpout:127.0.0.1:{free_udp_port()}"
+    assert main(["replay", log, "--live", "--sysid", "7", "--to", to]) == 2
+    err = capsys.readouterr().err
+    assert "has nothing to send" in err and "(vehicles heard: 1)" in err, err
+    assert main(["replay", log, "--live", "--duration-s", "0", "--to", to]) == 2
+    assert "must be positive" in capsys.readouterr().err

@@ -57,3 +57,16 @@ def test_refusals_name_what_to_do(tmp_path, hover_flight):
         plan_replay(log, observe=ObserveRule("camera"))
     with pytest.raises(MissionError, match="unknown section"):
         plan_replay(log, overrides=["nosuch.key=1"])
+
+
+def test_sysid_picks_one_vehicle_of_a_log_of_two(tmp_path, hover_flight):
+    a = hover_flight(tmp_path / "a.tlog", system=1)
+    b = hover_flight(tmp_path / "b.tlog", system=2, home=(47.40, 8.55, 500.0))
+    both = tmp_path / "both.tlog"
+    both.write_bytes(a.read_bytes() + b.read_bytes())
+    first = plan_replay(both)
+    second = plan_replay(both, system=2)
+    assert first.info["logs"][0]["systems"] == [1, 2]
+    assert first.config.field.origin_lat_deg == pytest.approx(47.397742)
+    assert second.config.field.origin_lat_deg == pytest.approx(47.40)  # its own home
+    assert first.info["photos"] == second.info["photos"] == 3

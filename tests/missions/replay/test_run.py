@@ -3,6 +3,8 @@ other settings, real logs replayed, a log that stops early replayed as far as it
 
 import csv
 import json
+import os
+import signal
 
 import numpy as np
 import pytest
@@ -10,11 +12,21 @@ import pytest
 from missions.cli import main
 from missions.replay.plan import plan_replay
 from missions.replay.run import run_replay
+from missions.signals import StopSignals
 
 
 def _rows(path):
     with open(path, newline="", encoding="utf-8") as f:
         return list(csv.DictReader(f))
+
+
+def _record_after(tlog: bytes, offset: int) -> int:
+    """Where the first .tlog record at or after ``offset`` starts."""
+    at = 0
+    while at < offset:
+        magic, length = tlog[at + 8], tlog[at + 9]
+        at += 8 + (12 + length + (13 if tlog[at + 10] & 1 else 0) if magic == 0xFD else 8 + length)
+    return at
 
 
 def _same_beliefs(a, b):
@@ -69,14 +81,14 @@ def test_a_run_folder_whose_log_stops_early_is_replayed_up_to_there(flown, copy_
     folder = copy_of(flown("pymavlink", 2, "bm"), tmp_path / "cut")
     tlog = folder / "flight_1.tlog"
     data = tlog.read_bytes()
-    tlog.write_bytes(data[: len(data) // 2 + 3])  # mid-record, in the middle of the flight
+    tlog.write_bytes(data[: _record_after(data, len(data) // 2) + 5])  # mid-record, mid-flight
     out = tmp_path / "replayed"
     assert main(["replay", str(folder), "--out", str(out), "--no-plots"]) == 1
     replay = json.loads((out / "replay.json").read_text())
     assert replay["complete"] is False and replay["missing"]["uav"] == 1
     step = replay["missing"]["step"]
     assert 0 < step <= 4
-    assert any("ends mid-record" in w for w in replay["logs"][1]["warnings"])
+    assert any("ends mid-record" in w for w in replay["logs"][1]["warnings"]), replay["logs"]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["steps"] == step - 1
     assert len(_rows(out / "metrics.csv")) == step * 3  # (2 UAVs + the team) per step done
@@ -122,3 +134,62 @@ def test_replay_refuses_to_write_into_the_flight_it_replays(flown, tmp_path, cap
     live = flown("pymavlink")
     assert main(["replay", str(live), "--out", str(live), "--overwrite"]) == 2
     assert "is where the replayed flight's files are" in capsys.readouterr().err
+
+
+def test_ctrl_c_mid_replay_keeps_the_steps_done(shipped_log, tmp_path):
+    plan = plan_replay(shipped_log("arducopter-sitl-survey.BIN"))
+    stop = StopSignals()
+
+    def progress(step, total):
+        if step == 3:
+            os.kill(os.getpid(), signal.SIGINT)  # as a user's Ctrl-C
+
+    out = tmp_path / "run"
+    with stop.installed(), pytest.raises(KeyboardInterrupt):
+        run_replay(plan, out, plots=False, progress=progress, stop=stop)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["steps"] == 3
+    assert len(_rows(out / "metrics.csv")) == 4
+    replay = json.loads((out / "replay.json").read_text())
+    assert replay["complete"] is False and replay["decisions"]["total"] == 4
+
+
+def test_a_run_folder_with_a_uav_that_has_no_first_photo_is_refused(flown, copy_of, tmp_path,
+                                                                   capsys):  # fmt: skip
+    folder = copy_of(flown("pymavlink", 2, "bm"), tmp_path / "cut")
+    tlog = folder / "flight_1.tlog"
+    tlog.write_bytes(tlog.read_bytes()[:3000])  # before its first photo
+    assert main(["replay", str(folder), "--out", str(tmp_path / "o")]) == 2
+    assert "no photo marker of UAV 1 at step 0" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "override", ["lattice.horizontal=3", "team.uavs=1", "field.size_m=80", "field.origin_lat_deg=1"]
+)
+def test_a_run_folder_keeps_what_its_flight_fixed(flown, tmp_path, capsys, override):
+    live = flown("pymavlink", 2, "bm")
+    assert main(["replay", str(live), "--out", str(tmp_path / "o"), "--set", override]) == 2
+    err = capsys.readouterr().err
+    assert f"--set {override.split('=')[0]}: the flight of" in err and "fixed it" in err
+
+
+def test_one_marked_log_replays_in_its_missions_frame(flown, copy_of, tmp_path, capsys):
+    live = flown("pymavlink")
+    out = tmp_path / "one"
+    assert main(["replay", str(live / "flight_0.tlog"), "--out", str(out), "--no-plots"]) == 0
+    replay = json.loads((out / "replay.json").read_text())
+    assert replay["rule"] == "markers" and replay["anchor"]["from"] == "mission"
+    _same_beliefs(live, out)  # one UAV: the same photos, poses and noise
+    alone = tmp_path / "alone.tlog"
+    alone.write_bytes((live / "flight_0.tlog").read_bytes())
+    assert main(["replay", str(alone), "--out", str(tmp_path / "o2")]) == 2
+    assert "give that mission (--mission" in capsys.readouterr().err
+    assert main(["replay", str(alone), "--mission", str(live / "config.resolved.toml"),
+                 "--out", str(tmp_path / "o3"), "--no-plots"]) == 0  # fmt: skip
+    _same_beliefs(live, tmp_path / "o3")
+
+
+def test_a_stop_while_the_logs_are_read_ends_before_anything_is_written(shipped_log):
+    with pytest.raises(KeyboardInterrupt):
+        plan_replay(shipped_log("arducopter-sitl-survey.tlog"), stop=lambda: True)
