@@ -2,12 +2,19 @@
 
     python bench/bench_fly.py                 # quickstart (1 UAV, 100 steps) and 4 UAVs
     python bench/bench_fly.py --backend pymavlink --steps 50
+    python bench/bench_fly.py --sitl PATH/arducopter --speedup 1 --steps 5
 
 Prints, per case and backend: total wall time of the command (start-up, stubs, take-off,
 flight, landing, outputs), flight time, and the per-decision bridge overhead — the time
 from the telemetry sample that showed arrival to the next target sent (photo, map
 update, sharing and planning included). Targets (issue 5): quickstart ≤ 60 s, 4 UAVs ×
 100 rounds ≤ 120 s, overhead ≤ 20 ms.
+
+With ``--sitl PATH`` (an ArduCopter SITL binary; its defaults ``--sitl-defaults``, by
+default ``copter.parm`` beside it) the quickstart flies instead on a fresh SITL per
+backend (started by the integration suite's process manager, at ``--speedup``):
+per backend the wall time, the mean and max flight time per decision, the mean
+arrival error, and the ratios mavsdk / pymavlink.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+SITL_HOME = (47.397742, 8.545594, 488.0)  # the quickstart's field anchor (its default)
 CASES = {
     "quickstart (1 UAV)": ("missions/configs/quickstart.toml", []),
     "4 UAVs, BM": (
@@ -38,17 +46,59 @@ def run(config: str, extra: list[str], backend: str, steps: int) -> dict:
             "--no-plots", "--backend", backend, "--set", f"mission.steps={steps}", *extra,
         ]  # fmt: skip
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True)
+        res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        if res.returncode != 0:
+            sys.exit(f"{' '.join(cmd)}: exit {res.returncode}\n{res.stdout}{res.stderr}")
         wall_s = time.perf_counter() - t0
         summary = json.loads((out / "summary.json").read_text())
     return {"wall_s": wall_s, **summary["flight"]}
+
+
+def run_sitl(args: argparse.Namespace, backend: str) -> dict:
+    """The quickstart on a fresh ArduCopter SITL (stopped afterwards)."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    from tests.integration.sitl_process import Home, running
+
+    binary = Path(args.sitl).expanduser().resolve()
+    defaults = Path(args.sitl_defaults) if args.sitl_defaults else binary.parent / "copter.parm"
+    with tempfile.TemporaryDirectory() as tmp:
+        homes = [Home(*SITL_HOME)]
+        with running(binary, defaults, Path(tmp), homes, speedup=args.speedup) as sitls:
+            extra = ["--set", f"vehicle.connect={sitls[0].url}"]
+            return run("missions/configs/quickstart.toml", extra, backend, args.steps)
+
+
+def main_sitl(args: argparse.Namespace) -> None:
+    backends = args.backend or ["pymavlink", "mavsdk"]
+    print(f"quickstart (1 UAV, {args.steps} steps) on ArduCopter SITL, speed-up {args.speedup:g}")
+    print(f"{'backend':<10} {'wall s':>7} {'flight_s mean':>13} {'max':>6} {'arrival m':>9}")
+    results = {}
+    for backend in backends:
+        r = results[backend] = run_sitl(args, backend)
+        f, e = r["flight_s"], r["arrival_error_m"]
+        print(f"{backend:<10} {r['wall_s']:>7.1f} {f['mean']:>13.2f} {f['max']:>6.2f} "
+              f"{e['mean']:>9.3f}", flush=True)  # fmt: skip
+    if {"mavsdk", "pymavlink"} <= results.keys():
+        m, p = results["mavsdk"], results["pymavlink"]
+        print(
+            f"mavsdk / pymavlink: wall {m['wall_s'] / p['wall_s']:.2f}, flight_s mean "
+            f"{m['flight_s']['mean'] / p['flight_s']['mean']:.2f}, max "
+            f"{m['flight_s']['max'] / p['flight_s']['max']:.2f}"
+        )
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--backend", action="append", choices=("mavsdk", "pymavlink"))
     p.add_argument("--steps", type=int, default=100)
+    p.add_argument("--sitl", metavar="PATH", help="fly on ArduCopter SITL (this binary)")
+    p.add_argument("--sitl-defaults", metavar="PARM", help="its defaults (copter.parm beside)")
+    p.add_argument("--speedup", type=float, default=1.0, help="the SITL's speed-up")
     args = p.parse_args()
+    if args.sitl:
+        main_sitl(args)
+        return
     print(f"{'case':<20} {'backend':<10} {'wall s':>7} {'flight s':>8} "
           f"{'overhead ms: mean':>18} {'p50':>6} {'p95':>6} {'max':>7}")  # fmt: skip
     for name, (config, extra) in CASES.items():

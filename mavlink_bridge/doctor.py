@@ -1,22 +1,33 @@
 """``uavsense doctor``: what a vehicle on a link says about itself, and what is missing.
 
-The answer to "it waits forever": every system/component heard, the autopilot family
-and mode, home, GPS, battery and position — and, for each thing a client waits for
-that never came, what it is and why it may be missing (docs/mavlink.md).
+The answer to "it waits forever": every system/component heard, the autopilot family,
+firmware and mode, home, GPS, battery and position — and, for each thing a client
+waits for that never came, what it is and why it may be missing (docs/mavlink.md).
+
+Doctor asks the vehicle exactly as ``fly`` does (the same
+:class:`~mavlink_bridge.capabilities.Negotiation`: version, streams with their
+fallbacks, home), so what it reports is what a flight will get; it names every
+request the firmware refused and the fallback taken. A vehicle that is still booting
+(a SITL calibrates its barometer when its first client connects; an EKF takes tens of
+seconds to use the GPS) is waited for, up to ``wait_s``, and while it is not ready the
+report says why, in the vehicle's own words.
 """
 
 from __future__ import annotations
 
+import asyncio
+import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from mavlink_bridge.dialect import Connection, Message, mav, mavlink2_connection
-from mavlink_bridge.errors import ConnectionTimeout, LinkOpenError
-from mavlink_bridge.frames import parse_url
-from mavlink_bridge.link import GCS_COMPONENT, GCS_SYSTEM
-from mavlink_bridge.modes import flavour_of, mode_name
+from mavlink_bridge.dialect import Message, mav
+from mavlink_bridge.modes import flavour_of
+from mavlink_bridge.pymavlink_backend import PymavlinkVehicle
 
 __all__ = ["Component", "Diagnosis", "diagnose"]
+
+_POLL_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -42,6 +53,8 @@ class Diagnosis:
         The autopilot's system id.
     flavour, mode : str
     armed : bool
+    firmware : str or None
+        ``ArduCopter 4.0.7 (83158ed)``, from AUTOPILOT_VERSION.
     home : (lat_deg, lon_deg, alt_amsl_m) or None
         HOME_POSITION.
     gps_fix_type, satellites : int or None
@@ -50,6 +63,12 @@ class Diagnosis:
         SYS_STATUS (None when the vehicle does not know).
     position : (lat_deg, lon_deg, alt_rel_m) or None
         GLOBAL_POSITION_INT, ``alt_rel_m`` above home.
+    protocol_notes : tuple of str
+        Requests the firmware refused and the fallbacks taken.
+    said : tuple of str
+        The vehicle's STATUSTEXT lines while we listened.
+    waited_s : float
+        From the heartbeat to the report.
     missing : tuple of str
         What a client waits for that never came, and why it may be missing.
     """
@@ -60,11 +79,15 @@ class Diagnosis:
     flavour: str
     mode: str
     armed: bool
+    firmware: str | None
     home: tuple[float, float, float] | None
     gps_fix_type: int | None
     satellites: int | None
     battery_percent: int | None
     position: tuple[float, float, float] | None
+    protocol_notes: tuple[str, ...]
+    said: tuple[str, ...]
+    waited_s: float
     missing: tuple[str, ...]
 
     def lines(self) -> list[str]:
@@ -79,6 +102,8 @@ class Diagnosis:
             f"autopilot: system {self.system}, {self.flavour}, mode {self.mode}, "
             f"{'armed' if self.armed else 'disarmed'}"
         )
+        out.append(f"firmware: {self.firmware or 'unknown (no AUTOPILOT_VERSION)'}")
+        out += [f"protocol: {note}" for note in self.protocol_notes]
         out.append(
             "home: "
             + ("none" if self.home is None else "{:.7f}, {:.7f}, {:.1f} m AMSL".format(*self.home))
@@ -93,16 +118,36 @@ class Diagnosis:
                 else "{:.7f}, {:.7f}, {:.1f} m above home".format(*self.position)
             )
         )
-        out += [f"MISSING: {m}" for m in self.missing] or ["nothing missing"]
+        if self.missing and self.said:
+            out.append(f"vehicle says: {self.said[-1]}")
+        out += [f"MISSING: {m}" for m in self.missing] or [
+            f"nothing missing (ready after {self.waited_s:.1f} s)"
+        ]
         return out
 
 
-def _request(link: Connection, system: int, msg_id: int) -> None:
-    link.mav.command_long_send(system, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id, 0, 0, 0, 0, 0, 0)
+def diagnose(
+    url: str,
+    *,
+    listen_s: float = 3.0,
+    timeout_s: float = 10.0,
+    wait_s: float = 30.0,
+    progress: Callable[[list[str]], None] | None = None,
+) -> Diagnosis:
+    """Listen on ``url``, ask the first autopilot what ``fly`` would, and report.
 
-
-def diagnose(url: str, *, listen_s: float = 3.0, timeout_s: float = 10.0) -> Diagnosis:
-    """Listen on ``url``, ask the first autopilot for home and its version, report.
+    Parameters
+    ----------
+    url : str
+    listen_s : float
+        Listen at least this long after the heartbeat (for other components).
+    timeout_s : float
+        For the autopilot's heartbeat.
+    wait_s : float
+        After the heartbeat, wait up to this long for the vehicle to have everything
+        (a booting vehicle); the report comes as soon as it has.
+    progress : callable, optional
+        Called with what is still missing each time that changes while waiting.
 
     Raises
     ------
@@ -111,93 +156,101 @@ def diagnose(url: str, *, listen_s: float = 3.0, timeout_s: float = 10.0) -> Dia
     LinkOpenError
         The port cannot be opened (no such device, in use, TCP refused).
     """
-    parsed = parse_url(url)
-    try:
-        link = mavlink2_connection(
-            parsed.pymavlink,
-            source_system=GCS_SYSTEM,
-            source_component=GCS_COMPONENT,
-            **parsed.pymavlink_kwargs(),
-        )
-    except OSError as exc:
-        raise LinkOpenError(url, exc) from exc
-    try:
-        return _listen(link, url, listen_s, timeout_s)
-    finally:
-        link.close()
+    return asyncio.run(_diagnose(url, listen_s, timeout_s, max(wait_s, listen_s), progress))
 
 
-def _listen(link: Connection, url: str, listen_s: float, timeout_s: float) -> Diagnosis:
+async def _diagnose(
+    url: str,
+    listen_s: float,
+    timeout_s: float,
+    wait_s: float,
+    progress: Callable[[list[str]], None] | None,
+) -> Diagnosis:
+    vehicle = PymavlinkVehicle(url, link_timeout_s=math.inf, telemetry_hz=2.0)
     heard: dict[tuple[int, int], Component] = {}
-    latest: dict[str, Message] = {}
-    autopilot: Component | None = None
-    start = time.monotonic()
-    end = start + timeout_s
-    next_heartbeat = 0.0
-    while time.monotonic() < end:
-        now = time.monotonic()
-        if now >= next_heartbeat:  # a ground station's 1 Hz heartbeat
-            link.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            next_heartbeat = now + 1.0
-        msg = link.recv_match(blocking=True, timeout=0.1)
-        if msg is None or msg.get_type() == "BAD_DATA":
-            continue
+    vehicle.link.on_message(lambda msg: _hear(heard, msg))
+    await vehicle.open(timeout_s)
+    try:
+        start = time.monotonic()
+        shown: list[str] | None = None
+        while True:
+            missing = _missing(vehicle)
+            elapsed = time.monotonic() - start
+            if (elapsed >= listen_s and not missing) or elapsed >= wait_s:
+                break
+            said = [t for t in vehicle.texts_since(-math.inf) if not t.startswith("bridge:")]
+            news = missing + ([f"vehicle says: {said[-1]!r}"] if said else [])
+            if progress is not None and news != shown and elapsed >= listen_s:
+                progress(news)
+                shown = news
+            await asyncio.sleep(_POLL_S)
+        return _report(vehicle, tuple(heard.values()), missing, time.monotonic() - start)
+    finally:
+        await vehicle.close()
+
+
+def _hear(heard: dict[tuple[int, int], Component], msg: Message) -> None:
+    if msg.get_type() == "HEARTBEAT":
         src = (msg.get_srcSystem(), msg.get_srcComponent())
-        if msg.get_type() == "HEARTBEAT":
-            heard[src] = Component(*src, msg.type, msg.autopilot)
-            if autopilot is None and src[1] == 1 and msg.autopilot != mav.MAV_AUTOPILOT_INVALID:
-                autopilot = heard[src]
-                end = time.monotonic() + listen_s
-                _request(link, src[0], mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-                _request(link, src[0], mav.MAVLINK_MSG_ID_HOME_POSITION)
-                # Older firmware knows only GET_HOME_POSITION (docs/mavlink.md).
-                link.mav.command_long_send(
-                    src[0], 1, mav.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0
-                )
-        if autopilot is not None and src == (autopilot.system, 1):
-            latest[msg.get_type()] = msg
-    if autopilot is None:
-        raise ConnectionTimeout(url, timeout_s)
-    return _report(url, tuple(heard.values()), autopilot, latest)
+        heard[src] = Component(*src, msg.type, msg.autopilot)
+
+
+def _missing(v: PymavlinkVehicle) -> list[str]:
+    """What a client waits for, with why it may not have come."""
+    v.ask_again()
+    out = []
+    if v.latest("HOME_POSITION") is None:
+        out.append(
+            "HOME_POSITION: asked for; older firmware sends home only after arming, so a "
+            "bridge takes the first good position instead"
+        )
+    gps = v.latest("GPS_RAW_INT")
+    if gps is None:
+        out.append("GPS_RAW_INT: no GPS report (is the GPS connected?)" + _streams_hint(v))
+    elif gps.fix_type < mav.GPS_FIX_TYPE_3D_FIX:
+        out.append(
+            f"a 3-D GPS fix (fix type {gps.fix_type}, {gps.satellites_visible} satellites): "
+            "wait outdoors with a clear sky"
+        )
+    if v.latest("GLOBAL_POSITION_INT") is None:
+        out.append(
+            "GLOBAL_POSITION_INT: no position estimate yet (estimator not ready)" + _streams_hint(v)
+        )
+    if v.latest("SYS_STATUS") is None:
+        out.append("SYS_STATUS: no health or battery report" + _streams_hint(v))
+    return out + v.readiness_missing()
+
+
+def _streams_hint(v: PymavlinkVehicle) -> str:
+    if v.protocols.message_interval is False:
+        return (
+            "; the vehicle refused SET_MESSAGE_INTERVAL and was asked with "
+            "REQUEST_DATA_STREAM: if nothing comes, set its SRn_ stream-rate parameters "
+            "for this port (ArduPilot: SR0_POSITION, SR0_EXT_STAT, SR0_EXTRA1 > 0)"
+        )
+    return ""
 
 
 def _report(
-    url: str, heard: tuple[Component, ...], ap: Component, latest: dict[str, Message]
+    v: PymavlinkVehicle, heard: tuple[Component, ...], missing: list[str], waited_s: float
 ) -> Diagnosis:
-    hb = latest.get("HEARTBEAT")
-    home = latest.get("HOME_POSITION")
-    gps = latest.get("GPS_RAW_INT")
-    sys_status = latest.get("SYS_STATUS")
-    pos = latest.get("GLOBAL_POSITION_INT")
-    missing = []
-    if home is None:
-        missing.append(
-            "HOME_POSITION: asked for twice; older firmware sends home only "
-            "after arming, so a bridge takes the first good position instead"
-        )
-    if gps is None:
-        missing.append("GPS_RAW_INT: no GPS report (is the GPS connected and streamed?)")
-    elif gps.fix_type < mav.GPS_FIX_TYPE_3D_FIX:
-        missing.append(
-            f"a 3-D GPS fix (fix type {gps.fix_type}, {gps.satellites_visible} "
-            "satellites): wait outdoors with a clear sky"
-        )
-    if pos is None:
-        missing.append("GLOBAL_POSITION_INT: no position estimate yet (estimator not ready)")
-    if sys_status is None:
-        missing.append("SYS_STATUS: no health or battery report")
+    hb, home = v.latest("HEARTBEAT"), v.latest("HOME_POSITION")
+    gps, sys_status = v.latest("GPS_RAW_INT"), v.latest("SYS_STATUS")
+    pos = v.latest("GLOBAL_POSITION_INT")
     battery = (
         None
         if sys_status is None or sys_status.battery_remaining < 0
         else int(sys_status.battery_remaining)
     )
+    fw = v.protocols.firmware
     return Diagnosis(
-        url=url,
+        url=v.url,
         heard=heard,
-        system=ap.system,
-        flavour=flavour_of(ap.autopilot),
-        mode=mode_name(flavour_of(ap.autopilot), hb.custom_mode) if hb else "UNKNOWN",
-        armed=bool(hb and hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED),
+        system=v.system_id,
+        flavour=flavour_of(v.state.autopilot),
+        mode=v.mode if hb is not None else "UNKNOWN",
+        armed=v.armed,
+        firmware=None if fw is None else fw.name,
         home=None
         if home is None
         else (home.latitude / 1e7, home.longitude / 1e7, home.altitude / 1e3),
@@ -205,5 +258,8 @@ def _report(
         satellites=None if gps is None else gps.satellites_visible,
         battery_percent=battery,
         position=None if pos is None else (pos.lat / 1e7, pos.lon / 1e7, pos.relative_alt / 1e3),
+        protocol_notes=tuple(v.protocols.notes),
+        said=tuple(t for t in v.texts_since(-math.inf) if not t.startswith("bridge:")),
+        waited_s=waited_s,
         missing=tuple(missing),
     )

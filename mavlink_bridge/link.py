@@ -48,6 +48,8 @@ class Link:
     ----------
     peer_closed : bool
         A TCP peer closed the connection (SITL or MAVProxy went away).
+    source : (int, int)
+        The system and component id this end sends as.
     """
 
     def __init__(self, url: str, *, tlog: str | Path | None = None) -> None:
@@ -58,6 +60,7 @@ class Link:
         self._note_encoder = mav.MAVLink(None, srcSystem=GCS_SYSTEM, srcComponent=GCS_COMPONENT)
         self.closed = False
         self.peer_closed = False
+        self.source = (GCS_SYSTEM, GCS_COMPONENT)
         self._conn: Connection | None = None
         self._fd: int | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -71,12 +74,19 @@ class Link:
 
     # ---- life cycle ---------------------------------------------------------------
 
-    async def open(self, *, source_system: int = GCS_SYSTEM) -> Link:
-        """Open the port (TCP connects, with a 1 s timeout per try) and start reading."""
+    async def open(
+        self, *, source_system: int = GCS_SYSTEM, source_component: int = GCS_COMPONENT
+    ) -> Link:
+        """Open the port (TCP connects, with a 1 s timeout per try) and start reading.
+
+        ``source_system`` and ``source_component`` are what this end sends as; answers
+        addressed to another ground station are not ours (:attr:`source`).
+        """
         p = self.parsed
+        self.source = (source_system, source_component)
         kwargs: dict[str, object] = {
             "source_system": source_system,
-            "source_component": GCS_COMPONENT,
+            "source_component": source_component,
             **p.pymavlink_kwargs(),
         }
         if p.scheme == "tcp":
@@ -86,7 +96,9 @@ class Link:
         except OSError as exc:  # no such device, port taken, TCP refused
             raise LinkOpenError(self.url, exc) from exc
         conn.mav.set_send_callback(self._sent_message)
-        self._note_encoder = mav.MAVLink(None, srcSystem=source_system, srcComponent=GCS_COMPONENT)
+        self._note_encoder = mav.MAVLink(
+            None, srcSystem=source_system, srcComponent=source_component
+        )
         self._conn = conn
         self._loop = asyncio.get_running_loop()
         self._watch()

@@ -6,13 +6,24 @@ with pymavlink, while arming, take-off, offboard control, hold, land, RTL and
 telemetry are MAVSDK's own. MAVSDK's log lines go to the ``mavlink_bridge.mavsdk``
 logger, from the first vehicle opened on.
 
-MAVSDK already maps its actions to the two autopilot families (its Offboard is GUIDED
-on ArduPilot, its Hold is BRAKE; ``set_takeoff_altitude`` is PX4's MIS_TAKEOFF_ALT
-parameter and ArduPilot's take-off altitude above home). What MAVSDK cannot do is
-change modes on firmware without MAV_CMD_DO_SET_MODE (older ArduPilot; docs/mavlink.md):
-there the backend switches modes by the SET_MODE message itself
-(:meth:`MavsdkVehicle._action`, and GUIDED for position targets in
-:meth:`MavsdkVehicle._goto_local`).
+MAVSDK already maps its actions to the two autopilot families (its Hold is BRAKE on
+ArduPilot; ``set_takeoff_altitude`` is PX4's MIS_TAKEOFF_ALT parameter and ArduPilot's
+take-off altitude above home). Where MAVSDK does not fit the firmware, the backend
+does the job in plain MAVLink on the same link
+(:class:`~mavlink_bridge.vehicle_raw.RawVehicle`, as the pymavlink backend):
+
+- the first requests (version, streams, home): MAVSDK knows SET_MESSAGE_INTERVAL and
+  REQUEST_MESSAGE only, which ArduCopter 3.5 refuses;
+- modes on firmware without MAV_CMD_DO_SET_MODE, by the SET_MODE message
+  (:meth:`MavsdkVehicle._action`);
+- position targets on ArduPilot: MAVSDK's Offboard streams them at 20 Hz and each one
+  restarts ArduCopter's path, so a 3 m move took several times as long; one target
+  per decision in GUIDED, re-sent only when the approach stalls, flies as pymavlink
+  does;
+- the geofence where the firmware has no mission-protocol fence.
+
+The link sends as MAVSDK's ground-station system (245) from a component of its own,
+:data:`RAW_COMPONENT`, so the ACKs of our commands and MAVSDK's are told apart.
 
 MAVSDK's Python package ships no type information; its classes are named in the
 annotations all the same (mypy sees them as ``Any``).
@@ -64,17 +75,21 @@ from mavsdk.asyncio.plugins.telemetry import (
 )
 from mavsdk.logging import LogLevel, log_subscribe
 
+from mavlink_bridge.dialect import mav
 from mavlink_bridge.errors import CommandRejected, ConnectionTimeout, MissionUploadError
 from mavlink_bridge.field_frame import NedM, Sample
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.modes import HOLD_MODE
+from mavlink_bridge.tasks import wait_for
 from mavlink_bridge.vehicle import Vehicle
 from mavlink_bridge.vehicle_base import VehicleOptions
 
-__all__ = ["MavsdkVehicle"]
+__all__ = ["RAW_COMPONENT", "MavsdkVehicle"]
 
 _log = logging.getLogger("mavlink_bridge.mavsdk")
 _MAVSDK_GCS_SYSTEM = 245  # MAVSDK's ground-station system id
+RAW_COMPONENT = mav.MAV_COMP_ID_PATHPLANNER
+"""The component our own messages on a MAVSDK link come from (MAVSDK's is 190)."""
 _T = TypeVar("_T")
 _LEVELS = {
     LogLevel.DEBUG: logging.DEBUG,
@@ -122,13 +137,12 @@ class MavsdkVehicle(Vehicle):
         self._offboard = False
         self._yaw_deg = 0.0
         self._origin: Anchor | None = None
-        self._legacy_modes = False  # firmware without MAV_CMD_DO_SET_MODE
 
     # ---- link -----------------------------------------------------------------------
 
     async def _open(self, timeout_s: float) -> None:
         _route_mavsdk_log()
-        await self.link.open(source_system=_MAVSDK_GCS_SYSTEM)
+        await self.link.open(source_system=_MAVSDK_GCS_SYSTEM, source_component=RAW_COMPONENT)
         self._mavsdk = Mavsdk(
             Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         )
@@ -146,7 +160,9 @@ class MavsdkVehicle(Vehicle):
         self._act = ActionAsync(system)
         self._off = OffboardAsync(system)
         self._fence = GeofenceAsync(system)
-        await self._set_rates()
+        await self._negotiate()
+        if self.state.flavour == "ardupilot":
+            self._background(self._keep_target())
         tel = self._tel
         self._background(self._follow(tel.subscribe_position_velocity_ned(), self._take_local))
         self._background(self._follow(tel.subscribe_position(), self._take_position))
@@ -155,22 +171,11 @@ class MavsdkVehicle(Vehicle):
         self._background(self._follow(tel.subscribe_heading(), self._take_heading))
         self._background(self._ask_origin())
 
-    async def _set_rates(self) -> None:
-        for rate in (
-            self._tel.set_rate_position,
-            self._tel.set_rate_position_velocity_ned,
-            self._tel.set_rate_attitude_euler,
-        ):
-            try:
-                await rate(self.telemetry_hz)
-            except TelemetryError as exc:  # a vehicle may keep its own rates
-                _log.info("%s: %s not accepted: %s", self.url, rate.__name__, exc)
-
     async def _ask_origin(self) -> None:
         """GPS_GLOBAL_ORIGIN, the origin of LOCAL_POSITION_NED, until the vehicle says."""
         while self._origin is None:
             try:
-                o = await asyncio.wait_for(self._tel.get_gps_global_origin(), 2.0)
+                o = await wait_for(self._tel.get_gps_global_origin(), 2.0)
                 self._origin = _anchor(o.latitude_deg, o.longitude_deg, o.altitude_m)
                 self._refresh_frames()
                 self._notify()
@@ -256,6 +261,10 @@ class MavsdkVehicle(Vehicle):
     # ---- flying ------------------------------------------------------------------------
 
     async def _arm_once(self) -> None:
+        if self.state.flavour == "ardupilot" and self.state.mode != "GUIDED":
+            # As the pymavlink backend: MAVSDK would first switch a vehicle that landed in
+            # RTL or LAND to its Hold, BRAKE, where ArduCopter refuses to arm.
+            await self.set_mode("GUIDED")
         try:
             await self._act.arm()
         except ActionError as exc:
@@ -273,28 +282,22 @@ class MavsdkVehicle(Vehicle):
         await self._action("TAKEOFF", self._act.takeoff, fallback_mode=guided, retry=True)
 
     async def _goto_local(self, ned_m: NedM, yaw_deg: float | None) -> None:
+        if self.state.flavour == "ardupilot":
+            await self._fly_target(ned_m, yaw_deg)  # one GUIDED target, not a stream
+            return
         if yaw_deg is not None:
             self._yaw_deg = yaw_deg
         elif math.isfinite(self._heading_deg) and not self._offboard:
             self._yaw_deg = self._heading_deg  # keep the heading it has
         north_m, east_m, down_m = ned_m
         target = PositionNedYaw(float(north_m), float(east_m), float(down_m), self._yaw_deg)
-        guided = self.guided_mode
         try:
             await self._off.set_position_ned(target)
-            if self._legacy_modes:
-                await self.set_mode_message(guided)  # MAVSDK cannot switch this firmware
-            elif not self._offboard or self.state.mode != guided:
-                await self._off.start()  # PX4 OFFBOARD, ArduPilot GUIDED
+            if not self._offboard or self.state.mode != self.guided_mode:
+                await self._off.start()  # PX4 OFFBOARD
                 self._offboard = True
         except OffboardError as exc:
-            if self.state.flavour != "ardupilot" or self._legacy_modes:
-                raise CommandRejected("offboard position", exc.result.name) from None
-            # Older ArduPilot: no DO_SET_MODE, so MAVSDK's Offboard cannot start; GUIDED
-            # by the SET_MODE message flies the setpoint MAVSDK just sent.
-            self._legacy_modes = True
-            await self.set_mode_message(guided)
-            await self._off.set_position_ned(target)
+            raise CommandRejected("offboard position", exc.result.name) from None
 
     async def _leave_offboard(self) -> None:
         if self._offboard:
@@ -305,14 +308,17 @@ class MavsdkVehicle(Vehicle):
     async def _hold(self) -> None:
         await self._leave_offboard()
         await self._action("HOLD", self._act.hold, fallback_mode=HOLD_MODE[self.state.flavour])
+        self._drop_target()
 
     async def _land(self) -> None:
         await self._leave_offboard()
         await self._action("LAND", self._act.land, fallback_mode="LAND")
+        self._drop_target()
 
     async def _return_to_launch(self) -> None:
         self._offboard = False  # MAVSDK stops the setpoint stream once the mode changes
         await self._action("RETURN_TO_LAUNCH", self._act.return_to_launch, fallback_mode="RTL")
+        self._drop_target()
 
     async def _action(
         self,
@@ -330,6 +336,10 @@ class MavsdkVehicle(Vehicle):
         CommandRejected
             Named ``name``, with MAVSDK's result and the vehicle's reason.
         """
+        if fallback_mode is not None and self.protocols.set_mode_command is False:
+            await self.set_mode_message(fallback_mode)  # MAVSDK's DO_SET_MODE would fail
+            if not retry:
+                return
         for attempt in range(3):
             try:
                 await call()
@@ -338,8 +348,8 @@ class MavsdkVehicle(Vehicle):
                 unsupported = exc.result == ActionResult.UNSUPPORTED
                 if fallback_mode is None or not unsupported or attempt == 2:
                     raise CommandRejected(name, exc.result.name, reason=self._reason()) from None
-            if attempt == 0:
-                self._legacy_modes = True
+            if attempt == 0 and self.protocols.set_mode_command is not False:
+                self._no_set_mode_command()
                 await self.set_mode_message(fallback_mode)
                 if not retry:
                     return  # the mode change was the action

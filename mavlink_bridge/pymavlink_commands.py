@@ -14,7 +14,8 @@ from collections.abc import Callable
 
 from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.errors import CommandRejected
-from mavlink_bridge.link import GCS_SYSTEM, Link
+from mavlink_bridge.link import Link
+from mavlink_bridge.tasks import ask
 
 __all__ = ["ACK_RETRIES", "ACK_TIMEOUT_S", "Commands", "command_name", "result_name"]
 
@@ -66,7 +67,11 @@ class Commands:
     def on_ack(self, msg: Message) -> None:
         """A COMMAND_ACK from the vehicle: the answer of the command waiting for it."""
         fut = self._acks.get(msg.command)
-        for_us = getattr(msg, "target_system", 0) in (0, GCS_SYSTEM)
+        system, component = self._link.source
+        # MAVLink 1 ACKs have no target (0); another ground station's are not ours.
+        for_us = getattr(msg, "target_system", 0) in (0, system) and getattr(
+            msg, "target_component", 0
+        ) in (0, component)
         if (
             fut is not None
             and for_us
@@ -92,17 +97,15 @@ class Commands:
         CommandRejected
             No answer (``result`` ``"no COMMAND_ACK"``).
         """
-        loop = asyncio.get_running_loop()
-        for attempt in range(ACK_RETRIES + 1):
-            fut: asyncio.Future[int] = loop.create_future()
-            self._acks[command] = fut
-            self.send(command, *params, confirmation=attempt)
-            try:
-                return await asyncio.wait_for(fut, ACK_TIMEOUT_S)
-            except TimeoutError:
-                continue
-            finally:
-                self._acks.pop(command, None)
+        result = await ask(
+            lambda attempt: self.send(command, *params, confirmation=attempt),
+            self._acks,
+            command,
+            timeout_s=ACK_TIMEOUT_S,
+            tries=ACK_RETRIES + 1,
+        )
+        if result is not None:
+            return result
         self._check_link()
         raise CommandRejected(
             command_name(command),

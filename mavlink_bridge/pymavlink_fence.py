@@ -6,6 +6,13 @@ MISSION_ITEM_INT, until it answers with MISSION_ACK. Each item is a
 MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION vertex with the polygon's vertex count as
 ``param1``. The last message is re-sent when no answer comes within 0.5 s, up to five
 times in a row, as MAVSDK does.
+
+Firmware that ignores ``mission_type`` (ArduPilot before 4.0) answers the count with
+requests for an ordinary mission. Such a request alone could be another ground
+station's upload; when it came and no fence answer follows within the answer timeout,
+the upload is cancelled (a MISSION_ACK of MAV_MISSION_OPERATION_CANCELLED) before a
+fence vertex can land in the vehicle's mission, and fails with a reason that says so
+(:mod:`mavlink_bridge.legacy_fence` is that firmware's protocol).
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ from collections.abc import Callable
 from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.errors import MissionUploadError
 from mavlink_bridge.link import Link
+from mavlink_bridge.tasks import wait_for
 
 __all__ = ["FENCE_MESSAGES", "FenceUpload"]
 
@@ -51,12 +59,18 @@ class FenceUpload:
         self._system_id = system_id
         self._check_link = check_link
         self._inbox: asyncio.Queue[Message] = asyncio.Queue()
+        self._uploading = False
+        self._ordinary_requests = 0
 
     def on_message(self, msg: Message) -> None:
-        """One of :data:`FENCE_MESSAGES` from the vehicle (others' mission types are
-        ignored)."""
-        if getattr(msg, "mission_type", 0) == mav.MAV_MISSION_TYPE_FENCE:
+        """One of :data:`FENCE_MESSAGES` from the vehicle: those of mission_type FENCE
+        are the upload's answers; during an upload, a request for an ordinary mission
+        item is remembered (the firmware may have ignored the type)."""
+        kind = getattr(msg, "mission_type", 0)
+        if kind == mav.MAV_MISSION_TYPE_FENCE:
             self._inbox.put_nowait(msg)
+        elif self._uploading and msg.get_type() != "MISSION_ACK":
+            self._ordinary_requests += 1
 
     def _items(self, vertices_deg: list[tuple[float, float]]) -> list[Message]:
         encode, system = self._link.mav.mission_item_int_encode, self._system_id()
@@ -86,22 +100,42 @@ class FenceUpload:
         last = self._link.mav.mission_count_encode(
             self._system_id(), mav.MAV_COMP_ID_AUTOPILOT1, len(items), mav.MAV_MISSION_TYPE_FENCE
         )
-        while True:
-            msg = await self._answer_to(last)
-            if msg.get_type() == "MISSION_ACK":
-                self._check_ack(msg)
-                return
-            if not 0 <= msg.seq < len(items):
-                raise MissionUploadError(self._url, "geofence", f"asked for item {msg.seq}")
-            last = items[msg.seq]
+        self._uploading, self._ordinary_requests = True, 0
+        try:
+            while True:
+                msg = await self._answer_to(last)
+                if msg.get_type() == "MISSION_ACK":
+                    self._check_ack(msg)
+                    return
+                if not 0 <= msg.seq < len(items):
+                    raise MissionUploadError(self._url, "geofence", f"asked for item {msg.seq}")
+                last = items[msg.seq]
+        finally:
+            self._uploading = False
+
+    def _cancel(self, mission_type: int) -> None:
+        encode = self._link.mav.mission_ack_encode
+        self._link.mav.send(
+            encode(self._system_id(), mav.MAV_COMP_ID_AUTOPILOT1,
+                   mav.MAV_MISSION_OPERATION_CANCELLED, mission_type)
+        )  # fmt: skip
 
     async def _answer_to(self, msg: Message) -> Message:
         """Send ``msg`` until the vehicle answers."""
         for _ in range(_RESENDS + 1):
             self._link.mav.send(msg)
             try:
-                return await asyncio.wait_for(self._inbox.get(), _ANSWER_TIMEOUT_S)
+                return await wait_for(self._inbox.get(), _ANSWER_TIMEOUT_S)
             except TimeoutError:
+                if self._ordinary_requests:
+                    self._cancel(mav.MAV_MISSION_TYPE_MISSION)
+                    raise MissionUploadError(
+                        self._url,
+                        "geofence",
+                        "the vehicle answered with requests for ordinary mission items: its "
+                        "firmware ignores mission_type and has no mission-protocol fence "
+                        "(upload cancelled)",
+                    ) from None
                 continue
         self._check_link()
         raise MissionUploadError(self._url, "geofence", "no answer")

@@ -71,6 +71,8 @@ class VehicleState:
         MAVLink system id of the vehicle; 0 until its first heartbeat.
     autopilot : int
         The heartbeat's MAV_AUTOPILOT (-1 until heard).
+    vehicle_type : int
+        The heartbeat's MAV_TYPE (-1 until heard).
     flavour : {"px4", "ardupilot"}
         Autopilot family; ``"px4"`` until the heartbeat says.
     mode : str
@@ -85,6 +87,7 @@ class VehicleState:
     def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self.system_id = 0
         self.autopilot = -1
+        self.vehicle_type = -1
         self.flavour: Flavour = "px4"
         self.mode = "UNKNOWN"
         self.armed = False
@@ -121,7 +124,7 @@ class VehicleState:
             return False
         if msg.autopilot == _AUTOPILOT_INVALID or msg.type == _TYPE_GCS:
             return False
-        self.system_id, self.autopilot = src, msg.autopilot
+        self.system_id, self.autopilot, self.vehicle_type = src, msg.autopilot, msg.type
         self.flavour = flavour_of(msg.autopilot)
         return True
 

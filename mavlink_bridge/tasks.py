@@ -14,13 +14,60 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import Callable, Coroutine
-from typing import Any
+from collections.abc import Awaitable, Callable, Coroutine
+from typing import Any, TypeVar
 
-__all__ = ["BackgroundTasks", "Updates"]
+__all__ = ["BackgroundTasks", "Updates", "ask", "wait_for"]
+
+_T = TypeVar("_T")
+_K = TypeVar("_K")
 
 _log = logging.getLogger("mavlink_bridge.vehicle")
 _POLL_S = 0.2  # longest sleep between checks: deadlines and the link are checked too
+
+
+async def wait_for(aw: Awaitable[_T], timeout_s: float) -> _T:
+    """``asyncio.wait_for`` that never loses a cancellation.
+
+    Python 3.11's ``wait_for`` swallows a cancellation that arrives just as the
+    awaited thing completes (it returns the result instead): with telemetry waking the
+    waiters a hundred times a second, Ctrl-C was lost that way now and then, and the
+    mission flew on. ``asyncio.timeout`` cancels the waiting task itself, so an
+    outside cancellation always comes through.
+
+    Raises
+    ------
+    TimeoutError
+    """
+    async with asyncio.timeout(timeout_s):
+        return await aw
+
+
+async def ask(
+    send: Callable[[int], None],
+    waiting: dict[_K, asyncio.Future[_T]],
+    key: _K,
+    *,
+    timeout_s: float,
+    tries: int,
+) -> _T | None:
+    """A request answered by a message: ``send(attempt)``, then wait ``timeout_s`` for
+    the future kept in ``waiting[key]`` (the message handler resolves it), up to
+    ``tries`` times; None if no answer came (the MAVLink request/answer protocols:
+    commands, parameters, fence points).
+    """
+    loop = asyncio.get_running_loop()
+    for attempt in range(tries):
+        fut: asyncio.Future[_T] = loop.create_future()
+        waiting[key] = fut
+        send(attempt)
+        try:
+            return await wait_for(fut, timeout_s)
+        except TimeoutError:
+            continue
+        finally:
+            waiting.pop(key, None)
+    return None
 
 
 class Updates:
@@ -40,7 +87,7 @@ class Updates:
     async def next(self, timeout_s: float) -> None:
         """Until the next update, or ``timeout_s`` (no error either way)."""
         with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(self._changed.wait(), timeout_s)
+            await wait_for(self._changed.wait(), timeout_s)
 
     async def until(
         self,

@@ -17,8 +17,9 @@ Positions say their datum: ``goto(north_m, east_m, up_m)`` is in the field frame
 ``takeoff(alt_rel_m)`` is above home; a :class:`VehiclePose` has both ``up_m`` and
 ``alt_rel_m``.
 
-:class:`Vehicle` adds to :class:`~mavlink_bridge.vehicle_base.VehicleBase` (the link,
-the heartbeat and STATUSTEXT, the field frame, the life cycle) what does not depend on
+:class:`Vehicle` adds to :class:`~mavlink_bridge.vehicle_raw.RawVehicle` (the link,
+the heartbeat and STATUSTEXT, the field frame, the life cycle, and the plain-MAVLink
+jobs both backends share: first requests, modes, targets, fences) what does not depend on
 the backend about commanding it: readiness, arming with retries and the vehicle's own
 reason, take-off, arrival (within a tolerance, settled), hold / land / RTL confirmed
 by the heartbeat's mode (docs/mavlink.md), and the hooks a backend implements for them
@@ -37,15 +38,17 @@ import math
 import time
 from collections.abc import Sequence
 
+from mavlink_bridge.arrival import Arrival
+from mavlink_bridge.capabilities import FenceProtocol
 from mavlink_bridge.errors import ArrivalTimeout, BridgeError, CommandRejected, NotReady
 from mavlink_bridge.field_frame import NedM, VehiclePose
-from mavlink_bridge.modes import HOLD_MODES, mode_request
-from mavlink_bridge.vehicle_base import VehicleBase
+from mavlink_bridge.modes import HOLD_MODES
+from mavlink_bridge.vehicle_raw import RawVehicle
 
 __all__ = ["Vehicle"]
 
 
-class Vehicle(VehicleBase):
+class Vehicle(RawVehicle):
     """One vehicle over one link, to command. Make one with :mod:`mavlink_bridge.connect`.
 
     Parameters and attributes: see :class:`~mavlink_bridge.vehicle_base.VehicleBase`.
@@ -82,21 +85,32 @@ class Vehicle(VehicleBase):
 
     @abc.abstractmethod
     async def _upload_fence(self, vertices_deg: list[tuple[float, float]]) -> None:
-        """Replace the geofence with one inclusion polygon (MissionUploadError)."""
+        """Replace the geofence with one inclusion polygon by the mission protocol
+        (MissionUploadError)."""
 
     # ---- readiness, arming, take-off -------------------------------------------------
 
+    def missing(self) -> list[str]:
+        """What the vehicle still lacks before it can arm and fly (empty when ready):
+        position, home, GPS fix, local position, and what the vehicle itself reports
+        (its pre-arm checks, its estimator)."""
+        self.ask_again()
+        return self._missing() + self.readiness_missing()
+
     async def wait_ready(self, timeout_s: float = 30.0) -> None:
-        """Until heartbeat, position, home, GPS fix (and local position) are there;
-        then home is the anchor, unless the vehicle was given one.
+        """Until heartbeat, position, home, GPS fix (and local position) are there and
+        the vehicle reports itself able to arm; then home is the anchor, unless the
+        vehicle was given one.
 
         Raises
         ------
         NotReady
-            Listing what is still missing at the deadline.
+            Listing what is still missing at the deadline, in the vehicle's words.
         """
-        if not await self._until(lambda: not self._missing(), timeout_s):
-            raise NotReady(self.url, self._missing(), timeout_s)
+        if not await self._until(lambda: not self.missing(), timeout_s):
+            raise NotReady(self.url, self.missing(), timeout_s)
+        if self.protocols.firmware is None:
+            self.protocols.note("no AUTOPILOT_VERSION: firmware version and capabilities unknown")
         self.frames.adopt_home()
 
     async def arm(self, timeout_s: float = 30.0, retry_every_s: float = 1.0) -> None:
@@ -189,37 +203,6 @@ class Vehicle(VehicleBase):
 
     # ---- modes -----------------------------------------------------------------------
 
-    async def _await_mode(self, names: tuple[str, ...], timeout_s: float) -> None:
-        """Until the heartbeat shows one of ``names`` (whole names, not substrings).
-
-        Raises
-        ------
-        CommandRejected
-            Named ``mode A/B``, when it does not within ``timeout_s``.
-        """
-        if not await self._until(lambda: self.state.mode in names, timeout_s):
-            raise CommandRejected(
-                f"mode {'/'.join(names)}",
-                f"heartbeat still shows {self.state.mode} after {timeout_s:g} s",
-                reason=self._reason(),
-            )
-
-    async def set_mode_message(self, name: str, *, timeout_s: float = 3.0) -> None:
-        """Switch mode with the SET_MODE message (what firmware without
-        MAV_CMD_DO_SET_MODE understands) and wait until the heartbeat shows it.
-
-        Raises
-        ------
-        CommandRejected
-            Named ``mode NAME``, if the heartbeat does not show it within ``timeout_s``.
-        """
-        state = self.state
-        if state.mode == name:
-            return
-        (base, _, _), custom = mode_request(state.flavour, name, state.armed)
-        self.link.mav.set_mode_send(state.system_id, int(base), custom)
-        await self._await_mode((name,), timeout_s)
-
     async def hold(self, *, timeout_s: float = 3.0) -> None:
         """Stop and hover where it is; returns once the heartbeat shows a hold mode.
 
@@ -290,8 +273,10 @@ class Vehicle(VehicleBase):
         anchor = self.frames.field_anchor()
         await self.goto(*anchor.to_local(lat_deg, lon_deg, alt_amsl_m), yaw_deg=yaw_deg)
 
-    async def upload_geofence(self, polygon_m: Sequence[tuple[float, float]]) -> None:
-        """Replace the vehicle's geofence with one inclusion polygon.
+    async def upload_geofence(self, polygon_m: Sequence[tuple[float, float]]) -> FenceProtocol:
+        """Replace the vehicle's geofence with one inclusion polygon, by the protocol
+        its firmware has: a mission of type FENCE, else ArduPilot's FENCE_POINT
+        messages, else none (``protocols.notes`` then says why: never silently).
 
         Parameters
         ----------
@@ -301,19 +286,24 @@ class Vehicle(VehicleBase):
         The autopilot enforces it only if its fence action is set (PX4 ``GF_ACTION``,
         ArduPilot ``FENCE_ENABLE`` / ``FENCE_ACTION``).
 
+        Returns
+        -------
+        {"mission", "legacy", "none"}
+            The protocol it went by; ``"none"``: the vehicle has no fence now.
+
         Raises
         ------
         ValueError
             Fewer than 3 vertices.
         FieldFrameUnknown
             Before :meth:`wait_ready`.
-        MissionUploadError
+        LinkLost
         """
         if len(polygon_m) < 3:
             raise ValueError(f"a geofence polygon needs 3 or more vertices, got {len(polygon_m)}")
         anchor = self.frames.field_anchor()
         vertices = [anchor.to_geodetic(n, e, 0.0)[:2] for n, e in polygon_m]
-        await self._upload_fence(vertices)
+        return await self._fence_with_fallbacks(vertices, self._upload_fence)
 
     async def wait_arrived(
         self,
@@ -344,7 +334,7 @@ class Vehicle(VehicleBase):
         if self.target_field is None:
             raise BridgeError(f"{self.url}: wait_arrived() before any goto()")
         target = self.target_field
-        arrival = _Arrival(target, tolerance_m, speed_tolerance_m_s, settle_s)
+        arrival = Arrival(target, tolerance_m, speed_tolerance_m_s, settle_s)
         arrived = await self._until(lambda: arrival.seen(self.pose()), timeout_s, check_link=True)
         if arrived and arrival.pose is not None:  # seen() holds only with a pose
             return arrival.pose
@@ -355,38 +345,3 @@ class Vehicle(VehicleBase):
     async def wait_landed(self, timeout_s: float = 60.0) -> bool:
         """Until the vehicle has disarmed (landed); False at the deadline."""
         return await self._until(lambda: not self.state.armed, timeout_s)
-
-
-class _Arrival:
-    """The arrival rule, fed the telemetry one sample at a time: within the tolerance
-    of the target and slow enough, for ``settle_s`` seconds of samples in a row."""
-
-    def __init__(
-        self,
-        target: tuple[float, float, float],
-        tolerance_m: float,
-        speed_tolerance_m_s: float,
-        settle_s: float,
-    ) -> None:
-        self.target, self.tolerance_m = target, tolerance_m
-        self.speed_tolerance_m_s, self.settle_s = speed_tolerance_m_s, settle_s
-        self.distance_m = math.inf
-        self.pose: VehiclePose | None = None
-        self._inside_since: float | None = None
-        self._last_time = -math.inf
-
-    def seen(self, pose: VehiclePose | None) -> bool:
-        """Whether the vehicle counts as arrived, given the latest pose."""
-        if pose is None or pose.time_s == self._last_time:
-            return False  # no new sample since the last look
-        self._last_time = pose.time_s
-        self.distance_m = math.dist((pose.north_m, pose.east_m, pose.up_m), self.target)
-        if self.distance_m > self.tolerance_m or pose.speed_m_s > self.speed_tolerance_m_s:
-            self._inside_since = None
-            return False
-        if self._inside_since is None:
-            self._inside_since = pose.time_s
-        if pose.time_s - self._inside_since >= self.settle_s:
-            self.pose = pose
-            return True
-        return False

@@ -17,13 +17,18 @@ from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any, Self, TypedDict
 
+from mavlink_bridge.capabilities import Negotiation, Protocols
 from mavlink_bridge.dialect import Message
 from mavlink_bridge.errors import BackgroundTaskFailed, ConnectionTimeout, LinkLost
 from mavlink_bridge.field_frame import FieldFrame, FieldM, NedM, Sample, VehiclePose
 from mavlink_bridge.frames import Anchor
+from mavlink_bridge.legacy_fence import LegacyFence
 from mavlink_bridge.link import Link
 from mavlink_bridge.logs.records import PhotoMarker
 from mavlink_bridge.modes import GUIDED_MODE, Flavour
+from mavlink_bridge.params import Params
+from mavlink_bridge.pymavlink_commands import Commands
+from mavlink_bridge.readiness import Readiness
 from mavlink_bridge.state import VehicleState
 from mavlink_bridge.tasks import BackgroundTasks, Updates
 
@@ -68,6 +73,16 @@ class VehicleBase(abc.ABC):
         Home, its local origin, the anchor and the conversions between them.
     target_field : (float, float, float) or None
         The last goto target, ``(north_m, east_m, up_m)`` in the field frame.
+    commands : Commands
+        COMMAND_LONG to this vehicle through the link, with ACKs and retries (both
+        backends: MAVSDK's plugins do not cover every firmware).
+    protocols : Protocols
+        What the firmware answered, and the protocol picked for each job.
+    negotiation : Negotiation
+        The first requests (version, streams, home) and their fallbacks.
+    params : Params
+    readiness : Readiness
+        The vehicle's own pre-arm and estimator reports.
     """
 
     backend: str = ""
@@ -92,7 +107,39 @@ class VehicleBase(abc.ABC):
         self.target_field: FieldM | None = None
         self._updates = Updates()
         self._tasks = BackgroundTasks(url, on_failure=self._updates.notify)
+        self._init_protocols()
         self.link.on_message(self._on_link_message)
+
+    def _init_protocols(self) -> None:
+        state, link, url = self.state, self.link, self.url
+
+        def system_id() -> int:
+            return state.system_id
+
+        self.commands = Commands(
+            link, system_id=system_id, reason=self._reason, check_link=self.check_link
+        )
+        self.protocols = Protocols()
+        self.negotiation = Negotiation(
+            link,
+            self.commands,
+            self.protocols,
+            system_id=system_id,
+            heartbeat_types=lambda: (state.autopilot, state.vehicle_type),
+        )
+        self.params = Params(link, url, system_id=system_id, check_link=self.check_link)
+        self.legacy_fence = LegacyFence(
+            link, url, self.params, system_id=system_id, check_link=self.check_link
+        )
+        self.readiness = Readiness()
+        self._handlers: dict[str, Callable[[str, Message], None]] = {
+            "COMMAND_ACK": lambda _, m: self.commands.on_ack(m),
+            "AUTOPILOT_VERSION": lambda _, m: self.negotiation.on_message(m),
+            "PARAM_VALUE": lambda _, m: self.params.on_message(m),
+            "FENCE_POINT": lambda _, m: self.legacy_fence.on_message(m),
+            "SYS_STATUS": self.readiness.hear,
+            "EKF_STATUS_REPORT": self.readiness.hear,
+        }
 
     # ---- what a backend provides ----------------------------------------------------
 
@@ -121,6 +168,9 @@ class VehicleBase(abc.ABC):
         kind = self.state.hear(msg)
         if kind is None:
             return
+        handler = self._handlers.get(kind)
+        if handler is not None:
+            handler(kind, msg)
         self._on_vehicle_message(kind, msg)
         self._updates.notify()
 

@@ -161,6 +161,12 @@ def _add_stub(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     stub.add_argument("--instances", type=int, default=1, help="vehicles (system ids 1..N)")
     stub.add_argument("--first-instance", type=int, default=0, help="index of the first instance")
     stub.add_argument("--flavour", default="px4", choices=("px4", "ardupilot"))
+    stub.add_argument(
+        "--firmware",
+        default="current",
+        choices=("current", "legacy"),
+        help="legacy: behave like ArduCopter 3.5 (needs --flavour ardupilot)",
+    )
     stub.add_argument("--speedup", type=float, default=1.0, help="vehicle time / wall time")
     stub.add_argument(
         "--connect",
@@ -192,6 +198,12 @@ def _add_tools(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     doc.add_argument("url", help="e.g. udpin://0.0.0.0:14540, tcp:127.0.0.1:5760")
     doc.add_argument("--listen-s", type=float, default=3.0, help="listen after the heartbeat")
     doc.add_argument("--timeout-s", type=float, default=10.0, help="wait for a heartbeat")
+    doc.add_argument(
+        "--wait-s",
+        type=float,
+        default=30.0,
+        help="wait this long for a booting vehicle to be ready",
+    )
     doc.set_defaults(func=commands.doctor)
 
     ter = sub.add_parser(

@@ -95,7 +95,13 @@ def fly(args: argparse.Namespace, stop: StopSignals) -> int:
     print(f"flying {cfg.mission.name} on {where} with {v.backend}", flush=True)
     with _progress(cfg) as bar:
         summary = run_fly(
-            cfg, out, overwrite=args.overwrite, plots=not args.no_plots, progress=bar, stop=stop
+            cfg,
+            out,
+            overwrite=args.overwrite,
+            plots=not args.no_plots,
+            progress=bar,
+            stop=stop,
+            say=bar.write,
         )
     f, fl = summary["final"], summary["flight"]
     over = fl["bridge_overhead_ms"] or {}
@@ -214,6 +220,7 @@ def stub(args: argparse.Namespace, stop: StopSignals) -> int:
             config = StubConfig(
                 instance=i,
                 flavour=args.flavour,
+                firmware=args.firmware,
                 speedup=args.speedup,
                 connect=endpoints,
                 gps_noise_m=args.gps_noise_m,
@@ -224,7 +231,8 @@ def stub(args: argparse.Namespace, stop: StopSignals) -> int:
         except ValueError as exc:
             raise MissionError(f"uavsense stub: {exc}") from None
         vehicles.append(StubVehicle(config))
-    return _serve(vehicles, args.flavour, args.speedup, stop)
+    label = args.flavour + (" 3.5 legacy firmware" if args.firmware == "legacy" else "")
+    return _serve(vehicles, label, args.speedup, stop)
 
 
 def _serve(vehicles: list[StubVehicle], flavour: str, speedup: float, stop: StopSignals) -> int:
@@ -252,7 +260,15 @@ def doctor(args: argparse.Namespace, stop: StopSignals) -> int:
     from mavlink_bridge.errors import BridgeError
 
     try:
-        report = diagnose(args.url, listen_s=args.listen_s, timeout_s=args.timeout_s)
+        report = diagnose(
+            args.url,
+            listen_s=args.listen_s,
+            timeout_s=args.timeout_s,
+            wait_s=args.wait_s,
+            progress=lambda missing: print(
+                "waiting: " + "; ".join(missing), file=sys.stderr, flush=True
+            ),
+        )
     except (BridgeError, ValueError) as exc:
         raise MissionError(str(exc)) from None
     print("\n".join(report.lines()))

@@ -13,7 +13,9 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from autonomy.lattice import Pose
 from mavlink_bridge.connect import make_vehicle
@@ -72,9 +74,23 @@ class Fleet:
         The run folder (tlogs and stub logs go there).
     urls : list of str, optional
         One vehicle URL per UAV; None flies stubs started here.
+    say : callable, optional
+        Called with each line worth telling the user as it happens (a protocol
+        fallback of a vehicle's firmware, a missing geofence).
+
+    Attributes
+    ----------
+    warnings : list of str
+        What ``say`` was told that lowers safety (no geofence), for the run folder.
     """
 
-    def __init__(self, world: World, out_dir: Path, urls: list[str] | None) -> None:
+    def __init__(
+        self,
+        world: World,
+        out_dir: Path,
+        urls: list[str] | None,
+        say: Callable[[str], None] | None = None,
+    ) -> None:
         self.world = world
         cfg = world.config
         self.v = cfg.vehicle
@@ -87,6 +103,9 @@ class Fleet:
         self.time_scale = self.v.speedup if urls is None else 1.0
         self.urls = urls or []
         self.out_dir = out_dir
+        self.say: Callable[[str], None] = say or (lambda _: None)
+        self.warnings: list[str] = []
+        self._notes_said: dict[int, int] = {}
 
     def start(self) -> None:
         """Start the stubs (if flying stubs) and make the vehicles; :meth:`close`
@@ -115,19 +134,43 @@ class Fleet:
         """Connect, wait until ready, arm, take off and fly to the start pose."""
         vehicle, v, scale = self.vehicles[uav], self.v, self.time_scale
         await vehicle.open(v.connect_timeout_s)
+        self._tell_notes(uav)
         await vehicle.wait_ready(v.ready_timeout_s)
+        fw = vehicle.protocols.firmware
+        self.say(f"UAV {uav}: {fw.name if fw else 'firmware version unknown'}, ready")
+        self._tell_notes(uav)
         home_up_m = self.check_home(uav)
         if v.geofence_margin_m > 0:
             lo, hi = -v.geofence_margin_m, self.world.field.size_m + v.geofence_margin_m
-            await vehicle.upload_geofence([(lo, lo), (hi, lo), (hi, hi), (lo, hi)])
+            fence = await vehicle.upload_geofence([(lo, lo), (hi, lo), (hi, hi), (lo, hi)])
+            if fence == "none":
+                self.warnings.append(
+                    f"UAV {uav} ({vehicle.url}) flies WITHOUT a geofence: "
+                    + vehicle.protocols.notes[-1]
+                )
+                self.say("WARNING: " + self.warnings[-1])
+            self._tell_notes(uav)
         await vehicle.arm(v.arm_timeout_s)
         start = self.world.lattice.to_metres(self.world.team.agents[uav].pose)
         # The start pose is above the field's ground; a take-off altitude is above home.
         await vehicle.takeoff(
             max(start[2] - home_up_m, 2.0), timeout_s=v.goto_timeout_s / scale + 5.0
         )
+        self._tell_notes(uav)  # arming and take-off may have needed a fallback too
         # Into OFFBOARD / GUIDED now, all UAVs at once (PX4 wants a second of setpoints).
         await vehicle.goto(*start)
+
+    def _tell_notes(self, uav: int) -> None:
+        """Say the protocol notes of a vehicle not said yet (a fallback it needed)."""
+        notes = self.vehicles[uav].protocols.notes
+        for note in notes[self._notes_said.get(uav, 0) :]:
+            if not note.startswith("NO GEOFENCE"):  # said as a warning
+                self.say(f"UAV {uav}: {note}")
+        self._notes_said[uav] = len(notes)
+
+    def protocols(self) -> list[dict[str, Any]]:
+        """What each vehicle's firmware answered and the protocols picked (summary.json)."""
+        return [v.protocols.as_dict() for v in self.vehicles]
 
     async def fly_to(self, uav: int, pose: Pose) -> tuple[float, float, float]:
         """Send UAV ``uav`` to a lattice pose; returns the target in field metres."""
@@ -200,7 +243,7 @@ class Fleet:
                 f"now {vehicle.mode}"
             )
         if not vehicle.armed:
-            return f"UAV {i}: disarmed ({vehicle.mode})"
+            return f"UAV {i}: {vehicle.mode}, disarmed"
         call = {"rtl": vehicle.return_to_launch, "land": vehicle.land, "hold": vehicle.hold}
         try:
             await asyncio.wait_for(call[action](), _ABORT_COMMAND_S)  # returns in the new mode
@@ -208,7 +251,8 @@ class Fleet:
             return f"UAV {i}: {action} FAILED ({exc}); take over with the RC or a GCS"
         if wait_landed and action != "hold":
             await vehicle.wait_landed(_LANDING_S / self.time_scale + 5.0)
-        return f"UAV {i}: {vehicle.mode}"
+        # What the vehicle did, as its heartbeat last showed: RTL and disarmed is home.
+        return f"UAV {i}: {vehicle.mode}, {'armed' if vehicle.armed else 'disarmed'}"
 
     async def close(self) -> None:
         """Close every connection and stop the stubs started here."""

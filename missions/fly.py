@@ -17,7 +17,7 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -103,11 +103,14 @@ async def fly_mission(
     urls: list[str] | None = None,
     progress: Progress | None = None,
     stop: StopSignals | None = None,
+    say: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Fly the team of ``run``'s world; rows go to the run folder as they come. Returns
     flight facts (``aborted``, ``abort_reason``, ``vehicles`` after the abort or
-    finish, statistics). A stop requested through ``stop`` aborts like Ctrl-C."""
-    fleet = Fleet(run.world, run.out_dir, urls)
+    finish, ``protocols`` and ``warnings`` of the vehicles, statistics). A stop
+    requested through ``stop`` aborts like Ctrl-C; ``say`` is told the vehicles'
+    protocol fallbacks and warnings as they happen."""
+    fleet = Fleet(run.world, run.out_dir, urls, say)
     flight = _Flight(run, fleet, progress)
     facts: dict[str, Any] = {"backend": run.world.config.vehicle.backend}
     t0 = time.monotonic()
@@ -116,6 +119,8 @@ async def fly_mission(
         facts["urls"] = fleet.urls
         await _supervise(fleet, flight.mission(), facts, stop)
     finally:
+        facts["protocols"] = fleet.protocols()
+        facts["warnings"] = fleet.warnings
         await fleet.close()
         facts["flight_wall_s"] = time.monotonic() - t0
         facts.update(flight.log.stats())
@@ -216,10 +221,12 @@ def run_fly(
     plots: bool = True,
     progress: Progress | None = None,
     stop: StopSignals | None = None,
+    say: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Fly one mission into ``out_dir`` on the vehicles of ``vehicle.connect`` (stubs
     started here by default); returns the summary (``sim``'s, plus ``flight``).
-    A stop requested through ``stop`` (Ctrl-C, SIGTERM) aborts the flight.
+    A stop requested through ``stop`` (Ctrl-C, SIGTERM) aborts the flight; ``say`` is
+    told what the user should know as it happens (a vehicle flying without a fence).
 
     Raises
     ------
@@ -236,7 +243,9 @@ def run_fly(
     facts: dict[str, Any] = {}
     try:
         with _bridge_log(run.path("bridge.log")):
-            flight = fly_mission(run, urls=cfg.vehicle.urls(), progress=progress, stop=stop)
+            flight = fly_mission(
+                run, urls=cfg.vehicle.urls(), progress=progress, stop=stop, say=say
+            )
             facts = asyncio.run(flight)
     except asyncio.CancelledError as cancelled:  # where no abort path could catch it
         facts = {"aborted": True, "abort_reason": "interrupted", "abort_exception": cancelled}

@@ -41,6 +41,10 @@ class StepProgress:
             )
         bar.update(step - bar.n)
 
+    def write(self, line: str) -> None:
+        """Print a line to stdout without breaking the bar."""
+        tqdm.write(line, file=sys.stdout)
+
     def close(self) -> None:
         if self._bar is not None:
             self._bar.close()

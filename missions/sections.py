@@ -120,6 +120,12 @@ class VehicleSection(_Checked):
     stub_flavour: str = setting(
         "px4", kind=str, choices=("px4", "ardupilot"), help="stubs: autopilot family"
     )
+    stub_firmware: str = setting(
+        "current",
+        kind=str,
+        choices=("current", "legacy"),
+        help="stubs: firmware generation (legacy: ArduCopter 3.5, needs stub_flavour ardupilot)",
+    )
     stub_gps_noise_m: float = setting(0.0, kind=float, lo=0.0, help="stubs: GPS noise, 1 sigma")
     stub_wind_north_m_s: float = setting(
         0.0, kind=float, lo=-30.0, hi=30.0, help="stubs: constant wind from the south"

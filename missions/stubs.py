@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
+from missions.config import MissionError
 from missions.sections import VehicleSection
 
 __all__ = ["StubProcess", "free_udp_port", "start_stub"]
@@ -58,7 +59,19 @@ def start_stub(
     uav: int, home: tuple[float, float, float], vehicle: VehicleSection, log_path: Path
 ) -> StubProcess:
     """Start the stub of UAV ``uav`` with its home at ``home`` (lat_deg, lon_deg,
-    alt_amsl_m) and the stub settings of ``vehicle``; its output goes to ``log_path``."""
+    alt_amsl_m) and the stub settings of ``vehicle``; its output goes to ``log_path``.
+
+    Raises
+    ------
+    MissionError
+        ``vehicle.stub_firmware`` legacy with a flavour other than ArduPilot (said here,
+        not by a stub process that would exit before its first heartbeat).
+    """
+    if vehicle.stub_firmware == "legacy" and vehicle.stub_flavour != "ardupilot":
+        raise MissionError(
+            "vehicle.stub_firmware = 'legacy' is ArduCopter 3.5: it needs "
+            f"vehicle.stub_flavour = 'ardupilot', not {vehicle.stub_flavour!r}"
+        )
     lat, lon, alt = home
     port = free_udp_port()
     v = vehicle
@@ -66,6 +79,7 @@ def start_stub(
         sys.executable, "-m", "missions.cli", "stub",
         "--first-instance", str(uav),
         "--flavour", v.stub_flavour,
+        "--firmware", v.stub_firmware,
         "--speedup", repr(v.speedup),
         "--connect", f"udpout:127.0.0.1:{port}",
         # On the wire home is in 1e-7 degrees and millimetres: stand exactly there.

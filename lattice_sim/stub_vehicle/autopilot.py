@@ -25,7 +25,8 @@ import numpy as np
 from lattice_sim.stub_vehicle.config import StubConfig
 from lattice_sim.stub_vehicle.failsafes import AutoDisarm, Failsafes
 from lattice_sim.stub_vehicle.fence import Geofence
-from lattice_sim.stub_vehicle.flavours import Behaviour, Setting, flavour_named
+from lattice_sim.stub_vehicle.firmware import flavour_for
+from lattice_sim.stub_vehicle.flavours import Behaviour, Setting
 from lattice_sim.stub_vehicle.frames import LocalFrame
 from lattice_sim.stub_vehicle.kinematics import Kinematics
 from lattice_sim.stub_vehicle.mission_runner import MissionRunner
@@ -75,7 +76,7 @@ class Autopilot:
         mission_lists: Mapping[int, list[MissionItem]],
     ) -> None:
         self.config = config
-        self.flavour = flavour_named(config.flavour)
+        self.flavour = flavour_for(config.flavour, config.firmware)
         self.frame = LocalFrame(config.home)
         self.kin = Kinematics(config.limits, wind_ned_m_s=np.array(config.wind_ned_m_s, float))
         self.params = self.flavour.initial_params(config.settings)

@@ -2,20 +2,26 @@
 
 COMMAND_LONG and COMMAND_INT are decoded into one :class:`Command`; its handler
 returns the MAV_RESULT that the COMMAND_ACK carries. Commands not in the table are
-UNSUPPORTED. ``docs/mavlink.md`` has the parameters of each command.
+UNSUPPORTED. The legacy firmware (ArduCopter 3.5, ``GCS_MAVLINK_Copter::handleMessage``)
+has no SET_MESSAGE_INTERVAL, REQUEST_MESSAGE or DO_SET_MODE, answers GET_HOME_POSITION
+with FAILED before it has a home and REQUEST_AUTOPILOT_CAPABILITIES only with param 1 =
+1 (else FAILED), and has DO_FENCE_ENABLE (:data:`LEGACY_COMMANDS`).
+``docs/mavlink.md`` has the parameters of each command.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from lattice_sim.stub_vehicle.autopilot import Autopilot
+from lattice_sim.stub_vehicle.firmware import FENCE_ENABLE
 from lattice_sim.stub_vehicle.telemetry import Telemetry
 from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.modes import requested_mode
 
-__all__ = ["COMMANDS", "Command", "CommandHandler", "Commands"]
+__all__ = ["COMMANDS", "LEGACY_COMMANDS", "LEGACY_MISSING", "Command", "CommandHandler", "Commands"]
 
 _FORCE_DISARM = 21196  # param 2 of a disarm that is obeyed in the air too
 
@@ -127,6 +133,44 @@ COMMANDS: dict[int, CommandHandler] = {
 """Every command the stub carries out, by MAV_CMD id."""
 
 
+def _legacy_get_home_position(ap: Autopilot, tel: Telemetry, c: Command) -> int:
+    sent = tel.send_once(mav.MAVLINK_MSG_ID_HOME_POSITION)
+    return mav.MAV_RESULT_ACCEPTED if sent else mav.MAV_RESULT_FAILED  # no home yet
+
+
+def _legacy_request_capabilities(ap: Autopilot, tel: Telemetry, c: Command) -> int:
+    if c.param1 != 1:
+        return mav.MAV_RESULT_FAILED
+    tel.send_once(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    return mav.MAV_RESULT_ACCEPTED
+
+
+def _fence_enable(ap: Autopilot, tel: Telemetry, c: Command) -> int:
+    # Copter reads param 1 as (uint16_t): 0 disables, 1 enables, anything else fails.
+    enable = int(c.param1) if math.isfinite(c.param1) else -1
+    if enable not in (0, 1):
+        return mav.MAV_RESULT_FAILED
+    ap.set_param(FENCE_ENABLE, float(enable))
+    return mav.MAV_RESULT_ACCEPTED
+
+
+LEGACY_MISSING = frozenset(
+    {
+        mav.MAV_CMD_SET_MESSAGE_INTERVAL,
+        mav.MAV_CMD_REQUEST_MESSAGE,
+        mav.MAV_CMD_DO_SET_MODE,
+    }
+)
+"""The commands of :data:`COMMANDS` that ArduCopter 3.5 lacks (UNSUPPORTED)."""
+
+LEGACY_COMMANDS: dict[int, CommandHandler] = {
+    mav.MAV_CMD_GET_HOME_POSITION: _legacy_get_home_position,
+    mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _legacy_request_capabilities,
+    mav.MAV_CMD_DO_FENCE_ENABLE: _fence_enable,
+}
+"""The commands ArduCopter 3.5 carries out differently, or that only it has here."""
+
+
 class Commands:
     """Carries out the commands of one vehicle.
 
@@ -136,14 +180,26 @@ class Commands:
     telemetry : Telemetry
     set_mode_command : bool
         False leaves MAV_CMD_DO_SET_MODE out (UNSUPPORTED, as older ArduPilot).
+    legacy : bool
+        The command set of ArduCopter 3.5: without :data:`LEGACY_MISSING`, with
+        :data:`LEGACY_COMMANDS`.
     """
 
-    def __init__(self, autopilot: Autopilot, telemetry: Telemetry, set_mode_command: bool) -> None:
+    def __init__(
+        self,
+        autopilot: Autopilot,
+        telemetry: Telemetry,
+        set_mode_command: bool,
+        legacy: bool = False,
+    ) -> None:
         self._autopilot = autopilot
         self._telemetry = telemetry
         self.table = dict(COMMANDS)
         if not set_mode_command:
             del self.table[mav.MAV_CMD_DO_SET_MODE]
+        if legacy:
+            self.table = {k: v for k, v in self.table.items() if k not in LEGACY_MISSING}
+            self.table.update(LEGACY_COMMANDS)
 
     def __call__(self, command: Command) -> int:
         """Carry out ``command``; the MAV_RESULT."""

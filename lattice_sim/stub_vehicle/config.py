@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from lattice_sim.stub_vehicle.firmware import FIRMWARES
 from lattice_sim.stub_vehicle.flavours import FLAVOURS, Setting
 from lattice_sim.stub_vehicle.frames import PX4_SITL_HOME, GeoPoint
 from lattice_sim.stub_vehicle.kinematics import Limits
@@ -63,6 +64,12 @@ class StubConfig:
     set_mode_command : bool
         False makes it answer MAV_CMD_DO_SET_MODE with UNSUPPORTED and change modes
         only on the SET_MODE message, as older ArduPilot firmware does.
+    firmware : {"current", "legacy"}
+        ``"legacy"`` (flavour ``"ardupilot"`` only) imitates ArduCopter 3.5: no
+        SET_MESSAGE_INTERVAL, REQUEST_MESSAGE or DO_SET_MODE (``set_mode_command`` is
+        then False whatever it says), streams by REQUEST_DATA_STREAM only, missions
+        that ignore ``mission_type``, the FENCE_POINT geofence (see
+        :mod:`lattice_sim.stub_vehicle.firmware`).
     """
 
     instance: int = 0
@@ -85,6 +92,7 @@ class StubConfig:
     gps_fix_after_s: float = 0.0
     arm_refusal: str = ""
     set_mode_command: bool = True
+    firmware: str = "current"
 
     def __post_init__(self) -> None:
         if self.flavour not in FLAVOURS:
@@ -95,6 +103,23 @@ class StubConfig:
             raise ValueError(f"gps_noise_m must be >= 0, got {self.gps_noise_m!r}")
         if not 0 <= self.instance < 254:
             raise ValueError(f"instance must be in [0, 253], got {self.instance!r}")
+        if self.firmware not in FIRMWARES:
+            raise ValueError(f"firmware {self.firmware!r} is not one of {', '.join(FIRMWARES)}")
+        if self.firmware == "legacy" and self.flavour != "ardupilot":
+            raise ValueError(
+                f"firmware 'legacy' (ArduCopter 3.5) needs flavour 'ardupilot', "
+                f"got {self.flavour!r}"
+            )
+
+    @property
+    def legacy(self) -> bool:
+        """It imitates ArduCopter 3.5 (``firmware="legacy"``)."""
+        return self.firmware == "legacy"
+
+    @property
+    def do_set_mode(self) -> bool:
+        """MAV_CMD_DO_SET_MODE is carried out (legacy firmware has none)."""
+        return self.set_mode_command and not self.legacy
 
     @property
     def system_id(self) -> int:

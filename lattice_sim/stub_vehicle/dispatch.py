@@ -3,13 +3,16 @@
 Messages with a ``target_system`` are handled only when it is 0 (broadcast) or this
 vehicle's system id; HEARTBEAT and TIMESYNC from anyone. Commands get their
 COMMAND_ACK back to the sender (:mod:`.commands`); setpoints are decoded by
-:mod:`.setpoints`; a ground station's heartbeat feeds the link failsafe.
+:mod:`.setpoints`; a ground station's heartbeat feeds the link failsafe. The legacy
+firmware adds its own messages (REQUEST_DATA_STREAM, FENCE_POINT, FENCE_FETCH_POINT)
+and, as ArduPilot does (``GCS_MAVLINK::handle_set_mode``), acknowledges SET_MODE with
+a COMMAND_ACK whose ``command`` is 11, the message id: ACCEPTED, else FAILED.
 ``docs/mavlink.md`` has the messages.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 from lattice_sim.stub_vehicle.autopilot import Autopilot, Outbox
 from lattice_sim.stub_vehicle.commands import Command, Commands
@@ -42,6 +45,10 @@ class Dispatcher:
     params : ParamProtocol
     send : callable
         Sends replies (COMMAND_ACK, TIMESYNC).
+    extra : mapping of str to callable, optional
+        Handlers of further addressed message types (the legacy firmware's).
+    ack_set_mode : bool
+        Answer SET_MODE with a COMMAND_ACK (the legacy firmware).
     """
 
     def __init__(
@@ -51,10 +58,13 @@ class Dispatcher:
         missions: MissionProtocol,
         params: ParamProtocol,
         send: Outbox,
+        extra: Mapping[str, Handler] | None = None,
+        ack_set_mode: bool = False,
     ) -> None:
         self._autopilot = autopilot
         self._commands = commands
         self._send = send
+        self._ack_set_mode = ack_set_mode
         self._system_id = autopilot.config.system_id
         self._addressed: dict[str, Handler] = {
             "COMMAND_LONG": self._command,
@@ -67,6 +77,7 @@ class Dispatcher:
             "PARAM_REQUEST_READ": params.request_read,
             "PARAM_SET": params.set,
             **dict.fromkeys(MISSION_MESSAGES, missions.handle),
+            **(extra or {}),
         }
         self._anyone: dict[str, Handler] = {
             "HEARTBEAT": self._heartbeat,
@@ -94,7 +105,21 @@ class Dispatcher:
 
     def _set_mode(self, msg: Message) -> None:
         ap = self._autopilot
-        ap.request_mode(lookup_mode(ap.flavour.name, msg.custom_mode))
+        if not self._ack_set_mode:
+            ap.request_mode(lookup_mode(ap.flavour.name, msg.custom_mode))
+            return
+        # ArduPilot takes only custom modes, and answers either way.
+        result = mav.MAV_RESULT_FAILED
+        if msg.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            mode = lookup_mode(ap.flavour.name, msg.custom_mode)
+            if ap.request_mode(mode) == mav.MAV_RESULT_ACCEPTED:
+                result = mav.MAV_RESULT_ACCEPTED
+        self._send(
+            mav.MAVLink_command_ack_message(
+                mav.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, msg.get_srcSystem(),
+                msg.get_srcComponent(),
+            )
+        )  # fmt: skip
 
     def _mission_set_current(self, msg: Message) -> None:
         self._autopilot.set_mission_current(msg.seq)

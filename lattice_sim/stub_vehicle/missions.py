@@ -8,13 +8,23 @@ accepted too. A request the client did not answer is repeated (up to 30 times, e
 0.1 s of wall time: these are link timeouts, not vehicle timers); the completing
 MISSION_ACK is repeated until the client starts another transfer (8 at most), and a
 repeated last item after the upload completed gets it again.
+
+Untyped (the legacy firmware, ArduCopter 3.5 ``GCS_MAVLINK::handle_mission_count`` and
+``handle_mission_request``): ``mission_type`` is ignored and every message is about the
+mission (list 0), including a MISSION_COUNT, MISSION_REQUEST_LIST or MISSION_CLEAR_ALL
+of type FENCE or RALLY; everything sent carries ``mission_type`` 0. MISSION_COUNT
+truncates the mission to its count at once, the items are asked for with the float
+MISSION_REQUEST (40), and each item received replaces the mission's item of that
+``seq`` as it comes (an interrupted upload leaves new items before old ones). A
+MISSION_REQUEST is answered with the float MISSION_ITEM (39), MISSION_REQUEST_INT with
+MISSION_ITEM_INT.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from mavlink_bridge.dialect import Message, mav
@@ -100,6 +110,8 @@ class MissionProtocol:
         Sends a built message on every link.
     on_change : callable, optional
         Called with the mission type after a list changed (upload or clear).
+    typed : bool
+        False: ``mission_type`` is ignored, as ArduCopter 3.5 does (see above).
     """
 
     def __init__(
@@ -107,10 +119,12 @@ class MissionProtocol:
         encoder: Any,
         send: Callable[[Message], None],
         on_change: Callable[[int], None] | None = None,
+        typed: bool = True,
     ) -> None:
         self._enc = encoder
         self._send = send
         self._on_change = on_change
+        self._typed = typed
         self.lists: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
         self._upload: _Upload | None = None
         self._done: tuple[tuple[int, int], int, int] | None = None  # partner, type, count
@@ -121,24 +135,20 @@ class MissionProtocol:
         """Handle a mission-protocol message; False when it is not one."""
         kind = msg.get_type()
         partner = (msg.get_srcSystem(), msg.get_srcComponent())
-        mtype = getattr(msg, "mission_type", 0)
+        mtype = getattr(msg, "mission_type", 0) if self._typed else 0
         if kind != "MISSION_ITEM_INT" and kind != "MISSION_ITEM":
             self._acks_left = 0  # the client moved on: it had the ACK
         if kind == "MISSION_COUNT":
-            if mtype not in self.lists:
-                self._ack(partner, mav.MAV_MISSION_UNSUPPORTED, mtype)
-            elif msg.count == 0:
-                self._store(mtype, [], partner)
-            else:
-                self._upload = _Upload(partner, mtype, msg.count, [], time.monotonic())
-                self._request(self._upload, 0)
+            self._count(partner, mtype, msg.count)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-            self._item(MissionItem.from_message(msg), partner)
+            item = MissionItem.from_message(msg)
+            self._item(item if self._typed else replace(item, mission_type=0), partner)
         elif kind == "MISSION_REQUEST_LIST":
             items = self.lists.get(mtype, [])
             self._send(self._enc.mission_count_encode(*partner, len(items), mtype))
         elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            self._send_item(partner, mtype, msg.seq)
+            as_float = kind == "MISSION_REQUEST" and not self._typed
+            self._send_item(partner, mtype, msg.seq, as_float)
         elif kind == "MISSION_CLEAR_ALL":
             self._store(mtype, [], partner)
         elif kind == "MISSION_ACK":
@@ -165,12 +175,28 @@ class MissionProtocol:
         up.retries += 1
         self._request(up, len(up.items))
 
-    def _send_item(self, partner: tuple[int, int], mtype: int, seq: int) -> None:
+    def _count(self, partner: tuple[int, int], mtype: int, count: int) -> None:
+        if mtype not in self.lists:
+            self._ack(partner, mav.MAV_MISSION_UNSUPPORTED, mtype)
+        elif count == 0:
+            self._store(mtype, [], partner)
+        else:
+            if not self._typed:  # 3.5 truncates at once, then overwrites item by item
+                self.lists[mtype] = self.lists[mtype][:count]
+            self._upload = _Upload(partner, mtype, count, [], time.monotonic())
+            self._request(self._upload, 0)
+
+    def _send_item(
+        self, partner: tuple[int, int], mtype: int, seq: int, as_float: bool = False
+    ) -> None:
         items = self.lists.get(mtype, [])
         if not 0 <= seq < len(items):
             self._ack(partner, mav.MAV_MISSION_INVALID_SEQUENCE, mtype)
             return
         it = items[seq]
+        if as_float:
+            self._send(_float_item(self._enc, partner, it))
+            return
         self._send(
             self._enc.mission_item_int_encode(
                 *partner,
@@ -192,7 +218,10 @@ class MissionProtocol:
 
     def _request(self, up: _Upload, seq: int) -> None:
         up.asked_at = time.monotonic()
-        self._send(self._enc.mission_request_int_encode(*up.partner, seq, up.mission_type))
+        if self._typed:
+            self._send(self._enc.mission_request_int_encode(*up.partner, seq, up.mission_type))
+        else:
+            self._send(self._enc.mission_request_encode(*up.partner, seq, up.mission_type))
 
     def _item(self, item: MissionItem, partner: tuple[int, int]) -> None:
         up = self._upload
@@ -206,6 +235,8 @@ class MissionProtocol:
             return
         up.items.append(item)
         up.retries = 0
+        if not self._typed:
+            self._write_through(item)
         if len(up.items) < up.count:
             self._request(up, len(up.items))
         else:
@@ -220,5 +251,24 @@ class MissionProtocol:
         if self._on_change is not None:
             self._on_change(mtype)
 
+    def _write_through(self, item: MissionItem) -> None:
+        """Replace (or append) the mission's item ``item.seq`` now, as 3.5 writes each
+        item to storage when it arrives."""
+        items = list(self.lists[0])  # a new list: readers may hold the old one
+        if item.seq < len(items):
+            items[item.seq] = item
+        else:
+            items.append(item)
+        self.lists[0] = items
+
     def _ack(self, partner: tuple[int, int], result: int, mtype: int) -> None:
         self._send(self._enc.mission_ack_encode(*partner, result, mtype))
+
+
+def _float_item(encoder: Any, partner: tuple[int, int], it: MissionItem) -> Message:
+    """MISSION_ITEM (float) of a stored item: global ``x``, ``y`` back in degrees."""
+    x, y = (it.x / 1e7, it.y / 1e7) if it.frame in GLOBAL_FRAMES else (it.x, it.y)
+    return encoder.mission_item_encode(
+        *partner, it.seq, it.frame, it.command, it.current, it.autocontinue,
+        it.param1, it.param2, it.param3, it.param4, x, y, it.z, 0,
+    )  # fmt: skip

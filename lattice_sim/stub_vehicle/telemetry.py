@@ -4,8 +4,9 @@ HEARTBEAT at 1 Hz of vehicle time (the flavour's autopilot type and custom-mode
 encoding); GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE at 10 Hz; SYS_STATUS,
 GPS_RAW_INT, BATTERY_STATUS at 2 Hz; EXTENDED_SYS_STATE, SYSTEM_TIME, MISSION_CURRENT
 at 1 Hz; HOME_POSITION every 5 s; GPS_GLOBAL_ORIGIN and AUTOPILOT_VERSION on request
-only. SET_MESSAGE_INTERVAL changes a streamed message's period. Before the GPS has a
-fix there is no global position, home or origin. Reported positions carry the
+only. SET_MESSAGE_INTERVAL changes a streamed message's period (the legacy firmware
+has no such command: its periods come from :mod:`.streams`, all off at first). Before
+the GPS has a fix there is no global position, home or origin. Reported positions carry the
 configured GPS noise; the vehicle flies its true position. ``docs/mavlink.md`` has the
 fields and units.
 """
@@ -19,6 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from lattice_sim.stub_vehicle.autopilot import Autopilot, Outbox
+from lattice_sim.stub_vehicle.firmware import version_of
 from lattice_sim.stub_vehicle.flavours import Behaviour
 from mavlink_bridge.dialect import Message, mav
 
@@ -48,12 +50,6 @@ _SENSORS = (
     | mav.MAV_SYS_STATUS_SENSOR_GPS
     | mav.MAV_SYS_STATUS_AHRS
     | mav.MAV_SYS_STATUS_PREARM_CHECK
-)
-_CAPABILITIES = (
-    mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-    | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-    | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-    | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 )
 _NEEDS_FIX = frozenset(
     {
@@ -130,13 +126,18 @@ class Telemetry:
         if msg_id not in DEFAULT_PERIODS_S:
             return mav.MAV_RESULT_UNSUPPORTED
         if interval_us == 0:
-            self.periods_s[msg_id] = DEFAULT_PERIODS_S[msg_id]
+            self.set_period(msg_id, DEFAULT_PERIODS_S[msg_id])
         elif interval_us < 0:
-            self.periods_s[msg_id] = math.inf
+            self.set_period(msg_id, math.inf)
         else:
-            self.periods_s[msg_id] = interval_us / 1e6
-        self._next_send_s[msg_id] = self.autopilot.time_s
+            self.set_period(msg_id, interval_us / 1e6)
         return mav.MAV_RESULT_ACCEPTED
+
+    def set_period(self, msg_id: int, period_s: float) -> None:
+        """Stream message ``msg_id`` (one of :data:`DEFAULT_PERIODS_S`) every
+        ``period_s`` of vehicle time from now on, the first at once (inf: not at all)."""
+        self.periods_s[msg_id] = period_s
+        self._next_send_s[msg_id] = self.autopilot.time_s
 
     def stream(self) -> None:
         """Send what is due at the current vehicle time."""
@@ -258,8 +259,9 @@ def _home_position(t: Telemetry) -> Message:
 
 
 def _autopilot_version(t: Telemetry) -> Message:
+    v = version_of(t.config.flavour, t.config.firmware)
     return mav.MAVLink_autopilot_version_message(
-        _CAPABILITIES, 0x010F0000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+        v.capabilities, v.flight_sw_version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
         t.config.system_id,
     )  # fmt: skip
 

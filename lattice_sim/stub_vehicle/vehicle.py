@@ -6,7 +6,9 @@ and dispatches what came in (:mod:`.dispatch`), repeats mission-protocol request
 (:mod:`.autopilot`) by the vehicle time that passed and streams the telemetry that is
 due (:mod:`.telemetry`). Vehicle time runs ``speedup`` times faster than the wall
 clock, vehicle timers included. ``docs/mavlink.md`` describes what the vehicle
-speaks; :mod:`.flavours` the PX4 and ArduCopter differences.
+speaks; :mod:`.flavours` the PX4 and ArduCopter differences; :mod:`.firmware` those of
+ArduCopter 3.5 (``firmware="legacy"``: stream groups, :mod:`.streams`; the FENCE_POINT
+geofence, :mod:`.legacy_fence`).
 """
 
 from __future__ import annotations
@@ -14,17 +16,20 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 
 from lattice_sim.stub_vehicle.autopilot import Autopilot
 from lattice_sim.stub_vehicle.commands import Commands
 from lattice_sim.stub_vehicle.config import StubConfig
 from lattice_sim.stub_vehicle.dispatch import Dispatcher
 from lattice_sim.stub_vehicle.kinematics import Kinematics
+from lattice_sim.stub_vehicle.legacy_fence import LegacyFence
 from lattice_sim.stub_vehicle.link import FaultyLink
 from lattice_sim.stub_vehicle.missions import MissionProtocol
 from lattice_sim.stub_vehicle.params import ParamProtocol
+from lattice_sim.stub_vehicle.streams import LegacyStreams
 from lattice_sim.stub_vehicle.telemetry import Telemetry
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 
 __all__ = ["StubVehicle"]
 
@@ -48,23 +53,46 @@ class StubVehicle:
     missions : MissionProtocol
         The mission, geofence and rally lists (``missions.lists``) and their transfers.
     link : FaultyLink
+    streams : LegacyStreams or None
+        The stream groups (legacy firmware only).
+    legacy_fence : LegacyFence or None
+        The FENCE_POINT store (legacy firmware only).
     """
 
     def __init__(self, config: StubConfig) -> None:
         self.config = config
         self.link = FaultyLink(config.endpoints, config.system_id, config.faults)
-        self.missions = MissionProtocol(self.link.encoder, self.link.send, self._mission_changed)
+        self.missions = MissionProtocol(
+            self.link.encoder, self.link.send, self._mission_changed, typed=not config.legacy
+        )
         self.autopilot = Autopilot(config, self.link.send, self.missions.lists)
         self.telemetry = Telemetry(self.autopilot, self.link.send, self.link.gps_noise_m)
+        self.streams: LegacyStreams | None = None
+        self.legacy_fence: LegacyFence | None = None
+        self._polls: list[Callable[[], None]] = [self.missions.poll]
         self._dispatch = Dispatcher(
             self.autopilot,
-            Commands(self.autopilot, self.telemetry, config.set_mode_command),
+            Commands(self.autopilot, self.telemetry, config.do_set_mode, legacy=config.legacy),
             self.missions,
             ParamProtocol(self.autopilot, self.link.send),
             self.link.send,
+            extra=self._legacy_handlers() if config.legacy else None,
+            ack_set_mode=config.legacy,
         )
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+
+    def _legacy_handlers(self) -> dict[str, Callable[[Message], object]]:
+        """Set up the stream groups and the FENCE_POINT store; their messages' handlers.
+        Both follow their parameters on every tick, however those were set."""
+        self.streams = LegacyStreams(self.autopilot, self.telemetry)
+        self.legacy_fence = LegacyFence(self.autopilot, self.link.send, self.missions.lists)
+        self._polls += [self.streams.poll, self.legacy_fence.poll]
+        return {
+            "REQUEST_DATA_STREAM": self.streams.request,
+            "FENCE_POINT": self.legacy_fence.store,
+            "FENCE_FETCH_POINT": self.legacy_fence.fetch,
+        }
 
     # ---- what tests and logs look at ----------------------------------------------------
 
@@ -131,7 +159,8 @@ class StubVehicle:
 
     def _tick(self, dt_s: float) -> None:
         self._receive()
-        self.missions.poll()
+        for poll in self._polls:
+            poll()
         self.link.flush()
         self.autopilot.advance(dt_s)
         self.telemetry.stream()

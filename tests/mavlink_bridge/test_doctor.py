@@ -71,3 +71,60 @@ def test_a_serial_port_that_is_not_there_is_a_link_open_error_with_a_hint():
         diagnose("serial:///dev/ttyNOSUCH0:57600", listen_s=0.1, timeout_s=0.5)
     assert info.value.url == "serial:///dev/ttyNOSUCH0:57600"
     assert "ttyNOSUCH0" in str(info.value) and "dialout" in info.value.hint
+
+
+def test_doctor_names_refused_requests_and_gets_old_firmware_ready(free_udp_port):
+    port = free_udp_port()
+    stub = StubVehicle(
+        StubConfig(
+            flavour="ardupilot",
+            firmware="legacy",
+            speedup=5.0,
+            connect=(f"udpout:127.0.0.1:{port}",),
+        )
+    ).start()
+    try:
+        report = diagnose(f"udpin://127.0.0.1:{port}", listen_s=0.5, timeout_s=5.0)
+    finally:
+        stub.stop()
+    assert report.firmware == "ArduCopter 3.5.7"
+    assert "SET_MESSAGE_INTERVAL UNSUPPORTED → streams asked with REQUEST_DATA_STREAM" in (
+        report.protocol_notes
+    )
+    assert report.missing == () and report.gps_fix_type == 3
+    lines = report.lines()
+    assert "firmware: ArduCopter 3.5.7" in lines
+    assert any(line.startswith("protocol: REQUEST_MESSAGE UNSUPPORTED") for line in lines)
+
+
+def test_doctor_waits_for_a_booting_vehicle_and_says_why_meanwhile(free_udp_port):
+    port = free_udp_port()
+    # No fix for 2 vehicle seconds at 1x: missing at first, then ready.
+    stub = StubVehicle(
+        StubConfig(gps_fix_after_s=2.0, connect=(f"udpout:127.0.0.1:{port}",))
+    ).start()
+    seen: list[list[str]] = []
+    try:
+        report = diagnose(
+            f"udpin://127.0.0.1:{port}", listen_s=0.2, timeout_s=5.0, wait_s=15.0,
+            progress=seen.append,
+        )  # fmt: skip
+    finally:
+        stub.stop()
+    assert report.missing == () and report.gps_fix_type == 3
+    assert 1.0 < report.waited_s < 15.0
+    assert seen and any("fix" in line.lower() for line in seen[0])
+    assert any("nothing missing (ready after" in line for line in report.lines())
+
+
+def test_doctor_that_runs_out_of_time_lists_what_is_missing(free_udp_port):
+    port = free_udp_port()
+    stub = StubVehicle(
+        StubConfig(gps_fix_after_s=600.0, connect=(f"udpout:127.0.0.1:{port}",))
+    ).start()
+    try:
+        report = diagnose(f"udpin://127.0.0.1:{port}", listen_s=0.2, timeout_s=5.0, wait_s=1.5)
+    finally:
+        stub.stop()
+    assert 1.5 <= report.waited_s < 3.0
+    assert any("3-D GPS fix" in m or "GLOBAL_POSITION_INT" in m for m in report.missing)

@@ -19,6 +19,7 @@ class Vehicle:
 
     def __init__(self, answers):
         self.answers, self.sent, self.mav = list(answers), [], self
+        self.source = (255, 190)  # what the link sends as
         self.commands: Commands | None = None
 
     def command_long_send(self, *fields):
@@ -28,8 +29,8 @@ class Vehicle:
             asyncio.get_running_loop().call_soon(self.commands.on_ack, ack)
 
 
-def ack(result, command=TAKEOFF, target_system=255):
-    return mav.MAVLink_command_ack_message(command, result, 0, 0, target_system, 190)
+def ack(result, command=TAKEOFF, target_system=255, target_component=190):
+    return mav.MAVLink_command_ack_message(command, result, 0, 0, target_system, target_component)
 
 
 def run(answers, coro_of, *, check_link=lambda: None):
@@ -56,6 +57,8 @@ def test_in_progress_and_acks_for_another_ground_station_are_not_the_answer():
     answers = [[
         ack(mav.MAV_RESULT_IN_PROGRESS),
         ack(mav.MAV_RESULT_DENIED, target_system=42),  # QGroundControl's, not ours
+        # Another component of our system (MAVSDK's, beside our own raw commands).
+        ack(mav.MAV_RESULT_DENIED, target_component=195),
         ack(mav.MAV_RESULT_DENIED, command=mav.MAV_CMD_NAV_LAND),  # another command's
         ack(mav.MAV_RESULT_ACCEPTED, target_system=0),  # broadcast: ours too
     ]]  # fmt: skip

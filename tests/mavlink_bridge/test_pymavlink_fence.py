@@ -87,6 +87,21 @@ def test_answers_of_other_mission_types_and_of_an_earlier_upload_are_not_ours():
     assert [m.seq for m in sent[1:]] == [0, 1, 2, 3]
 
 
+def test_firmware_that_ignores_the_mission_type_is_told_apart_and_cancelled(monkeypatch):
+    monkeypatch.setattr(pymavlink_fence, "_ANSWER_TIMEOUT_S", 0.05)
+    mission = mav.MAV_MISSION_TYPE_MISSION
+
+    def ardupilot_35(msg):  # answers a FENCE count as an ordinary mission upload
+        return [request(0, mission)] if msg.get_type() == "MISSION_COUNT" else []
+
+    vehicle, fence = make(ardupilot_35)
+    with pytest.raises(MissionUploadError, match="ignores mission_type"):
+        asyncio.run(fence.upload(SQUARE))
+    count, cancel = vehicle.sent  # no vertex went up as a mission item
+    assert count.get_type() == "MISSION_COUNT" and cancel.get_type() == "MISSION_ACK"
+    assert (cancel.type, cancel.mission_type) == (mav.MAV_MISSION_OPERATION_CANCELLED, mission)
+
+
 def test_a_refusal_names_the_mission_result_and_the_url():
     with pytest.raises(MissionUploadError) as info:
         upload(lambda msg: [ack(mav.MAV_MISSION_NO_SPACE)])

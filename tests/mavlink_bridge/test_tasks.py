@@ -84,3 +84,33 @@ def test_stopping_cancels_without_a_failure():
 
     task, calls, failure = asyncio.run(main())
     assert task.cancelled() and calls == [] and failure is None
+
+
+def test_a_cancellation_that_arrives_with_an_update_is_never_lost():
+    """Python 3.11's wait_for returned the update instead: Ctrl-C was lost now and
+    then while telemetry woke the waiters (50 of 50 times in this timing)."""
+    from mavlink_bridge.tasks import Updates
+
+    async def trial() -> bool:
+        updates = Updates()
+
+        async def waiter() -> None:
+            while True:  # as every wait of the bridge: re-check at each update
+                updates.clear()
+                await updates.next(10.0)
+
+        task = asyncio.create_task(waiter())
+        await asyncio.sleep(0)
+        await asyncio.sleep(0)
+        updates.notify()
+        task.cancel()  # in the same loop turn as the update
+        done, _ = await asyncio.wait([task], timeout=0.5)
+        if not done:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+        return bool(done) and task.cancelled()
+
+    async def trials() -> list[bool]:
+        return [await trial() for _ in range(20)]
+
+    assert all(asyncio.run(trials()))

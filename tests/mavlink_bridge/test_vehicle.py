@@ -229,7 +229,7 @@ def test_an_uploaded_geofence_is_the_vehicles_and_it_enforces_it(backend, run):
 
     async def scenario(v, stub):
         await v.wait_ready(10)
-        await v.upload_geofence(square)
+        assert await v.upload_geofence(square) == "mission"
         fence = list(stub.missions.lists[1])
         await v.arm()
         await v.takeoff(3.0)

@@ -295,6 +295,6 @@ def test_ctrl_c_or_sigterm_mid_mission_sends_the_vehicle_home_and_keeps_the_outp
     assert armed and mode in (expected, "LAND")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True
-    assert summary["flight"]["vehicles"] == [f"UAV 0: {expected}"]
+    assert summary["flight"]["vehicles"] == [f"UAV 0: {expected}, armed"]
     assert len(rows(out / "metrics.csv")) == summary["steps"] + 1
     assert read_track(out / "flight_0.tlog").system == 1

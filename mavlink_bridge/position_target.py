@@ -1,4 +1,8 @@
-"""The position target a pymavlink vehicle flies, and how it is kept flying.
+"""The position target a vehicle flies through the link, and how it is kept flying.
+
+Both backends use it where they fly plain MAVLink targets: pymavlink always, MAVSDK on
+ArduPilot (whose Offboard plugin streams setpoints at 20 Hz, and each one restarts
+ArduCopter's path to the target: docs/mavlink.md).
 
 A target is SET_POSITION_TARGET_LOCAL_NED in the vehicle's local frame, position and
 yaw only (docs/mavlink.md). The two families keep it differently: PX4 flies it in
@@ -14,8 +18,10 @@ import math
 import time
 from collections.abc import Callable
 
-from mavlink_bridge.dialect import Message, mav
+from mavlink_bridge.dialect import mav
 from mavlink_bridge.link import Link
+
+NedM = tuple[float, float, float]
 
 __all__ = ["PositionTarget"]
 
@@ -40,7 +46,7 @@ class PositionTarget:
     system_id : callable
         The vehicle's system id.
     local_position : callable
-        The latest LOCAL_POSITION_NED (None before the first).
+        The latest local position, ``(north_m, east_m, down_m)`` (None before the first).
 
     Attributes
     ----------
@@ -54,7 +60,7 @@ class PositionTarget:
         link: Link,
         *,
         system_id: Callable[[], int],
-        local_position: Callable[[], Message | None],
+        local_position: Callable[[], NedM | None],
     ) -> None:
         self.setpoint: tuple[float, float, float, float] | None = None
         self._link = link
@@ -82,12 +88,22 @@ class PositionTarget:
         local = self._local_position()
         if local is None or self.setpoint is None:
             return math.inf
-        return math.dist(self.setpoint[:3], (local.x, local.y, local.z))
+        return math.dist(self.setpoint[:3], local)
 
     def stream(self) -> None:
         """PX4: called at the stream's rate, whatever the mode — a gap while a mode
         switch is confirmed would trip PX4's offboard-loss failsafe."""
         self.send()
+
+    def keep(self, stream: bool) -> None:
+        """Called at the keeping period: :meth:`stream` (PX4) or
+        :meth:`resend_if_stalled` (ArduPilot)."""
+        if self.setpoint is None:
+            return
+        if stream:
+            self.stream()
+        else:
+            self.resend_if_stalled()
 
     def resend_if_stalled(self) -> None:
         """ArduPilot: re-send only if the approach made no progress for a second and

@@ -2,9 +2,9 @@
 
 import math
 
-from mavlink_bridge import pymavlink_target
+from mavlink_bridge import position_target
 from mavlink_bridge.dialect import mav
-from mavlink_bridge.pymavlink_target import PositionTarget
+from mavlink_bridge.position_target import PositionTarget
 
 YAW_IGNORE = mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 POSITION_ONLY = 0b1001_1111_1000  # velocity, acceleration and yaw rate ignored
@@ -18,11 +18,6 @@ class Link:
         self.sent.append(fields)
 
 
-class Position:
-    def __init__(self, x, y, z):
-        self.x, self.y, self.z = x, y, z
-
-
 class Clock:
     def __init__(self):
         self.t_s = 1000.0
@@ -33,7 +28,7 @@ class Clock:
 
 def make(monkeypatch, position=None):
     clock = Clock()
-    monkeypatch.setattr(pymavlink_target, "time", clock)
+    monkeypatch.setattr(position_target, "time", clock)
     link, where = Link(), {"now": position}
     target = PositionTarget(link, system_id=lambda: 4, local_position=lambda: where["now"])
     return target, link.sent, where, clock
@@ -56,7 +51,7 @@ def test_a_position_target_in_the_local_frame_with_or_without_yaw(monkeypatch):
 
 
 def test_px4s_stream_sends_every_time(monkeypatch):
-    target, sent, _, _ = make(monkeypatch, Position(0.0, 0.0, -20.0))
+    target, sent, _, _ = make(monkeypatch, (0.0, 0.0, -20.0))
     target.setpoint = (10.0, 0.0, -20.0, 0.0)
     for _ in range(3):
         target.stream()
@@ -64,28 +59,28 @@ def test_px4s_stream_sends_every_time(monkeypatch):
 
 
 def test_ardupilots_target_is_re_sent_only_when_the_approach_stalls(monkeypatch):
-    target, sent, where, clock = make(monkeypatch, Position(0.0, 0.0, -20.0))
+    target, sent, where, clock = make(monkeypatch, (0.0, 0.0, -20.0))
     target.setpoint = (10.0, 0.0, -20.0, 0.0)
     target.send()  # 10 m to go
     clock.t_s += 0.9
     target.resend_if_stalled()
     assert len(sent) == 1  # checked at most once a second
     clock.t_s += 0.2
-    where["now"] = Position(5.0, 0.0, -20.0)
+    where["now"] = (5.0, 0.0, -20.0)
     target.resend_if_stalled()
     assert len(sent) == 1  # 5 m closer: on its way
     clock.t_s += 0.5
-    where["now"] = Position(5.0, 0.0, -20.0)
+    where["now"] = (5.0, 0.0, -20.0)
     target.resend_if_stalled()
     assert len(sent) == 1  # the progress check restarted the second
     clock.t_s += 0.6
-    where["now"] = Position(5.02, 0.0, -20.0)  # 2 cm in 1.1 s: stalled
+    where["now"] = (5.02, 0.0, -20.0)  # 2 cm in 1.1 s: stalled
     target.resend_if_stalled()
     assert len(sent) == 2
 
 
 def test_a_target_reached_is_not_re_sent(monkeypatch):
-    target, sent, _, clock = make(monkeypatch, Position(9.8, 0.0, -20.0))
+    target, sent, _, clock = make(monkeypatch, (9.8, 0.0, -20.0))
     target.setpoint = (10.0, 0.0, -20.0, 0.0)
     target.send()
     for _ in range(3):

@@ -1,0 +1,397 @@
+"""ArduCopter SITL processes for the integration suite: started, found, stopped.
+
+:func:`start_sitl` starts ``n`` ArduCopter SITL processes, each in a scratch folder of
+its own (SITL writes ``eeprom.bin`` and ``logs/`` where it starts), on the first free
+instance numbers (instance ``i`` listens on TCP ``5760 + 10 i`` for SERIAL0 and, once
+booted, ``5762 + 10 i`` / ``5763 + 10 i`` for SERIAL1 / SERIAL2), each with its own home
+and ``SYSID_THISMAV`` (written to an extra ``.parm`` file in its folder, passed after
+the defaults). Each process is started directly (no shell), so the PID held is the
+SITL's own; :meth:`SitlInstance.stop` sends it SIGTERM, then SIGKILL after a timeout.
+
+SITL boots only when a first client connects to SERIAL0, and it serves one client per
+port; a client may reconnect after another one closed. Unless told otherwise (a test
+of a vehicle that boots when its first client comes), it is started with SERIAL0 not
+waiting (``--uartA tcp:0``): a SERIAL0 client that leaves during the boot otherwise
+stalls it until the next one, a race that left vehicles silent. The SERIAL1/SERIAL2 ports
+exist only after the boot, so a monitor connects once the flight (or :meth:`boot`)
+did.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "Home",
+    "SitlError",
+    "SitlInstance",
+    "check_binary",
+    "homes_around",
+    "instance_free",
+    "listening",
+    "running",
+    "start_sitl",
+    "stop_all",
+]
+
+_BASE_TCP = 5760  # SERIAL0; SERIAL1 and SERIAL2 are +2 and +3
+_RC_IN_UDP = 5501  # SITL's RC input, +10 per instance too
+_MAX_INSTANCE = 60
+_LISTENING_S = 15.0  # from start to "Waiting for connection"
+
+
+class SitlError(RuntimeError):
+    """A SITL binary that is missing, or a process that died or did not start."""
+
+
+@dataclass(frozen=True)
+class Home:
+    """Where a SITL vehicle starts: ``--home LAT,LON,ALT_AMSL,HEADING``."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+    heading_deg: float = 0.0
+
+    def arg(self) -> str:
+        return f"{self.lat_deg:.7f},{self.lon_deg:.7f},{self.alt_amsl_m:g},{self.heading_deg:g}"
+
+
+def homes_around(anchor: Home, n: int, spacing_m: float = 4.0) -> list[Home]:
+    """``n`` homes in a row eastwards from ``anchor``, ``spacing_m`` apart (small
+    distances: a flat-earth offset is exact to millimetres)."""
+    r_earth = 6378137.0
+    dlon = math.degrees(spacing_m / (r_earth * math.cos(math.radians(anchor.lat_deg))))
+    return [
+        Home(anchor.lat_deg, anchor.lon_deg + i * dlon, anchor.alt_amsl_m, anchor.heading_deg)
+        for i in range(n)
+    ]
+
+
+def _port_free(port: int, kind: int) -> bool:
+    """Nobody holds ``port`` (connections in TIME_WAIT do not count: SITL reuses the
+    address as we do here)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("0.0.0.0", port))
+        except OSError:
+            return False
+    return True
+
+
+def listening(port: int) -> bool:
+    """Something listens on TCP ``port`` — found without connecting to it (a
+    connection would be SITL's one client there)."""
+    tables = [Path("/proc/net/tcp"), Path("/proc/net/tcp6")]
+    if not tables[0].exists():
+        return not _port_free(port, socket.SOCK_STREAM)
+    for table in tables:
+        with contextlib.suppress(OSError):
+            for line in table.read_text().splitlines()[1:]:
+                fields = line.split()
+                if fields[3] == "0A" and int(fields[1].rsplit(":", 1)[1], 16) == port:
+                    return True
+    return False
+
+
+def instance_free(i: int) -> bool:
+    """No one holds instance ``i``'s TCP ports (SERIAL0..2) nor its RC-input UDP port."""
+    tcp = [_BASE_TCP + 10 * i + k for k in (0, 2, 3)]
+    return all(_port_free(p, socket.SOCK_STREAM) for p in tcp) and _port_free(
+        _RC_IN_UDP + 10 * i, socket.SOCK_DGRAM
+    )
+
+
+_LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform == "linux" else None
+
+
+def _die_with_parent() -> None:  # runs in the child, between fork and exec
+    """Linux: the SITL gets SIGTERM if the test process dies without stopping it."""
+    if _LIBC is not None:
+        _LIBC.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+@dataclass
+class SitlInstance:
+    """One running ArduCopter SITL process.
+
+    Attributes
+    ----------
+    instance : int
+        SITL's ``-I``: its ports are ``5760 + 10 instance`` (SERIAL0), +2, +3.
+    system_id : int
+        Its ``SYSID_THISMAV``.
+    home : Home
+    folder : Path
+        Its scratch folder (working directory, ``sitl.log`` with its output).
+    process : subprocess.Popen
+    """
+
+    instance: int
+    system_id: int
+    home: Home
+    folder: Path
+    process: subprocess.Popen[bytes]
+    speedup: float
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    @property
+    def port(self) -> int:
+        """SERIAL0's TCP port (the flight's)."""
+        return _BASE_TCP + 10 * self.instance
+
+    @property
+    def url(self) -> str:
+        """The URL ``uavsense`` connects to (SERIAL0)."""
+        return f"tcp:127.0.0.1:{self.port}"
+
+    def serial_port(self, serial: int) -> int:
+        """TCP port of SERIAL1 (``5762 + 10 i``) or SERIAL2 (``5763 + 10 i``)."""
+        if serial not in (1, 2):
+            raise ValueError(f"SERIAL{serial}: only SERIAL1 and SERIAL2 are further TCP ports")
+        return self.port + 1 + serial
+
+    @property
+    def log_path(self) -> Path:
+        return self.folder / "sitl.log"
+
+    def output_tail(self, lines: int = 25) -> str:
+        try:
+            text = self.log_path.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return "(no output)"
+        return "\n".join(text.splitlines()[-lines:]) or "(no output)"
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def check_alive(self) -> None:
+        """Raise :class:`SitlError` (with the tail of its output) if it exited."""
+        code = self.process.poll()
+        if code is not None:
+            raise SitlError(
+                f"ArduCopter SITL instance {self.instance} (pid {self.pid}) exited with code "
+                f"{code}; the end of its output ({self.log_path}):\n{self.output_tail()}"
+            )
+
+    def boot(self, timeout_s: float = 20.0) -> None:
+        """Boot the SITL: connect to SERIAL0 and stay until it speaks MAVLink there
+        (its start-up blocks until a SERIAL0 client is connected: a client that
+        leaves too early leaves it waiting for the next one) and SERIAL1 listens."""
+        deadline = time.monotonic() + timeout_s
+        with socket.create_connection(("127.0.0.1", self.port), timeout=timeout_s) as s:
+            while True:
+                s.settimeout(max(deadline - time.monotonic(), 0.1))
+                try:
+                    data: bytes | None = s.recv(512)
+                except TimeoutError:
+                    data = None
+                if data:
+                    break
+                self.check_alive()
+                if data == b"" or time.monotonic() > deadline:
+                    raise SitlError(
+                        f"ArduCopter SITL instance {self.instance}: no MAVLink on TCP "
+                        f"{self.port} (closed, or {timeout_s:.0f} s passed); the end of its "
+                        f"output:\n{self.output_tail()}"
+                    )
+            self.wait_port(self.serial_port(1), max(deadline - time.monotonic(), 0.1))
+            self._wait_output(f"on TCP port {self.serial_port(1)}", deadline)
+
+    def _wait_output(self, text: str, deadline: float) -> None:
+        """Until the SITL's output says ``text`` (a port someone else listens on looks
+        listening too: only its own output says it is the SITL's)."""
+        while text not in self.log_path.read_text(encoding="utf-8", errors="replace"):
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise SitlError(
+                    f"ArduCopter SITL instance {self.instance}: its output never said "
+                    f"{text!r}; the end of it:\n{self.output_tail()}"
+                )
+            time.sleep(0.05)
+
+    def wait_port(self, port: int, timeout_s: float) -> None:
+        """Until something listens on TCP ``port`` (found without connecting: a
+        connection would be SITL's one client on that port)."""
+        deadline = time.monotonic() + timeout_s
+        while not listening(port):
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise SitlError(
+                    f"ArduCopter SITL instance {self.instance}: nothing listens on TCP {port} "
+                    f"after {timeout_s:.0f} s; the end of its output:\n{self.output_tail()}"
+                )
+            time.sleep(0.05)
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        """SIGTERM to this process (its own PID), SIGKILL if it is still there after
+        ``timeout_s``; returns its exit code."""
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGTERM)
+            try:
+                self.process.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout_s)
+        code = self.process.returncode
+        assert code is not None
+        return code
+
+
+def _parm_file(folder: Path, system_id: int) -> Path:
+    """The instance's own defaults, loaded after the given ones: its system id, and
+    MAVLink 2 on SERIAL1/SERIAL2 (SITL's default there is MAVLink 1, on which
+    ArduPilot refuses mission-protocol transfers such as a fence download)."""
+    path = folder / "instance.parm"
+    lines = [f"SYSID_THISMAV {system_id}", "SERIAL1_PROTOCOL 2", "SERIAL2_PROTOCOL 2"]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def _wait_listening(proc: SitlInstance, timeout_s: float) -> str | None:
+    """Until the SITL listens on SERIAL0 (None: waiting there for its first client, or
+    running without waiting), or it failed to bind its port (the output's tail) —
+    another program took the port meanwhile."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        text = proc.log_path.read_text(encoding="utf-8", errors="replace")
+        if "bind failed" in text:
+            proc.stop()
+            return proc.output_tail()
+        proc.check_alive()
+        own = "Waiting for connection" in text or f"Serial port 0 on TCP port {proc.port}" in text
+        if own and listening(proc.port):
+            return None
+        time.sleep(0.05)
+    proc.stop()
+    raise SitlError(
+        f"ArduCopter SITL instance {proc.instance} (pid {proc.pid}) did not listen on TCP "
+        f"{proc.port} within {timeout_s:.0f} s; the end of its output:\n{proc.output_tail()}"
+    )
+
+
+def _launch(
+    binary: Path, defaults: Sequence[Path], instance: int, system_id: int, home: Home,
+    speedup: float, folder: Path, model: str, wait_for_client: bool,
+) -> SitlInstance:  # fmt: skip
+    folder.mkdir(parents=True, exist_ok=True)
+    parms = [*defaults, _parm_file(folder, system_id)]
+    cmd = [
+        str(binary), "-S", f"-I{instance}", "-w", "--home", home.arg(), "--model", model,
+        "--speedup", f"{speedup:g}", "--defaults", ",".join(str(p) for p in parms),
+    ]  # fmt: skip
+    if not wait_for_client:
+        cmd += ["--uartA", "tcp:0"]
+    with open(folder / "sitl.log", "wb") as log:
+        try:
+            process = subprocess.Popen(
+                cmd,
+                cwd=folder,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,  # a Ctrl-C meant for pytest or fly is not for it
+                preexec_fn=_die_with_parent if _LIBC is not None else None,
+            )
+        except OSError as exc:
+            raise SitlError(f"cannot start the ArduCopter SITL {binary}: {exc}") from None
+    return SitlInstance(instance, system_id, home, folder, process, speedup)
+
+
+def check_binary(binary: Path, defaults: Sequence[Path]) -> None:
+    """Raise :class:`SitlError` unless ``binary`` is an executable file and every
+    defaults file exists."""
+    if not binary.is_file():
+        raise SitlError(f"no ArduCopter SITL binary at {binary}")
+    if not os.access(binary, os.X_OK):
+        raise SitlError(f"the ArduCopter SITL binary {binary} is not executable")
+    for parm in defaults:
+        if not parm.is_file():
+            raise SitlError(f"no SITL defaults file at {parm}")
+
+
+def start_sitl(
+    binary: Path,
+    defaults: Path | Sequence[Path],
+    folder: Path,
+    homes: Sequence[Home],
+    *,
+    speedup: float = 5.0,
+    first_system_id: int = 1,
+    model: str = "+",
+    wait_for_client: bool = True,
+) -> list[SitlInstance]:
+    """Start one SITL per home, on free instance numbers, system ids
+    ``first_system_id``, +1, …; each in ``folder / f"sitl{k}"``. Returns once each
+    listens on SERIAL0 (waiting there for its first client to boot, if
+    ``wait_for_client``). On failure the ones started are stopped.
+
+    Raises
+    ------
+    SitlError
+        Missing binary or defaults, no free instance, or a process died at start
+        (the message has the tail of its output).
+    """
+    parms = [Path(defaults)] if isinstance(defaults, (str, Path)) else [Path(p) for p in defaults]
+    check_binary(binary, parms)
+    started: list[SitlInstance] = []
+    candidates = iter(range(_MAX_INSTANCE))
+    try:
+        for k, home in enumerate(homes):
+            while True:
+                instance = next((i for i in candidates if instance_free(i)), None)
+                if instance is None:
+                    raise SitlError(f"no free SITL instance number below {_MAX_INSTANCE}")
+                proc = _launch(
+                    binary, parms, instance, first_system_id + k, home, speedup,
+                    folder / f"sitl{k}", model, wait_for_client,
+                )  # fmt: skip
+                started.append(proc)
+                if _wait_listening(proc, _LISTENING_S) is None:
+                    break
+                started.remove(proc)  # its port was taken after our check: the next one
+    except BaseException:
+        stop_all(started)
+        raise
+    return started
+
+
+def stop_all(instances: Sequence[SitlInstance], timeout_s: float = 10.0) -> None:
+    """Stop each instance (SIGTERM to all first, so they stop in parallel)."""
+    for proc in instances:
+        if proc.process.poll() is None:
+            proc.process.send_signal(signal.SIGTERM)
+    for proc in instances:
+        proc.stop(timeout_s)
+
+
+@contextlib.contextmanager
+def running(
+    binary: Path,
+    defaults: Path | Sequence[Path],
+    folder: Path,
+    homes: Sequence[Home],
+    **kwargs: Any,
+) -> Iterator[list[SitlInstance]]:
+    """:func:`start_sitl` for the block, :func:`stop_all` after."""
+    instances = start_sitl(binary, defaults, folder, homes, **kwargs)
+    try:
+        yield instances
+    finally:
+        stop_all(instances)

@@ -1,0 +1,200 @@
+"""``uavsense fly`` with one ArduCopter SITL: a short mission with each backend (on a
+fresh vehicle, then again once it landed), the geofence it leaves on the vehicle, and
+Ctrl-C in the middle of a mission.
+
+Each backend's flights share one SITL; a Ctrl-C test boots its own.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+import tomllib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pymap3d
+import pytest
+
+from tests.integration.helpers import (
+    LANDED_S,
+    Fleet,
+    described,
+    flight_rows,
+    fly_command,
+    print_flight,
+    run_cli,
+    start_cli,
+    stop_cli,
+    summary,
+    wait_rows,
+)
+from tests.integration.monitor import COPTER_MODES, FenceItem, Monitor
+
+pytestmark = pytest.mark.sitl
+
+BACKENDS = ("pymavlink", "mavsdk")
+STEPS = 5
+FLY_S = 300.0  # wall seconds a 5-step flight may take, boot to landing
+FENCE_VERTEX = 5001  # MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+
+
+@dataclass
+class Flight:
+    """One ``fly`` run and what the monitor saw of it."""
+
+    out: Path
+    code: int
+    log: str
+    wall_s: float
+    monitor: Monitor
+    since: int  # the monitor's first state of this flight
+    fence_before: int  # fence items on the vehicle before it (cleared: 0)
+    fence_after: list[FenceItem]  # read back right after it
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        return summary(self.out)
+
+
+def fly_on(fleet: Fleet, backend: str, out: Path) -> Flight:
+    """A 5-step flight on ``fleet``'s vehicle (on the ground, its fence cleared)."""
+    for c in fleet.copters:
+        c.land_if_flying()
+    m = fleet[0].watch()
+    m.clear_fence()
+    fence_before = len(m.download_fence())
+    since = m.mark()
+    t0 = time.monotonic()
+    res = run_cli(fly_command(fleet.urls, backend, out, steps=STEPS), FLY_S)
+    wall_s = time.monotonic() - t0
+    fence = m.download_fence()
+    return Flight(out, res.returncode, described(res), wall_s, m, since, fence_before, fence)
+
+
+@pytest.fixture(scope="module")
+def flights(
+    start_copters: Callable[..., Fleet], tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[Callable[[str, int], Flight]]:
+    """``flights(backend, k)``: the ``k``-th 5-step flight (1 or 2) with ``backend`` on
+    a SITL of its own, booted for it: the first on a fresh vehicle, the second on the
+    same vehicle once the first has landed (in RTL). Flown when first asked for."""
+    fleets: dict[str, Fleet] = {}
+    done: dict[tuple[str, int], Flight] = {}
+
+    def flight(backend: str, k: int) -> Flight:
+        if (backend, k) not in done:
+            for earlier in range(1, k):
+                flight(backend, earlier)
+            if backend not in fleets:
+                fleets[backend] = start_copters(1)
+            out = tmp_path_factory.mktemp(f"fly-{backend}-{k}") / "run"
+            done[backend, k] = fly_on(fleets[backend], backend, out)
+        return done[backend, k]
+
+    yield flight
+    for fleet in fleets.values():
+        fleet.stop()
+
+
+def check_flight(f: Flight, label: str) -> None:
+    """Exit 0, one decision per step and the first, flight times, a tlog, and the
+    monitor saw the vehicle armed for it and disarmed after it landed."""
+    assert f.code == 0, f.log
+    facts = f.summary["flight"]
+    print_flight(label, facts, f.wall_s)
+    assert facts["aborted"] is False, f.log
+    assert facts["decisions"] == STEPS + 1, facts
+    flight_s = facts["flight_s"]
+    assert flight_s is not None and 0 < flight_s["mean"] <= flight_s["max"], facts
+    assert len(flight_rows(f.out)) == STEPS + 1
+    vehicles = facts["vehicles"]
+    assert len(vehicles) == 1 and vehicles[0].startswith("UAV 0: "), vehicles
+    assert (f.out / "flight_0.tlog").stat().st_size > 0
+    armed = f.monitor.wait_armed(True, 1.0, since=f.since)
+    f.monitor.wait_armed(False, 30.0, since=f.monitor.states.index(armed))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_fly_one_uav(flights: Callable[[str, int], Flight], backend: str) -> None:
+    check_flight(flights(backend, 1), f"fly 1 UAV, {STEPS} steps, {backend}")
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_fly_again_after_landing(flights: Callable[[str, int], Flight], backend: str) -> None:
+    """The next flight of the day: the vehicle landed by RTL (and is still in RTL)."""
+    first = flights(backend, 1)
+    assert first.code == 0, f"the first flight failed:\n{first.log}"
+    check_flight(flights(backend, 2), f"fly 1 UAV again, {STEPS} steps, {backend}")
+
+
+def _local_ne(lat_deg: float, lon_deg: float, origin: dict[str, float]) -> tuple[float, float]:
+    n, e, _ = pymap3d.geodetic2ned(
+        lat_deg, lon_deg, origin["alt"], origin["lat"], origin["lon"], origin["alt"]
+    )
+    return float(n), float(e)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_geofence_is_the_field_plus_margin(
+    flights: Callable[[str, int], Flight], backend: str
+) -> None:
+    """After a flight the vehicle's fence is one inclusion polygon: the field's
+    corners (``field.size_m`` square from the SW-corner anchor) ± the margin."""
+    f = flights(backend, 1)
+    assert f.fence_before == 0, "the fence was not cleared before the flight"
+    cfg = tomllib.loads((f.out / "config.resolved.toml").read_text(encoding="utf-8"))
+    fld, margin = cfg["field"], cfg["vehicle"]["geofence_margin_m"]
+    assert margin > 0
+    origin = {"lat": fld["origin_lat_deg"], "lon": fld["origin_lon_deg"],
+              "alt": fld["origin_alt_amsl_m"]}  # fmt: skip
+    lo, hi = -margin, fld["size_m"] + margin
+    items = f.fence_after
+    assert len(items) == 4, f"fence items on the vehicle: {items}"
+    assert all(i.command == FENCE_VERTEX and i.param1 == 4 for i in items), items
+    got = [_local_ne(i.lat_deg, i.lon_deg, origin) for i in items]
+    corners = {(lo, lo), (hi, lo), (hi, hi), (lo, hi)}
+    for corner in corners:  # each corner once, to a centimetre (1e-7° ≈ 1 cm)
+        near = [v for v in got if math.dist(v, corner) < 0.05]
+        assert len(near) == 1, f"corner {corner} (north, east m): vertices {got}"
+    for a, b in zip(got, got[1:] + got[:1], strict=True):  # a rectangle, not a bow tie
+        assert min(abs(a[0] - b[0]), abs(a[1] - b[1])) < 0.05, got
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_ctrl_c_mid_mission_sends_the_vehicle_home(
+    start_copters: Callable[..., Fleet], tmp_path: Path, backend: str
+) -> None:
+    """Ctrl-C (SIGINT to fly's process group, as a terminal sends it) after 3 arrivals:
+    exit 130, the summary says interrupted, and the vehicle goes RTL, then disarms.
+    On a fresh SITL (whatever an earlier flight left does not matter here)."""
+    fleet = start_copters(1)
+    try:
+        m = fleet[0].watch()
+        out = tmp_path / "run"
+        proc = start_cli(fly_command(fleet.urls, backend, out, steps=200), tmp_path / "fly.log")
+        try:
+            since = m.mark()
+            wait_rows(out, 3, proc, FLY_S)
+            m.wait_mode(COPTER_MODES["GUIDED"], 1.0, since=since)
+            interrupted = m.mark()
+            os.killpg(proc.pid, signal.SIGINT)
+            code = proc.wait(60)
+        finally:
+            stop_cli(proc)
+        log = (tmp_path / "fly.log").read_text(encoding="utf-8", errors="replace")
+        assert code == 130, log
+        facts = summary(out)
+        assert facts["interrupted"] is True and facts["flight"]["aborted"] is True, facts["flight"]
+        vehicles = facts["flight"]["vehicles"]
+        assert len(vehicles) == 1 and vehicles[0].startswith("UAV 0: RTL"), vehicles
+        rtl = m.wait_mode(COPTER_MODES["RTL"], 30.0, since=interrupted)
+        m.wait_armed(False, LANDED_S, since=m.states.index(rtl))
+        rows = len(flight_rows(out))
+        print(f"\nCtrl-C ({backend}) after {rows} arrivals; monitor:\n{m.history()}")
+    finally:
+        fleet.stop()
