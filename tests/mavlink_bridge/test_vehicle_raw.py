@@ -108,6 +108,7 @@ def test_once_do_set_mode_is_known_unsupported_modes_go_by_message(received):
             asyncio.get_running_loop().call_soon(v._on_link_message, received(hb))
 
     v.link._conn = type("Conn", (), {"mav": Mav()})()
+
     async def both() -> None:  # one loop: the vehicle's update signal belongs to it
         await v.set_mode("GUIDED", timeout_s=1.0)
         await v.set_mode("LOITER", timeout_s=1.0)
