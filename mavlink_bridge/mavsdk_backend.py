@@ -261,10 +261,7 @@ class MavsdkVehicle(Vehicle):
     # ---- flying ------------------------------------------------------------------------
 
     async def _arm_once(self) -> None:
-        if self.state.flavour == "ardupilot" and self.state.mode != "GUIDED":
-            # As the pymavlink backend: MAVSDK would first switch a vehicle that landed in
-            # RTL or LAND to its Hold, BRAKE, where ArduCopter refuses to arm.
-            await self.set_mode("GUIDED")
+        await self._prepare_arm()
         try:
             await self._act.arm()
         except ActionError as exc:

@@ -36,9 +36,6 @@ _NO_HEADING = 65535  # GLOBAL_POSITION_INT.hdg when unknown
 class _Px4:
     """PX4: take-off ``param7`` is AMSL."""
 
-    async def before_arm(self, v: PymavlinkVehicle) -> None:
-        return None
-
     async def takeoff(self, v: PymavlinkVehicle, alt_rel_m: float) -> None:
         assert v.home is not None
         nan = math.nan
@@ -52,9 +49,6 @@ class _Px4:
 
 class _ArduPilot:
     """ArduCopter: arms and takes off in GUIDED; take-off ``param7`` is above home."""
-
-    async def before_arm(self, v: PymavlinkVehicle) -> None:
-        await v.set_mode("GUIDED")
 
     async def takeoff(self, v: PymavlinkVehicle, alt_rel_m: float) -> None:
         await v.set_mode("GUIDED")  # ArduCopter takes off in GUIDED only
@@ -167,7 +161,7 @@ class PymavlinkVehicle(Vehicle):
     # ---- flying --------------------------------------------------------------------
 
     async def _arm_once(self) -> None:
-        await self._fl.before_arm(self)
+        await self._prepare_arm()
         await self.commands.run(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0, 0, 0, 0, 0, 0)
 
     async def _takeoff(self, alt_rel_m: float) -> None:

@@ -25,6 +25,7 @@ __all__ = ["StatusTexts", "VehicleState"]
 _AUTOPILOT_INVALID = mav.MAV_AUTOPILOT_INVALID
 _TYPE_GCS = mav.MAV_TYPE_GCS
 _SAFETY_ARMED = mav.MAV_MODE_FLAG_SAFETY_ARMED
+_CHUNK = 50  # characters of one STATUSTEXT
 
 
 class StatusTexts:
@@ -94,6 +95,7 @@ class VehicleState:
         self.last_heard_s = -math.inf
         self.texts = StatusTexts(clock=clock)
         self._clock = clock
+        self._chunks: dict[int, list[str]] = {}
 
     def hear(self, msg: Message) -> str | None:
         """Take one incoming message into account.
@@ -115,8 +117,28 @@ class VehicleState:
             self.mode = mode_name(self.flavour, msg.custom_mode)
             self.armed = bool(msg.base_mode & _SAFETY_ARMED)
         elif kind == "STATUSTEXT":
-            self.texts.add(msg.text)
+            line = self._joined(msg)
+            if line is not None:
+                self.texts.add(line)
         return kind
+
+    def _joined(self, msg: Message) -> str | None:
+        """A whole STATUSTEXT line, once its last chunk came (None before).
+
+        A line longer than the 50 characters of one message comes in chunks of one
+        ``id`` (PX4 sends them; 0 means "not chunked"); the last one is shorter than
+        50. PX4 also ends its lines with a tab, which says nothing."""
+        text, text_id = msg.text, getattr(msg, "id", 0)
+        if text_id == 0:
+            return text.rstrip("\t ")
+        if getattr(msg, "chunk_seq", 0) == 0 or text_id not in self._chunks:
+            if len(self._chunks) > 16:  # lines whose last chunk was lost
+                self._chunks.clear()
+            self._chunks[text_id] = []
+        self._chunks[text_id].append(text)
+        if len(text) >= _CHUNK:
+            return None
+        return "".join(self._chunks.pop(text_id)).rstrip("\t ")
 
     def _adopt(self, kind: str, src: int, comp: int, msg: Message) -> bool:
         """Whether this message makes its sender our vehicle (the first autopilot)."""

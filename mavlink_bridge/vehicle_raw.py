@@ -163,6 +163,18 @@ class RawVehicle(VehicleBase):
         self.link.mav.set_mode_send(state.system_id, int(base), custom)
         await self._await_mode((name,), timeout_s)
 
+    async def _prepare_arm(self) -> None:
+        """Put the vehicle in a mode it arms in, as both backends need: ArduCopter
+        arms in GUIDED for our flight (MAVSDK would pick BRAKE after an RTL landing,
+        where it refuses); PX4 refuses to arm in OFFBOARD without a setpoint stream
+        (after landing from RTL its heartbeat shows OFFBOARD again), and in RTL or LAND,
+        so it is sent to HOLD first."""
+        state = self.state
+        if state.flavour == "ardupilot" and state.mode != "GUIDED":
+            await self.set_mode("GUIDED")
+        elif state.flavour == "px4" and state.mode in ("OFFBOARD", "RTL", "LAND"):
+            await self.set_mode("HOLD")
+
     # ---- position targets through the link ---------------------------------------------
 
     async def _fly_target(self, ned_m: NedM, yaw_deg: float | None) -> None:

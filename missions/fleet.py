@@ -249,10 +249,14 @@ class Fleet:
             await asyncio.wait_for(call[action](), _ABORT_COMMAND_S)  # returns in the new mode
         except (BridgeError, TimeoutError) as exc:
             return f"UAV {i}: {action} FAILED ({exc}); take over with the RC or a GCS"
+        flown = vehicle.mode  # the mode it went into: RTL, LAND or the hold
         if wait_landed and action != "hold":
             await vehicle.wait_landed(_LANDING_S / self.time_scale + 5.0)
-        # What the vehicle did, as its heartbeat last showed: RTL and disarmed is home.
-        return f"UAV {i}: {vehicle.mode}, {'armed' if vehicle.armed else 'disarmed'}"
+        if vehicle.armed:
+            return f"UAV {i}: {vehicle.mode}, armed"
+        # What the vehicle did: PX4 shows the mode it was in before RTL once disarmed.
+        now = "" if vehicle.mode == flown else f" (heartbeat now {vehicle.mode})"
+        return f"UAV {i}: {flown}, landed and disarmed{now}"
 
     async def close(self) -> None:
         """Close every connection and stop the stubs started here."""

@@ -113,7 +113,10 @@ def check_flight(f: Flight, label: str) -> None:
     assert flight_s is not None and 0 < flight_s["mean"] <= flight_s["max"], facts
     assert len(flight_rows(f.out)) == STEPS + 1
     vehicles = facts["vehicles"]
-    assert len(vehicles) == 1 and vehicles[0].startswith("UAV 0: "), vehicles
+    # What it did: returned, landed and disarmed (the report once said only a mode).
+    assert len(vehicles) == 1 and vehicles[0].startswith("UAV 0: RTL, landed and disarmed"), (
+        vehicles
+    )
     assert (f.out / "flight_0.tlog").stat().st_size > 0
     armed = f.monitor.wait_armed(True, 1.0, since=f.since)
     f.monitor.wait_armed(False, 30.0, since=f.monitor.states.index(armed))

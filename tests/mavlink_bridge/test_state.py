@@ -95,3 +95,29 @@ def test_texts_since_a_time_and_the_reason_of_the_last_second():
     clock.t_s += 0.25
     assert texts.reason() == ""
     assert texts.reason(within_s=2.0) == "d"
+
+
+def test_chunked_lines_are_joined_and_px4s_closing_tab_dropped(received):
+    """As PX4 1.16 SITL sent them; the error used to quote ")\\t" alone."""
+    state = VehicleState(clock=Clock())
+    state.hear(received(heartbeat(), 1, 1))
+
+    def text(t: str, text_id: int = 0, seq: int = 0):
+        msg = mav.MAVLink_statustext_message(mav.MAV_SEVERITY_INFO, t.encode(), text_id, seq)
+        return state.hear(received(msg, 1, 1))
+
+    first = "RTL: start return at 499 m (10 m above destination"
+    assert len(first) == 50
+    text("Armed by external command\t", 1)
+    text(first, 4, 0)
+    assert state.texts.since(-math.inf) == ["Armed by external command"]  # waits for the rest
+    text(")\t", 4, 1)
+    text("Arming denied: Resolve system health failures first\t"[:50], 9, 0)
+    text("PreArm: Need 3D Fix")  # id 0: not chunked
+    text("t\t", 9, 1)  # what the arming error used to quote as the reason
+    assert state.texts.since(-math.inf) == [
+        "Armed by external command",
+        "RTL: start return at 499 m (10 m above destination)",
+        "PreArm: Need 3D Fix",
+        "Arming denied: Resolve system health failures first",
+    ]

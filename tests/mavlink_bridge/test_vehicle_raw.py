@@ -127,3 +127,30 @@ def test_the_streams_asked_for_each_family(received, flavour):
     rates = v._stream_rates()
     assert next(iter(rates)) == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT  # decides the protocol
     assert (mav.MAVLINK_MSG_ID_EKF_STATUS_REPORT in rates) == (flavour == "ardupilot")
+
+
+@pytest.mark.parametrize(
+    ("autopilot", "mode", "expected"),
+    [
+        (PX4, "OFFBOARD", "HOLD"),  # after an RTL landing PX4 shows OFFBOARD: refuses to arm
+        (PX4, "RTL", "HOLD"),
+        (PX4, "HOLD", None),
+        (ARDUPILOT, "RTL", "GUIDED"),  # MAVSDK would pick BRAKE, where ArduCopter refuses
+        (ARDUPILOT, "GUIDED", None),
+    ],
+)
+def test_before_arming_the_vehicle_is_put_in_a_mode_it_arms_in(received, autopilot, mode, expected):
+    v = vehicle(received, autopilot)
+    flavour = "px4" if autopilot == PX4 else "ardupilot"
+    hb = mav.MAVLink_heartbeat_message(
+        mav.MAV_TYPE_QUADROTOR, autopilot, 1, custom_mode(flavour, mode), 3, 3
+    )
+    v._on_link_message(received(hb))
+    asked = []
+
+    async def set_mode(name, **_):
+        asked.append(name)
+
+    v.set_mode = set_mode
+    asyncio.run(v._prepare_arm())
+    assert asked == ([] if expected is None else [expected])

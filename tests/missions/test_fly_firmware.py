@@ -57,7 +57,7 @@ def test_old_firmware_flies_by_the_fallbacks_and_says_so(backend, tmp_path, caps
     for line in FALLBACKS[:3]:
         assert f"UAV 0: {line}" in said
     assert "UAV 0: ArduCopter 3.5.7, ready" in said
-    assert flight["vehicles"][0].endswith("disarmed")  # landed at home
+    assert flight["vehicles"][0].startswith("UAV 0: RTL, landed and disarmed")  # at home
     # The same mission as on current firmware: the fallbacks change how, not what.
     current, current_decisions = fly(tmp_path, backend, "current")
     (q,) = current["flight"]["protocols"]
