@@ -44,7 +44,9 @@ def test_low_battery_returns_to_launch(free_udp_port, ground_station, stub_with)
         gcs.take_off(5.0)
         assert gcs.pump(20, lambda: gcs.mode() == "RTL")
         assert any("low battery" in t for t in gcs.texts)
-        assert gcs.get("BATTERY_STATUS").battery_remaining <= 80
+        # The heartbeat showing RTL may arrive before the BATTERY_STATUS sent after the
+        # charge crossed 80 %: the next ones say it.
+        assert gcs.pump(5, lambda: gcs.get("BATTERY_STATUS").battery_remaining <= 80)
         assert gcs.pump(60, lambda: not gcs.armed())
     finally:
         vehicle.stop()
