@@ -174,12 +174,8 @@ class Protocols:
         return {
             "firmware": None if fw is None else fw.name,
             "capabilities": None if fw is None else fw.capabilities,
-            "streams": {True: "SET_MESSAGE_INTERVAL", False: "REQUEST_DATA_STREAM"}.get(
-                self.message_interval  # type: ignore[arg-type]
-            ),
-            "set_mode": {True: "DO_SET_MODE", False: "SET_MODE message"}.get(
-                self.set_mode_command  # type: ignore[arg-type]
-            ),
+            "streams": _which(self.message_interval, "SET_MESSAGE_INTERVAL", "REQUEST_DATA_STREAM"),
+            "set_mode": _which(self.set_mode_command, "DO_SET_MODE", "SET_MODE message"),
             "fence": self.fence,
             "notes": list(self.notes),
         }
@@ -316,6 +312,11 @@ class Negotiation:
             return await self._commands.result(command, padded)
         except CommandRejected:  # no ACK at all: firmware that ignores the command
             return None
+
+
+def _which(learnt: bool | None, yes: str, no: str) -> str | None:
+    """The protocol a learnt True/False stands for; None while not learnt."""
+    return None if learnt is None else (yes if learnt else no)
 
 
 def _said(result: int | None) -> str:

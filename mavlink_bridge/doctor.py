@@ -178,7 +178,7 @@ async def _diagnose(
             elapsed = time.monotonic() - start
             if (elapsed >= listen_s and not missing) or elapsed >= wait_s:
                 break
-            said = [t for t in vehicle.texts_since(-math.inf) if not t.startswith("bridge:")]
+            said = _vehicle_said(vehicle)
             news = missing + ([f"vehicle says: {said[-1]!r}"] if said else [])
             if progress is not None and news != shown and elapsed >= listen_s:
                 progress(news)
@@ -187,6 +187,11 @@ async def _diagnose(
         return _report(vehicle, tuple(heard.values()), missing, time.monotonic() - start)
     finally:
         await vehicle.close()
+
+
+def _vehicle_said(v: PymavlinkVehicle) -> list[str]:
+    """The vehicle's STATUSTEXT lines so far (not the bridge's own notes)."""
+    return [t for t in v.texts_since(-math.inf) if not t.startswith("bridge:")]
 
 
 def _hear(heard: dict[tuple[int, int], Component], msg: Message) -> None:
@@ -259,7 +264,7 @@ def _report(
         battery_percent=battery,
         position=None if pos is None else (pos.lat / 1e7, pos.lon / 1e7, pos.relative_alt / 1e3),
         protocol_notes=tuple(v.protocols.notes),
-        said=tuple(t for t in v.texts_since(-math.inf) if not t.startswith("bridge:")),
+        said=tuple(_vehicle_said(v)),
         waited_s=waited_s,
         missing=tuple(missing),
     )

@@ -71,16 +71,14 @@ from mavsdk.asyncio.plugins.telemetry import (
     Position,
     PositionVelocityNed,
     TelemetryAsync,
-    TelemetryError,
 )
 from mavsdk.logging import LogLevel, log_subscribe
 
-from mavlink_bridge.dialect import mav
+from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.errors import CommandRejected, ConnectionTimeout, MissionUploadError
 from mavlink_bridge.field_frame import NedM, Sample
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.modes import HOLD_MODE
-from mavlink_bridge.tasks import wait_for
 from mavlink_bridge.vehicle import Vehicle
 from mavlink_bridge.vehicle_base import VehicleOptions
 
@@ -169,18 +167,13 @@ class MavsdkVehicle(Vehicle):
         self._background(self._follow(tel.subscribe_home(), self._take_home, frames=True))
         self._background(self._follow(tel.subscribe_gps_info(), self._take_gps))
         self._background(self._follow(tel.subscribe_heading(), self._take_heading))
-        self._background(self._ask_origin())
 
-    async def _ask_origin(self) -> None:
-        """GPS_GLOBAL_ORIGIN, the origin of LOCAL_POSITION_NED, until the vehicle says."""
-        while self._origin is None:
-            try:
-                o = await wait_for(self._tel.get_gps_global_origin(), 2.0)
-                self._origin = _anchor(o.latitude_deg, o.longitude_deg, o.altitude_m)
-                self._refresh_frames()
-                self._notify()
-            except (TelemetryError, TimeoutError):  # not known yet: ask again
-                await asyncio.sleep(1.0)
+    def _on_vehicle_message(self, kind: str, msg: Message) -> None:
+        # GPS_GLOBAL_ORIGIN as the link heard it: asked for with home by the
+        # negotiation (both ways), not once more through MAVSDK's REQUEST_MESSAGE.
+        if kind == "GPS_GLOBAL_ORIGIN":
+            self._origin = Anchor(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
+            self._refresh_frames()
 
     async def _follow(
         self, updates: AsyncIterator[_T], take: Callable[[_T], None], *, frames: bool = False

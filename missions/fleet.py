@@ -22,6 +22,7 @@ from mavlink_bridge.connect import make_vehicle
 from mavlink_bridge.errors import BridgeError
 from mavlink_bridge.field_frame import VehiclePose
 from mavlink_bridge.frames import Anchor, parse_url
+from mavlink_bridge.tasks import wait_for
 from mavlink_bridge.vehicle import Vehicle
 from missions.build import World
 from missions.config import MissionConfig, MissionError
@@ -246,7 +247,7 @@ class Fleet:
             return f"UAV {i}: {vehicle.mode}, disarmed"
         call = {"rtl": vehicle.return_to_launch, "land": vehicle.land, "hold": vehicle.hold}
         try:
-            await asyncio.wait_for(call[action](), _ABORT_COMMAND_S)  # returns in the new mode
+            await wait_for(call[action](), _ABORT_COMMAND_S)  # returns in the new mode
         except (BridgeError, TimeoutError) as exc:
             return f"UAV {i}: {action} FAILED ({exc}); take over with the RC or a GCS"
         flown = vehicle.mode  # the mode it went into: RTL, LAND or the hold
