@@ -3,6 +3,8 @@
     python bench/bench_fly.py                 # quickstart (1 UAV, 100 steps) and 4 UAVs
     python bench/bench_fly.py --backend pymavlink --steps 50
     python bench/bench_fly.py --sitl PATH/arducopter --speedup 1 --steps 5
+    python bench/bench_fly.py --px4 PATH/px4/bin/px4 --steps 10
+    python bench/bench_fly.py --sitl PATH/arducopter --px4 PATH/px4/bin/px4   # both
 
 Prints, per case and backend: total wall time of the command (start-up, stubs, take-off,
 flight, landing, outputs), flight time, and the per-decision bridge overhead — the time
@@ -11,10 +13,11 @@ update, sharing and planning included). Targets (issue 5): quickstart ≤ 60 s, 
 100 rounds ≤ 120 s, overhead ≤ 20 ms.
 
 With ``--sitl PATH`` (an ArduCopter SITL binary; its defaults ``--sitl-defaults``, by
-default ``copter.parm`` beside it) the quickstart flies instead on a fresh SITL per
-backend (started by the integration suite's process manager, at ``--speedup``):
-per backend the wall time, the mean and max flight time per decision, the mean
-arrival error, and the ratios mavsdk / pymavlink.
+default ``copter.parm`` beside it) and/or ``--px4 PATH`` (a PX4 SITL executable, SIH
+quadrotor) the quickstart flies instead on a fresh vehicle per autopilot and backend
+(started by the integration suite's process managers; ArduCopter at ``--speedup``, PX4
+at ``--px4-speedup``): per backend the wall time, the mean and max flight time per
+decision, the mean arrival error, and the ratios mavsdk / pymavlink.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 SITL_HOME = (47.397742, 8.545594, 488.0)  # the quickstart's field anchor (its default)
@@ -54,38 +58,50 @@ def run(config: str, extra: list[str], backend: str, steps: int) -> dict:
     return {"wall_s": wall_s, **summary["flight"]}
 
 
-def run_sitl(args: argparse.Namespace, backend: str) -> dict:
-    """The quickstart on a fresh ArduCopter SITL (stopped afterwards)."""
+def _on_sitl(autopilot: str, args: argparse.Namespace, folder: Path) -> Any:
+    """A fresh simulated vehicle of ``autopilot`` (a context manager of its processes),
+    started by the integration suite's process managers."""
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
-    from tests.integration.sitl_process import Home, running
+    from tests.integration import arducopter_sitl, px4_sitl
+    from tests.integration.sitl_common import Home
 
+    homes = [Home(*SITL_HOME)]
+    if autopilot == "px4":
+        binary = Path(args.px4).expanduser().resolve()
+        return px4_sitl.running(binary, folder, homes, speed_factor=args.px4_speedup)
     binary = Path(args.sitl).expanduser().resolve()
     defaults = Path(args.sitl_defaults) if args.sitl_defaults else binary.parent / "copter.parm"
-    with tempfile.TemporaryDirectory() as tmp:
-        homes = [Home(*SITL_HOME)]
-        with running(binary, defaults, Path(tmp), homes, speedup=args.speedup) as sitls:
-            extra = ["--set", f"vehicle.connect={sitls[0].url}"]
-            return run("missions/configs/quickstart.toml", extra, backend, args.steps)
+    return arducopter_sitl.running(binary, defaults, folder, homes, speedup=args.speedup)
+
+
+def run_sitl(autopilot: str, args: argparse.Namespace, backend: str) -> dict:
+    """The quickstart on a fresh vehicle of ``autopilot`` (stopped afterwards)."""
+    with tempfile.TemporaryDirectory() as tmp, _on_sitl(autopilot, args, Path(tmp)) as procs:
+        extra = ["--set", f"vehicle.connect={procs[0].url}"]
+        return run("missions/configs/quickstart.toml", extra, backend, args.steps)
 
 
 def main_sitl(args: argparse.Namespace) -> None:
     backends = args.backend or ["pymavlink", "mavsdk"]
-    print(f"quickstart (1 UAV, {args.steps} steps) on ArduCopter SITL, speed-up {args.speedup:g}")
-    print(f"{'backend':<10} {'wall s':>7} {'flight_s mean':>13} {'max':>6} {'arrival m':>9}")
-    results = {}
-    for backend in backends:
-        r = results[backend] = run_sitl(args, backend)
-        f, e = r["flight_s"], r["arrival_error_m"]
-        print(f"{backend:<10} {r['wall_s']:>7.1f} {f['mean']:>13.2f} {f['max']:>6.2f} "
-              f"{e['mean']:>9.3f}", flush=True)  # fmt: skip
-    if {"mavsdk", "pymavlink"} <= results.keys():
-        m, p = results["mavsdk"], results["pymavlink"]
-        print(
-            f"mavsdk / pymavlink: wall {m['wall_s'] / p['wall_s']:.2f}, flight_s mean "
-            f"{m['flight_s']['mean'] / p['flight_s']['mean']:.2f}, max "
-            f"{m['flight_s']['max'] / p['flight_s']['max']:.2f}"
-        )
+    clocks = {"arducopter": f"ArduCopter SITL, speed-up {args.speedup:g}",
+              "px4": f"PX4 SITL (SIH), speed factor {args.px4_speedup:g}"}  # fmt: skip
+    for autopilot in [a for a, given in (("arducopter", args.sitl), ("px4", args.px4)) if given]:
+        print(f"quickstart (1 UAV, {args.steps} steps) on {clocks[autopilot]}")
+        print(f"{'backend':<10} {'wall s':>7} {'flight_s mean':>13} {'max':>6} {'arrival m':>9}")
+        results = {}
+        for backend in backends:
+            r = results[backend] = run_sitl(autopilot, args, backend)
+            f, e = r["flight_s"], r["arrival_error_m"]
+            print(f"{backend:<10} {r['wall_s']:>7.1f} {f['mean']:>13.2f} {f['max']:>6.2f} "
+                  f"{e['mean']:>9.3f}", flush=True)  # fmt: skip
+        if {"mavsdk", "pymavlink"} <= results.keys():
+            m, p = results["mavsdk"], results["pymavlink"]
+            print(
+                f"mavsdk / pymavlink: wall {m['wall_s'] / p['wall_s']:.2f}, flight_s mean "
+                f"{m['flight_s']['mean'] / p['flight_s']['mean']:.2f}, max "
+                f"{m['flight_s']['max'] / p['flight_s']['max']:.2f}"
+            )
 
 
 def main() -> None:
@@ -94,9 +110,11 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--sitl", metavar="PATH", help="fly on ArduCopter SITL (this binary)")
     p.add_argument("--sitl-defaults", metavar="PARM", help="its defaults (copter.parm beside)")
-    p.add_argument("--speedup", type=float, default=1.0, help="the SITL's speed-up")
+    p.add_argument("--speedup", type=float, default=1.0, help="the ArduCopter SITL's speed-up")
+    p.add_argument("--px4", metavar="PATH", help="fly on PX4 SITL (its bin/px4; SIH quadrotor)")
+    p.add_argument("--px4-speedup", type=float, default=1.0, help="PX4_SIM_SPEED_FACTOR")
     args = p.parse_args()
-    if args.sitl:
+    if args.sitl or args.px4:
         main_sitl(args)
         return
     print(f"{'case':<20} {'backend':<10} {'wall s':>7} {'flight s':>8} "

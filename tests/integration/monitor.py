@@ -1,12 +1,15 @@
 """A second MAVLink client on a SITL vehicle: watches it, and can act as its pilot.
 
-:class:`Monitor` connects with pymavlink to one of the vehicle's further serial ports
-(SERIAL1 or SERIAL2; the flight holds SERIAL0), asks for its streams and records each
-change of mode or armed state from the autopilot's heartbeats, in a thread of its
-own. As "the pilot" it can switch the vehicle's mode (MAV_CMD_DO_SET_MODE, or the
-SET_MODE message if the command gets no answer), and it can read the geofence back
-with the mission protocol (``mission_type`` FENCE: MISSION_REQUEST_LIST →
-MISSION_COUNT → MISSION_REQUEST_INT → MISSION_ITEM_INT … → MISSION_ACK).
+:class:`Monitor` connects with pymavlink to another port of the vehicle than the
+flight's (ArduCopter: SERIAL1 or SERIAL2 over TCP; PX4: its GCS link's UDP port), says
+it is a ground station (a heartbeat each second: PX4 sends to whoever spoke to it
+first), asks for streams and records each change of mode or armed state from the
+autopilot's heartbeats, in a thread of its own. As "the pilot" it can switch the
+vehicle's mode by name (MAV_CMD_DO_SET_MODE, or the SET_MODE message if the command
+gets no answer; the numbers are the bridge's own table, :mod:`mavlink_bridge.modes`),
+and it can read the geofence back with the mission protocol (``mission_type`` FENCE:
+MISSION_REQUEST_LIST → MISSION_COUNT → MISSION_REQUEST_INT → MISSION_ITEM_INT … →
+MISSION_ACK).
 """
 
 from __future__ import annotations
@@ -25,11 +28,11 @@ from typing import Any
 
 from pymavlink import mavutil
 
-__all__ = ["COPTER_MODES", "FenceItem", "Monitor", "MonitorError", "State"]
+from mavlink_bridge.modes import Flavour, mode_name, mode_request
+
+__all__ = ["FenceItem", "Monitor", "MonitorError", "State"]
 
 mav = mavutil.mavlink
-COPTER_MODES = {"STABILIZE": 0, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
-_MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
 _MISSION_MESSAGES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK")
 
 
@@ -39,15 +42,16 @@ class MonitorError(RuntimeError):
 
 @dataclass(frozen=True)
 class State:
-    """The vehicle's mode and armed state since ``time_s`` (``time.monotonic()``)."""
+    """The vehicle's mode (its name and the heartbeat's ``custom_mode``) and armed
+    state since ``time_s`` (``time.monotonic()``)."""
 
     time_s: float
-    mode: int
+    mode: str
+    custom_mode: int
     armed: bool
 
     def __str__(self) -> str:
-        name = _MODE_NAMES.get(self.mode, str(self.mode))
-        return f"{name} ({self.mode}), {'armed' if self.armed else 'disarmed'}"
+        return f"{self.mode} ({self.custom_mode}), {'armed' if self.armed else 'disarmed'}"
 
 
 @dataclass(frozen=True)
@@ -63,30 +67,34 @@ class FenceItem:
 
 
 class Monitor:
-    """A pymavlink client on ``tcp:HOST:PORT`` that records the vehicle's states.
+    """A pymavlink client that records the vehicle's states.
 
     Parameters
     ----------
-    port : int
-        The vehicle's SERIAL1 or SERIAL2 TCP port (SITL opens them when it boots:
-        the connection is retried until ``timeout_s``).
+    url : str
+        pymavlink's connection string: ``tcp:127.0.0.1:PORT`` for an ArduCopter
+        SITL's SERIAL1 or SERIAL2 (SITL opens them when it boots: the connection is
+        retried until ``timeout_s``), ``udpout:127.0.0.1:PORT`` for a PX4 SITL's GCS
+        link.
     system_id : int
-        The vehicle's ``SYSID_THISMAV``: only its autopilot's heartbeats count.
+        The vehicle's system id: only its autopilot's heartbeats count.
+    flavour : {"ardupilot", "px4"}
+        How its modes are numbered.
     source_system : int
         The monitor's own system id (the flight uses its own).
     """
 
     def __init__(
         self,
-        port: int,
+        url: str,
         system_id: int,
         *,
-        host: str = "127.0.0.1",
+        flavour: Flavour = "ardupilot",
         source_system: int = 250,
         timeout_s: float = 30.0,
         stream_hz: int = 4,
     ) -> None:
-        self.port, self.system_id = port, system_id
+        self.url, self.system_id, self.flavour = url, system_id, flavour
         self.states: list[State] = []
         self.relative_alt_m: float | None = None
         self.error: Exception | None = None  # what ended the reading thread, if not close()
@@ -97,8 +105,8 @@ class Monitor:
         self._acks: queue.Queue[Any] = queue.Queue()
         self._versions: queue.Queue[Any] = queue.Queue()
         self._stop = threading.Event()
-        self.conn = self._connect(host, port, source_system, timeout_s)
-        self._thread = threading.Thread(target=self._read, name=f"monitor:{port}", daemon=True)
+        self.conn = self._connect(url, source_system, timeout_s)
+        self._thread = threading.Thread(target=self._read, name=f"monitor:{url}", daemon=True)
         self._thread.start()
         try:
             self.wait_for(lambda s: True, timeout_s, "heartbeat")
@@ -108,12 +116,12 @@ class Monitor:
         self.request_streams(stream_hz)
 
     @staticmethod
-    def _connect(host: str, port: int, source_system: int, timeout_s: float) -> Any:
+    def _connect(url: str, source_system: int, timeout_s: float) -> Any:
         deadline = time.monotonic() + timeout_s
         while True:
             try:
                 return mavutil.mavlink_connection(
-                    f"tcp:{host}:{port}",
+                    url,
                     source_system=source_system,
                     source_component=mav.MAV_COMP_ID_MISSIONPLANNER,
                     autoreconnect=False,
@@ -121,14 +129,19 @@ class Monitor:
                 )
             except OSError as exc:
                 if time.monotonic() > deadline:
-                    raise MonitorError(f"cannot connect to tcp:{host}:{port}: {exc}") from None
+                    raise MonitorError(f"cannot connect to {url}: {exc}") from None
                 time.sleep(0.2)
 
     # -- reading ---------------------------------------------------------------------
 
     def _read(self) -> None:
+        beat = 0.0
         while not self._stop.is_set():
             try:
+                if time.monotonic() > beat:
+                    beat = time.monotonic() + 1.0
+                    self._send("heartbeat", mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                               mav.MAV_STATE_ACTIVE)  # fmt: skip
                 msg = self.conn.recv_match(blocking=True, timeout=0.2)
             except Exception as exc:
                 if not self._stop.is_set():
@@ -144,8 +157,9 @@ class Monitor:
             armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
             with self._changed:
                 last = self.states[-1] if self.states else None
-                if last is None or (last.mode, last.armed) != (msg.custom_mode, armed):
-                    self.states.append(State(time.monotonic(), msg.custom_mode, armed))
+                if last is None or (last.custom_mode, last.armed) != (msg.custom_mode, armed):
+                    name = mode_name(self.flavour, msg.custom_mode)
+                    self.states.append(State(time.monotonic(), name, msg.custom_mode, armed))
                     self._changed.notify_all()
         elif kind == "GLOBAL_POSITION_INT":
             self.relative_alt_m = msg.relative_alt / 1e3
@@ -182,7 +196,7 @@ class Monitor:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise MonitorError(
-                        f"port {self.port}: no {what} within {timeout_s:.0f} s; states seen:\n"
+                        f"{self.url}: no {what} within {timeout_s:.0f} s; states seen:\n"
                         + (self._history() or "  (none)")
                     )
                 self._changed.wait(min(left, 0.5))
@@ -196,7 +210,7 @@ class Monitor:
         with self._lock:
             return len(self.states)
 
-    def wait_mode(self, mode: int, timeout_s: float, *, since: int = 0) -> State:
+    def wait_mode(self, mode: str, timeout_s: float, *, since: int = 0) -> State:
         return self.wait_for(lambda s: s.mode == mode, timeout_s, f"mode {mode}", since=since)
 
     def wait_armed(self, armed: bool, timeout_s: float, *, since: int = 0) -> State:
@@ -234,17 +248,18 @@ class Monitor:
                     return int(ack.result)
         return None
 
-    def set_mode(self, mode: int, timeout_s: float = 10.0) -> State:
-        """Switch the vehicle to ArduCopter mode ``mode``, as a pilot's GCS does:
+    def set_mode(self, mode: str, timeout_s: float = 10.0) -> State:
+        """Switch the vehicle to mode ``mode`` (a name), as a pilot's GCS does:
         MAV_CMD_DO_SET_MODE, or SET_MODE if that gets no answer. Returns the first
         heartbeat state in that mode."""
         since = self.mark()
-        flag = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        result = self.command(mav.MAV_CMD_DO_SET_MODE, flag, mode)
+        state = self.state
+        params, custom = mode_request(self.flavour, mode, state is not None and state.armed)
+        result = self.command(mav.MAV_CMD_DO_SET_MODE, *params)
         if result is None:
-            self._send("set_mode", self.system_id, flag, mode)
+            self._send("set_mode", self.system_id, int(params[0]), custom)
         elif result != mav.MAV_RESULT_ACCEPTED:
-            raise MonitorError(f"port {self.port}: DO_SET_MODE {mode} refused ({result})")
+            raise MonitorError(f"{self.url}: DO_SET_MODE {mode} refused ({result})")
         return self.wait_mode(mode, timeout_s, since=since)
 
     def firmware_version(self, timeout_s: float = 5.0) -> str:
@@ -260,7 +275,7 @@ class Monitor:
                 continue
             v = msg.flight_sw_version
             return f"{v >> 24 & 0xFF}.{v >> 16 & 0xFF}.{v >> 8 & 0xFF}"
-        raise MonitorError(f"port {self.port}: no AUTOPILOT_VERSION within {timeout_s:.0f} s")
+        raise MonitorError(f"{self.url}: no AUTOPILOT_VERSION within {timeout_s:.0f} s")
 
     def _mission_answer(self, send: Callable[[], None], kind: str, timeout_s: float) -> Any:
         """Send (and re-send each second) until a fence message of type ``kind``."""
@@ -275,7 +290,7 @@ class Monitor:
                     break
                 if msg.get_type() == kind:
                     return msg
-        raise MonitorError(f"port {self.port}: no fence {kind} within {timeout_s:.0f} s")
+        raise MonitorError(f"{self.url}: no fence {kind} within {timeout_s:.0f} s")
 
     def download_fence(self, timeout_s: float = 10.0) -> list[FenceItem]:
         """The vehicle's fence items, read with the mission protocol."""
@@ -310,7 +325,7 @@ class Monitor:
             lambda: self._send("mission_clear_all", system, comp, fence), "MISSION_ACK", timeout_s
         )
         if ack.type != mav.MAV_MISSION_ACCEPTED:
-            raise MonitorError(f"port {self.port}: fence not cleared (result {ack.type})")
+            raise MonitorError(f"{self.url}: fence not cleared (result {ack.type})")
 
     def close(self) -> None:
         self._stop.set()

@@ -1,14 +1,17 @@
-"""``uavsense fly`` with one ArduCopter SITL: a short mission with each backend (on a
-fresh vehicle, then again once it landed), the geofence it leaves on the vehicle, and
-Ctrl-C in the middle of a mission.
+"""``uavsense fly`` with one vehicle of each autopilot: a short mission with each
+backend (on a fresh vehicle, then again once it landed), the geofence it leaves on the
+vehicle, the vehicle's own log of the flight replayed, and Ctrl-C in the middle of a
+mission.
 
-Each backend's flights share one SITL; a Ctrl-C test boots its own.
+Each backend's flights share one vehicle; a Ctrl-C test starts its own.
 """
 
 from __future__ import annotations
 
+import csv
 import math
 import os
+import shutil
 import signal
 import time
 import tomllib
@@ -17,23 +20,25 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pymap3d
 import pytest
 
-from tests.integration.helpers import (
-    LANDED_S,
-    Fleet,
+from mavlink_bridge.logs.track import Track, read_track
+from tests.integration.cli import (
     described,
     flight_rows,
     fly_command,
     print_flight,
+    replay_command,
     run_cli,
     start_cli,
     stop_cli,
     summary,
     wait_rows,
 )
-from tests.integration.monitor import COPTER_MODES, FenceItem, Monitor
+from tests.integration.fleet import LANDED_S, Autopilot, Fleet
+from tests.integration.monitor import FenceItem, Monitor
 
 pytestmark = pytest.mark.sitl
 
@@ -47,6 +52,7 @@ FENCE_VERTEX = 5001  # MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
 class Flight:
     """One ``fly`` run and what the monitor saw of it."""
 
+    autopilot: Autopilot
     out: Path
     code: int
     log: str
@@ -55,6 +61,7 @@ class Flight:
     since: int  # the monitor's first state of this flight
     fence_before: int  # fence items on the vehicle before it (cleared: 0)
     fence_after: list[FenceItem]  # read back right after it
+    onboard_log: Path | None  # a copy of the vehicle's own log, right after it
 
     @property
     def summary(self) -> dict[str, Any]:
@@ -63,8 +70,8 @@ class Flight:
 
 def fly_on(fleet: Fleet, backend: str, out: Path) -> Flight:
     """A 5-step flight on ``fleet``'s vehicle (on the ground, its fence cleared)."""
-    for c in fleet.copters:
-        c.land_if_flying()
+    for v in fleet.vehicles:
+        v.land_if_flying()
     m = fleet[0].watch()
     m.clear_fence()
     fence_before = len(m.download_fence())
@@ -73,12 +80,20 @@ def fly_on(fleet: Fleet, backend: str, out: Path) -> Flight:
     res = run_cli(fly_command(fleet.urls, backend, out, steps=STEPS), FLY_S)
     wall_s = time.monotonic() - t0
     fence = m.download_fence()
-    return Flight(out, res.returncode, described(res), wall_s, m, since, fence_before, fence)
+    logs = fleet[0].process.onboard_logs()
+    onboard = None
+    if logs:  # the newest, copied now: PX4 goes on writing it
+        onboard = out.parent / f"onboard{logs[-1].suffix}"
+        shutil.copyfile(logs[-1], onboard)
+    return Flight(
+        fleet.autopilot, out, res.returncode, described(res), wall_s, m, since, fence_before,
+        fence, onboard,
+    )  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def flights(
-    start_copters: Callable[..., Fleet], tmp_path_factory: pytest.TempPathFactory
+    start_vehicles: Callable[..., Fleet], tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[Callable[[str, int], Flight]]:
     """``flights(backend, k)``: the ``k``-th 5-step flight (1 or 2) with ``backend`` on
     a SITL of its own, booted for it: the first on a fresh vehicle, the second on the
@@ -91,7 +106,7 @@ def flights(
             for earlier in range(1, k):
                 flight(backend, earlier)
             if backend not in fleets:
-                fleets[backend] = start_copters(1)
+                fleets[backend] = start_vehicles(1)
             out = tmp_path_factory.mktemp(f"fly-{backend}-{k}") / "run"
             done[backend, k] = fly_on(fleets[backend], backend, out)
         return done[backend, k]
@@ -106,7 +121,7 @@ def check_flight(f: Flight, label: str) -> None:
     monitor saw the vehicle armed for it and disarmed after it landed."""
     assert f.code == 0, f.log
     facts = f.summary["flight"]
-    print_flight(label, facts, f.wall_s)
+    print_flight(f"{f.autopilot.name}: {label}", facts, f.wall_s, f.autopilot.clock)
     assert facts["aborted"] is False, f.log
     assert facts["decisions"] == STEPS + 1, facts
     flight_s = facts["flight_s"]
@@ -168,14 +183,94 @@ def test_geofence_is_the_field_plus_margin(
         assert min(abs(a[0] - b[0]), abs(a[1] - b[1])) < 0.05, got
 
 
+def _enu_m(track: Track, origin: tuple[float, float, float]) -> np.ndarray:
+    """The track's positions (where it has one) in metres east, north, up of
+    ``origin``, shape (n, 3)."""
+    ok = np.isfinite(track.lat_deg) & np.isfinite(track.lon_deg) & np.isfinite(track.alt_amsl_m)
+    east, north, up = pymap3d.geodetic2enu(
+        track.lat_deg[ok], track.lon_deg[ok], track.alt_amsl_m[ok], *origin
+    )
+    return np.stack([east, north, up], axis=1)
+
+
+def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Each point's distance to the polyline through ``line``'s points in order:
+    (n, 3), (m, 3) → (n,). Time-free, so two logs of one flight compare whatever
+    their clocks."""
+    a, ab = line[:-1], np.diff(line, axis=0)
+    length2 = np.maximum((ab**2).sum(axis=1), 1e-12)
+    out = np.empty(len(points))
+    for i in range(0, len(points), 64):  # chunks keep the (64, m, 3) temporaries small
+        p = points[i : i + 64, None, :]
+        s = np.clip(((p - a) * ab).sum(axis=2) / length2, 0.0, 1.0)
+        out[i : i + 64] = np.sqrt(((p - (a + s[..., None] * ab)) ** 2).sum(axis=2)).min(axis=1)
+    return out
+
+
+def _replayed_photos(log: Path, mission: Path, out: Path, dwell_s: float) -> np.ndarray:
+    """``uavsense replay`` of ``log`` in ``mission``'s field frame, hover rule
+    (slower than 0.3 m/s for ``dwell_s`` of the log's clock): the photo poses it
+    found, (n, 3) north, east, altitude metres."""
+    rule = f"hover:0.3:{dwell_s:g}"
+    res = run_cli(replay_command(log, out, "--mission", str(mission), "--observe", rule), 120)
+    assert res.returncode == 0, described(res)
+    with open(out / "trajectory.csv", newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    return np.array([[float(r[k]) for k in ("north_m", "east_m", "altitude_m")] for r in rows])
+
+
+PHOTO_MATCH_M = 0.1  # the same photo found in both logs: the same pose to a few cm
+
+
+def test_the_vehicles_own_log_replays_the_flown_track(
+    flights: Callable[[str, int], Flight], autopilot: Autopilot, tmp_path: Path
+) -> None:
+    """The log the autopilot wrote on board (PX4's ULog, ArduCopter's DataFlash .bin)
+    holds the track the flight's tlog has, to GPS resolution (1e-7° ≈ 1 cm), and
+    ``uavsense replay`` of it finds the photos a replay of the tlog finds, at the
+    same poses."""
+    f = flights("pymavlink", 1)
+    assert f.code == 0, f"the flight failed:\n{f.log}"
+    assert f.onboard_log is not None, f"{autopilot.name} wrote no log of the flight"
+    tlog = f.out / "flight_0.tlog"
+    own, onboard = read_track(tlog, system=f.monitor.system_id), read_track(f.onboard_log)
+    assert onboard.format == {"px4": "ulog", "arducopter": "dataflash"}[autopilot.name]
+    first = int(np.flatnonzero(np.isfinite(own.lat_deg))[0])
+    origin = (own.lat_deg[first], own.lon_deg[first], own.alt_amsl_m[first])
+    ok = np.isfinite(own.lat_deg) & np.isfinite(own.lon_deg) & np.isfinite(own.alt_amsl_m)
+    flown = _enu_m(own, origin)[own.armed[ok]]
+    off_m = _distance_to_polyline(flown, _enu_m(onboard, origin))
+    print(
+        f"\n{autopilot.name}: {len(flown)} armed tlog samples off the {onboard.format} track by "
+        f"median {np.median(off_m):.3f} m, max {off_m.max():.3f} m"
+    )
+    assert len(flown) > 100, f"only {len(flown)} armed samples in the tlog"
+    assert off_m.max() <= 0.05, f"the tlog leaves the on-board track by up to {off_m.max():.3f} m"
+
+    mission = f.out / "config.resolved.toml"
+    # The on-board log keeps the vehicle's clock, the tlog the wall clock: a hover of
+    # 0.5 s of a sped-up vehicle's time is shorter in the tlog.
+    by_onboard = _replayed_photos(f.onboard_log, mission, tmp_path / "onboard", 0.5)
+    by_tlog = _replayed_photos(tlog, mission, tmp_path / "tlog", 0.5 / autopilot.speedup)
+    assert len(by_onboard) >= STEPS, f"{len(by_onboard)} photos found in the on-board log"
+    gap = np.linalg.norm(by_onboard[:, None, :] - by_tlog[None, :, :], axis=2)
+    # Hover detection samples each log at its own rate: a slow pass may count as a
+    # hover in one log only. Four in five photos of each are the other's, to a few cm.
+    found = {"on-board": gap.min(axis=1) <= PHOTO_MATCH_M, "tlog": gap.min(axis=0) <= PHOTO_MATCH_M}
+    print(f"photos: {len(by_onboard)} in the on-board log, {len(by_tlog)} in the tlog, "
+          f"{found['on-board'].sum()} and {found['tlog'].sum()} of them in both")  # fmt: skip
+    for name, matched in found.items():
+        assert matched.mean() >= 0.8, f"{name}: {matched}\non-board {by_onboard}\ntlog {by_tlog}"
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_ctrl_c_mid_mission_sends_the_vehicle_home(
-    start_copters: Callable[..., Fleet], tmp_path: Path, backend: str
+    start_vehicles: Callable[..., Fleet], tmp_path: Path, backend: str
 ) -> None:
     """Ctrl-C (SIGINT to fly's process group, as a terminal sends it) after 3 arrivals:
     exit 130, the summary says interrupted, and the vehicle goes RTL, then disarms.
     On a fresh SITL (whatever an earlier flight left does not matter here)."""
-    fleet = start_copters(1)
+    fleet = start_vehicles(1)
     try:
         m = fleet[0].watch()
         out = tmp_path / "run"
@@ -183,7 +278,7 @@ def test_ctrl_c_mid_mission_sends_the_vehicle_home(
         try:
             since = m.mark()
             wait_rows(out, 3, proc, FLY_S)
-            m.wait_mode(COPTER_MODES["GUIDED"], 1.0, since=since)
+            m.wait_mode(fleet.autopilot.guided_mode, 1.0, since=since)
             interrupted = m.mark()
             os.killpg(proc.pid, signal.SIGINT)
             code = proc.wait(60)
@@ -195,7 +290,7 @@ def test_ctrl_c_mid_mission_sends_the_vehicle_home(
         assert facts["interrupted"] is True and facts["flight"]["aborted"] is True, facts["flight"]
         vehicles = facts["flight"]["vehicles"]
         assert len(vehicles) == 1 and vehicles[0].startswith("UAV 0: RTL"), vehicles
-        rtl = m.wait_mode(COPTER_MODES["RTL"], 30.0, since=interrupted)
+        rtl = m.wait_mode("RTL", 30.0, since=interrupted)
         m.wait_armed(False, LANDED_S, since=m.states.index(rtl))
         rows = len(flight_rows(out))
         print(f"\nCtrl-C ({backend}) after {rows} arrivals; monitor:\n{m.history()}")

@@ -20,18 +20,25 @@ did.
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import math
 import os
 import signal
 import socket
 import subprocess
-import sys
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from tests.integration.sitl_common import (
+    Home,
+    SitlError,
+    homes_around,
+    output_tail,
+    port_free,
+    spawn,
+    terminate,
+)
 
 __all__ = [
     "Home",
@@ -52,52 +59,12 @@ _MAX_INSTANCE = 60
 _LISTENING_S = 15.0  # from start to "Waiting for connection"
 
 
-class SitlError(RuntimeError):
-    """A SITL binary that is missing, or a process that died or did not start."""
-
-
-@dataclass(frozen=True)
-class Home:
-    """Where a SITL vehicle starts: ``--home LAT,LON,ALT_AMSL,HEADING``."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
-    heading_deg: float = 0.0
-
-    def arg(self) -> str:
-        return f"{self.lat_deg:.7f},{self.lon_deg:.7f},{self.alt_amsl_m:g},{self.heading_deg:g}"
-
-
-def homes_around(anchor: Home, n: int, spacing_m: float = 4.0) -> list[Home]:
-    """``n`` homes in a row eastwards from ``anchor``, ``spacing_m`` apart (small
-    distances: a flat-earth offset is exact to millimetres)."""
-    r_earth = 6378137.0
-    dlon = math.degrees(spacing_m / (r_earth * math.cos(math.radians(anchor.lat_deg))))
-    return [
-        Home(anchor.lat_deg, anchor.lon_deg + i * dlon, anchor.alt_amsl_m, anchor.heading_deg)
-        for i in range(n)
-    ]
-
-
-def _port_free(port: int, kind: int) -> bool:
-    """Nobody holds ``port`` (connections in TIME_WAIT do not count: SITL reuses the
-    address as we do here)."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            s.bind(("0.0.0.0", port))
-        except OSError:
-            return False
-    return True
-
-
 def listening(port: int) -> bool:
     """Something listens on TCP ``port`` — found without connecting to it (a
     connection would be SITL's one client there)."""
     tables = [Path("/proc/net/tcp"), Path("/proc/net/tcp6")]
     if not tables[0].exists():
-        return not _port_free(port, socket.SOCK_STREAM)
+        return not port_free(port, socket.SOCK_STREAM)
     for table in tables:
         with contextlib.suppress(OSError):
             for line in table.read_text().splitlines()[1:]:
@@ -110,18 +77,9 @@ def listening(port: int) -> bool:
 def instance_free(i: int) -> bool:
     """No one holds instance ``i``'s TCP ports (SERIAL0..2) nor its RC-input UDP port."""
     tcp = [_BASE_TCP + 10 * i + k for k in (0, 2, 3)]
-    return all(_port_free(p, socket.SOCK_STREAM) for p in tcp) and _port_free(
+    return all(port_free(p, socket.SOCK_STREAM) for p in tcp) and port_free(
         _RC_IN_UDP + 10 * i, socket.SOCK_DGRAM
     )
-
-
-_LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform == "linux" else None
-
-
-def _die_with_parent() -> None:  # runs in the child, between fork and exec
-    """Linux: the SITL gets SIGTERM if the test process dies without stopping it."""
-    if _LIBC is not None:
-        _LIBC.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 @dataclass
@@ -171,12 +129,12 @@ class SitlInstance:
     def log_path(self) -> Path:
         return self.folder / "sitl.log"
 
+    def onboard_logs(self) -> list[Path]:
+        """The DataFlash logs the vehicle wrote so far (one per arming), oldest first."""
+        return sorted((self.folder / "logs").glob("*.BIN"))
+
     def output_tail(self, lines: int = 25) -> str:
-        try:
-            text = self.log_path.read_text(encoding="utf-8", errors="replace")
-        except OSError:
-            return "(no output)"
-        return "\n".join(text.splitlines()[-lines:]) or "(no output)"
+        return output_tail(self.log_path, lines)
 
     def alive(self) -> bool:
         return self.process.poll() is None
@@ -242,16 +200,7 @@ class SitlInstance:
     def stop(self, timeout_s: float = 10.0) -> int:
         """SIGTERM to this process (its own PID), SIGKILL if it is still there after
         ``timeout_s``; returns its exit code."""
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGTERM)
-            try:
-                self.process.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(timeout_s)
-        code = self.process.returncode
-        assert code is not None
-        return code
+        return terminate(self.process, timeout_s)
 
 
 def _parm_file(folder: Path, system_id: int) -> Path:
@@ -298,19 +247,7 @@ def _launch(
     ]  # fmt: skip
     if not wait_for_client:
         cmd += ["--uartA", "tcp:0"]
-    with open(folder / "sitl.log", "wb") as log:
-        try:
-            process = subprocess.Popen(
-                cmd,
-                cwd=folder,
-                stdin=subprocess.DEVNULL,
-                stdout=log,
-                stderr=subprocess.STDOUT,
-                start_new_session=True,  # a Ctrl-C meant for pytest or fly is not for it
-                preexec_fn=_die_with_parent if _LIBC is not None else None,
-            )
-        except OSError as exc:
-            raise SitlError(f"cannot start the ArduCopter SITL {binary}: {exc}") from None
+    process = spawn(cmd, folder, "ArduCopter SITL")
     return SitlInstance(instance, system_id, home, folder, process, speedup)
 
 
