@@ -21,23 +21,23 @@ from __future__ import annotations
 
 import contextlib
 import os
-import signal
 import socket
 import subprocess
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from tests.integration.sitl_common import (
     Home,
+    SimProcess,
     SitlError,
     homes_around,
-    output_tail,
     port_free,
     spawn,
-    terminate,
+    start_each,
+    stop_all,
 )
 
 __all__ = [
@@ -83,7 +83,7 @@ def instance_free(i: int) -> bool:
 
 
 @dataclass
-class SitlInstance:
+class SitlInstance(SimProcess):
     """One running ArduCopter SITL process.
 
     Attributes
@@ -104,10 +104,7 @@ class SitlInstance:
     folder: Path
     process: subprocess.Popen[bytes]
     speedup: float
-
-    @property
-    def pid(self) -> int:
-        return self.process.pid
+    what: ClassVar[str] = "ArduCopter SITL"
 
     @property
     def port(self) -> int:
@@ -125,28 +122,9 @@ class SitlInstance:
             raise ValueError(f"SERIAL{serial}: only SERIAL1 and SERIAL2 are further TCP ports")
         return self.port + 1 + serial
 
-    @property
-    def log_path(self) -> Path:
-        return self.folder / "sitl.log"
-
     def onboard_logs(self) -> list[Path]:
         """The DataFlash logs the vehicle wrote so far (one per arming), oldest first."""
         return sorted((self.folder / "logs").glob("*.BIN"))
-
-    def output_tail(self, lines: int = 25) -> str:
-        return output_tail(self.log_path, lines)
-
-    def alive(self) -> bool:
-        return self.process.poll() is None
-
-    def check_alive(self) -> None:
-        """Raise :class:`SitlError` (with the tail of its output) if it exited."""
-        code = self.process.poll()
-        if code is not None:
-            raise SitlError(
-                f"ArduCopter SITL instance {self.instance} (pid {self.pid}) exited with code "
-                f"{code}; the end of its output ({self.log_path}):\n{self.output_tail()}"
-            )
 
     def boot(self, timeout_s: float = 20.0) -> None:
         """Boot the SITL: connect to SERIAL0 and stay until it speaks MAVLink there
@@ -172,35 +150,31 @@ class SitlInstance:
             self.wait_port(self.serial_port(1), max(deadline - time.monotonic(), 0.1))
             self._wait_output(f"on TCP port {self.serial_port(1)}", deadline)
 
-    def _wait_output(self, text: str, deadline: float) -> None:
-        """Until the SITL's output says ``text`` (a port someone else listens on looks
-        listening too: only its own output says it is the SITL's)."""
-        while text not in self.log_path.read_text(encoding="utf-8", errors="replace"):
+    def _until(self, done: Callable[[], bool], deadline: float, failed: str) -> None:
+        """Poll ``done`` until it holds; after ``deadline``, raise :class:`SitlError`
+        saying ``failed`` and the end of the SITL's output."""
+        while not done():
             self.check_alive()
             if time.monotonic() > deadline:
                 raise SitlError(
-                    f"ArduCopter SITL instance {self.instance}: its output never said "
-                    f"{text!r}; the end of it:\n{self.output_tail()}"
+                    f"ArduCopter SITL instance {self.instance}: {failed}; the end of its "
+                    f"output:\n{self.output_tail()}"
                 )
             time.sleep(0.05)
+
+    def _wait_output(self, text: str, deadline: float) -> None:
+        """Until the SITL's output says ``text`` (a port someone else listens on looks
+        listening too: only its own output says it is the SITL's)."""
+        self._until(
+            lambda: text in self.log_path.read_text(encoding="utf-8", errors="replace"),
+            deadline, f"its output never said {text!r}",
+        )  # fmt: skip
 
     def wait_port(self, port: int, timeout_s: float) -> None:
         """Until something listens on TCP ``port`` (found without connecting: a
         connection would be SITL's one client on that port)."""
-        deadline = time.monotonic() + timeout_s
-        while not listening(port):
-            self.check_alive()
-            if time.monotonic() > deadline:
-                raise SitlError(
-                    f"ArduCopter SITL instance {self.instance}: nothing listens on TCP {port} "
-                    f"after {timeout_s:.0f} s; the end of its output:\n{self.output_tail()}"
-                )
-            time.sleep(0.05)
-
-    def stop(self, timeout_s: float = 10.0) -> int:
-        """SIGTERM to this process (its own PID), SIGKILL if it is still there after
-        ``timeout_s``; returns its exit code."""
-        return terminate(self.process, timeout_s)
+        self._until(lambda: listening(port), time.monotonic() + timeout_s,
+                    f"nothing listens on TCP {port} after {timeout_s:.0f} s")  # fmt: skip
 
 
 def _parm_file(folder: Path, system_id: int) -> Path:
@@ -287,35 +261,18 @@ def start_sitl(
     """
     parms = [Path(defaults)] if isinstance(defaults, (str, Path)) else [Path(p) for p in defaults]
     check_binary(binary, parms)
-    started: list[SitlInstance] = []
-    candidates = iter(range(_MAX_INSTANCE))
-    try:
-        for k, home in enumerate(homes):
-            while True:
-                instance = next((i for i in candidates if instance_free(i)), None)
-                if instance is None:
-                    raise SitlError(f"no free SITL instance number below {_MAX_INSTANCE}")
-                proc = _launch(
-                    binary, parms, instance, first_system_id + k, home, speedup,
-                    folder / f"sitl{k}", model, wait_for_client,
-                )  # fmt: skip
-                started.append(proc)
-                if _wait_listening(proc, _LISTENING_S) is None:
-                    break
-                started.remove(proc)  # its port was taken after our check: the next one
-    except BaseException:
-        stop_all(started)
-        raise
-    return started
 
+    def launch(k: int, instance: int, home: Home) -> SitlInstance:
+        return _launch(
+            binary, parms, instance, first_system_id + k, home, speedup, folder / f"sitl{k}",
+            model, wait_for_client,
+        )  # fmt: skip
 
-def stop_all(instances: Sequence[SitlInstance], timeout_s: float = 10.0) -> None:
-    """Stop each instance (SIGTERM to all first, so they stop in parallel)."""
-    for proc in instances:
-        if proc.process.poll() is None:
-            proc.process.send_signal(signal.SIGTERM)
-    for proc in instances:
-        proc.stop(timeout_s)
+    # None: it listens; else its port was taken after our check (stopped).
+    return start_each(
+        homes, launch, lambda p: _wait_listening(p, _LISTENING_S) is None, instance_free,
+        _MAX_INSTANCE,
+    )  # fmt: skip
 
 
 @contextlib.contextmanager

@@ -14,7 +14,7 @@ from pathlib import Path
 from mavlink_bridge.modes import Flavour
 from tests.integration import arducopter_sitl, px4_sitl
 from tests.integration.monitor import Monitor
-from tests.integration.sitl_common import Home, homes_around
+from tests.integration.sitl_common import Home, homes_around, stop_all
 from tests.integration.switches import (
     ARDUCOPTER_DEFAULTS_ENV,
     ARDUCOPTER_ENV,
@@ -144,11 +144,7 @@ class Fleet:
     def stop(self) -> None:
         for v in self.vehicles:
             v.close()
-        processes = [v.process for v in self.vehicles]
-        arducopter_sitl.stop_all(
-            [p for p in processes if isinstance(p, arducopter_sitl.SitlInstance)]
-        )
-        px4_sitl.stop_all([p for p in processes if isinstance(p, px4_sitl.Px4Instance)])
+        stop_all([v.process for v in self.vehicles])
 
 
 def _start(ap: Autopilot, folder: Path, homes: Sequence[Home], boot: bool) -> list[Process]:

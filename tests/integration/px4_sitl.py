@@ -31,16 +31,17 @@ import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from tests.integration.sitl_common import (
     Home,
+    SimProcess,
     SitlError,
     homes_around,
-    output_tail,
     port_free,
     spawn,
-    terminate,
+    start_each,
+    stop_all,
 )
 
 __all__ = ["Home", "Px4Instance", "SitlError", "homes_around", "running", "start_px4", "stop_all"]
@@ -54,7 +55,7 @@ _PORTS = (14580, 14280, 13030, 18570, 19450, 14540)
 
 
 @dataclass
-class Px4Instance:
+class Px4Instance(SimProcess):
     """One running PX4 SITL process.
 
     Attributes
@@ -71,10 +72,7 @@ class Px4Instance:
     home: Home
     folder: Path
     process: subprocess.Popen[bytes]
-
-    @property
-    def pid(self) -> int:
-        return self.process.pid
+    what: ClassVar[str] = "PX4 SITL"
 
     @property
     def system_id(self) -> int:
@@ -94,30 +92,10 @@ class Px4Instance:
     def workdir(self) -> Path:
         return self.folder / "w"
 
-    @property
-    def log_path(self) -> Path:
-        return self.folder / "sitl.log"
-
     def onboard_logs(self) -> list[Path]:
         """The ULog files PX4 wrote so far (one per session: it logs from its start),
         oldest first."""
         return sorted((self.workdir / "log").glob("*/*.ulg"))
-
-    def output_tail(self, lines: int = 25) -> str:
-        return output_tail(self.log_path, lines)
-
-    def check_alive(self) -> None:
-        """Raise :class:`SitlError` (with the tail of its output) if it exited."""
-        code = self.process.poll()
-        if code is not None:
-            raise SitlError(
-                f"PX4 SITL instance {self.instance} (pid {self.pid}) exited with code "
-                f"{code}; the end of its output ({self.log_path}):\n{self.output_tail()}"
-            )
-
-    def stop(self, timeout_s: float = 10.0) -> int:
-        """SIGTERM to PX4 (its own PID), SIGKILL after ``timeout_s``; its exit code."""
-        return terminate(self.process, timeout_s)
 
 
 def check_binary(binary: Path) -> Path:
@@ -221,32 +199,13 @@ def start_px4(
         has the tail of its output).
     """
     etc = check_binary(binary)
-    started: list[Px4Instance] = []
-    candidates = iter(range(_MAX_INSTANCE))
-    try:
-        for k, home in enumerate(homes):
-            while True:
-                instance = next((i for i in candidates if instance_free(i)), None)
-                if instance is None:
-                    raise SitlError(f"no free PX4 SITL instance number below {_MAX_INSTANCE}")
-                proc = _launch(binary, etc, instance, home, folder / f"px4-{k}", speed_factor)
-                started.append(proc)
-                if _wait_started(proc, _STARTED_S):
-                    break
-                started.remove(proc)
-    except BaseException:
-        stop_all(started)
-        raise
-    return started
 
+    def launch(k: int, instance: int, home: Home) -> Px4Instance:
+        return _launch(binary, etc, instance, home, folder / f"px4-{k}", speed_factor)
 
-def stop_all(instances: Sequence[Px4Instance], timeout_s: float = 10.0) -> None:
-    """Stop each instance (SIGTERM to all first, so they stop in parallel)."""
-    for proc in instances:
-        if proc.process.poll() is None:
-            proc.process.terminate()
-    for proc in instances:
-        proc.stop(timeout_s)
+    return start_each(
+        homes, launch, lambda p: _wait_started(p, _STARTED_S), instance_free, _MAX_INSTANCE
+    )
 
 
 @contextlib.contextmanager

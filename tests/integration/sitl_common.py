@@ -9,11 +9,23 @@ import signal
 import socket
 import subprocess
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar, TypeVar
 
-__all__ = ["Home", "SitlError", "homes_around", "port_free", "spawn", "terminate"]
+__all__ = [
+    "Home",
+    "SimProcess",
+    "SitlError",
+    "homes_around",
+    "output_tail",
+    "port_free",
+    "spawn",
+    "start_each",
+    "stop_all",
+    "terminate",
+]
 
 
 class SitlError(RuntimeError):
@@ -110,3 +122,90 @@ def output_tail(log: Path, lines: int = 25) -> str:
     except OSError:
         return "(no output)"
     return "\n".join(text.splitlines()[-lines:]) or "(no output)"
+
+
+class SimProcess:
+    """What a running simulator process offers whatever the autopilot: a subclass
+    has ``instance``, ``folder`` (its output in ``folder / "sitl.log"``) and
+    ``process``, and names itself in :attr:`what`."""
+
+    what: ClassVar[str] = "simulator"
+    instance: int
+    folder: Path
+    process: subprocess.Popen[bytes]
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    @property
+    def log_path(self) -> Path:
+        return self.folder / "sitl.log"
+
+    def output_tail(self, lines: int = 25) -> str:
+        return output_tail(self.log_path, lines)
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def check_alive(self) -> None:
+        """Raise :class:`SitlError` (with the tail of its output) if it exited."""
+        code = self.process.poll()
+        if code is not None:
+            raise SitlError(
+                f"{self.what} instance {self.instance} (pid {self.pid}) exited with code "
+                f"{code}; the end of its output ({self.log_path}):\n{self.output_tail()}"
+            )
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        """SIGTERM to this process (its own PID), SIGKILL if it is still there after
+        ``timeout_s``; returns its exit code."""
+        return terminate(self.process, timeout_s)
+
+
+def stop_all(instances: Sequence[SimProcess], timeout_s: float = 10.0) -> None:
+    """Stop each instance (SIGTERM to all first, so they stop in parallel)."""
+    for proc in instances:
+        if proc.process.poll() is None:
+            proc.process.send_signal(signal.SIGTERM)
+    for proc in instances:
+        proc.stop(timeout_s)
+
+
+P = TypeVar("P", bound=SimProcess)
+
+
+def start_each(
+    homes: Sequence[Home],
+    launch: Callable[[int, int, Home], P],
+    took: Callable[[P], bool],
+    free: Callable[[int], bool],
+    max_instance: int,
+) -> list[P]:
+    """One process per home, on the first free instance numbers: ``launch(k,
+    instance, home)`` starts the ``k``-th, ``took(proc)`` waits until it runs (False:
+    another program took its instance after ``free`` said it was free; ``proc`` is
+    stopped and the next number is tried). On failure the ones started are stopped.
+
+    Raises
+    ------
+    SitlError
+        No free instance number below ``max_instance``.
+    """
+    started: list[P] = []
+    candidates = iter(range(max_instance))
+    try:
+        for k, home in enumerate(homes):
+            while True:
+                instance = next((i for i in candidates if free(i)), None)
+                if instance is None:
+                    raise SitlError(f"no free instance number below {max_instance}")
+                proc = launch(k, instance, home)
+                started.append(proc)
+                if took(proc):
+                    break
+                started.remove(proc)
+    except BaseException:
+        stop_all(started)
+        raise
+    return started

@@ -207,28 +207,23 @@ def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     return out
 
 
-def _replayed_photos(log: Path, mission: Path, out: Path, dwell_s: float) -> np.ndarray:
-    """``uavsense replay`` of ``log`` in ``mission``'s field frame, hover rule
-    (slower than 0.3 m/s for ``dwell_s`` of the log's clock): the photo poses it
-    found, (n, 3) north, east, altitude metres."""
-    rule = f"hover:0.3:{dwell_s:g}"
-    res = run_cli(replay_command(log, out, "--mission", str(mission), "--observe", rule), 120)
+def _replayed_photos(log: Path, mission: Path, out: Path) -> np.ndarray:
+    """``uavsense replay`` of ``log`` in ``mission``'s field frame, hover rule: the
+    photo poses it found, (n, 3) north, east, altitude metres."""
+    cmd = replay_command(log, out, "--mission", str(mission), "--observe", "hover")
+    res = run_cli(cmd, 120)
     assert res.returncode == 0, described(res)
     with open(out / "trajectory.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     return np.array([[float(r[k]) for k in ("north_m", "east_m", "altitude_m")] for r in rows])
 
 
-PHOTO_MATCH_M = 0.1  # the same photo found in both logs: the same pose to a few cm
-
-
 def test_the_vehicles_own_log_replays_the_flown_track(
     flights: Callable[[str, int], Flight], autopilot: Autopilot, tmp_path: Path
 ) -> None:
     """The log the autopilot wrote on board (PX4's ULog, ArduCopter's DataFlash .bin)
-    holds the track the flight's tlog has, to GPS resolution (1e-7° ≈ 1 cm), and
-    ``uavsense replay`` of it finds the photos a replay of the tlog finds, at the
-    same poses."""
+    holds the track the flight's tlog has, to GPS resolution (1e-7° ≈ 1 cm), and the
+    photos ``uavsense replay`` of it finds (hover rule) lie on that track too."""
     f = flights("pymavlink", 1)
     assert f.code == 0, f"the flight failed:\n{f.log}"
     assert f.onboard_log is not None, f"{autopilot.name} wrote no log of the flight"
@@ -247,20 +242,18 @@ def test_the_vehicles_own_log_replays_the_flown_track(
     assert len(flown) > 100, f"only {len(flown)} armed samples in the tlog"
     assert off_m.max() <= 0.05, f"the tlog leaves the on-board track by up to {off_m.max():.3f} m"
 
+    # uavsense replay of the on-board log, in the flight's field frame: the photos it
+    # finds (hover rule) lie on the flight's track as its tlog has it.
     mission = f.out / "config.resolved.toml"
-    # The on-board log keeps the vehicle's clock, the tlog the wall clock: a hover of
-    # 0.5 s of a sped-up vehicle's time is shorter in the tlog.
-    by_onboard = _replayed_photos(f.onboard_log, mission, tmp_path / "onboard", 0.5)
-    by_tlog = _replayed_photos(tlog, mission, tmp_path / "tlog", 0.5 / autopilot.speedup)
-    assert len(by_onboard) >= STEPS, f"{len(by_onboard)} photos found in the on-board log"
-    gap = np.linalg.norm(by_onboard[:, None, :] - by_tlog[None, :, :], axis=2)
-    # Hover detection samples each log at its own rate: a slow pass may count as a
-    # hover in one log only. Four in five photos of each are the other's, to a few cm.
-    found = {"on-board": gap.min(axis=1) <= PHOTO_MATCH_M, "tlog": gap.min(axis=0) <= PHOTO_MATCH_M}
-    print(f"photos: {len(by_onboard)} in the on-board log, {len(by_tlog)} in the tlog, "
-          f"{found['on-board'].sum()} and {found['tlog'].sum()} of them in both")  # fmt: skip
-    for name, matched in found.items():
-        assert matched.mean() >= 0.8, f"{name}: {matched}\non-board {by_onboard}\ntlog {by_tlog}"
+    photos = _replayed_photos(f.onboard_log, mission, tmp_path / "replay")
+    cfg = tomllib.loads(mission.read_text(encoding="utf-8"))["field"]
+    anchor = (cfg["origin_lat_deg"], cfg["origin_lon_deg"], cfg["origin_alt_amsl_m"])
+    east, north, up = _enu_m(own, anchor)[own.armed[ok]].T
+    photo_off_m = _distance_to_polyline(photos, np.stack([north, east, up], axis=1))
+    print(f"{len(photos)} photos replayed from it, off the tlog's track by at most "
+          f"{photo_off_m.max():.3f} m")  # fmt: skip
+    assert len(photos) >= STEPS, f"{len(photos)} photos found in the on-board log"
+    assert photo_off_m.max() <= 0.05, f"photos off the tlog's track by {photo_off_m} m"
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
