@@ -14,6 +14,7 @@ __all__ = [
     "LogError",
     "MissionUploadError",
     "NotReady",
+    "TargetRefused",
 ]
 
 
@@ -138,3 +139,19 @@ class LogError(BridgeError):
             "uavsense reads .tlog (MAVLink telemetry), PX4 .ulg and ArduPilot DataFlash .bin"
         )
         super().__init__(f"{path}: {reason} ({self.hint})")
+
+
+class TargetRefused(BridgeError):
+    """A target outside the flight area (the field ± the geofence margin, below the
+    altitude limit): refused before it was sent."""
+
+    def __init__(self, url: str, target_m: tuple[float, float, float], why: str) -> None:
+        self.url, self.target_m, self.why = url, target_m, why
+        self.hint = (
+            "nothing was sent; the planner proposed a pose outside the field "
+            "(field.size_m ± vehicle.geofence_margin_m, up to vehicle.max_altitude_m)"
+        )
+        n, e, u = target_m
+        super().__init__(
+            f"{url}: target north {n:.2f}, east {e:.2f}, up {u:.2f} m refused: {why} ({self.hint})"
+        )

@@ -255,6 +255,8 @@ class Vehicle(RawVehicle):
         ------
         ValueError
             A coordinate that is not finite.
+        TargetRefused
+            Outside :attr:`target_limits` (nothing is sent).
         FieldFrameUnknown
             Before :meth:`wait_ready`.
         CommandRejected, LinkLost
@@ -262,6 +264,8 @@ class Vehicle(RawVehicle):
         for name, v in (("north_m", north_m), ("east_m", east_m), ("up_m", up_m)):
             if not math.isfinite(v):
                 raise ValueError(f"goto {name} must be finite, got {v!r}")
+        if self.target_limits is not None:
+            self.target_limits.check(self.url, north_m, east_m, up_m)
         self.check_link()
         self.target_field = (north_m, east_m, up_m)
         await self._goto_local(self.frames.field_to_local(north_m, east_m, up_m), yaw_deg)

@@ -23,6 +23,7 @@ from mavlink_bridge.errors import BackgroundTaskFailed, ConnectionTimeout, LinkL
 from mavlink_bridge.field_frame import FieldFrame, FieldM, NedM, Sample, VehiclePose
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.legacy_fence import LegacyFence
+from mavlink_bridge.limits import TargetLimits
 from mavlink_bridge.link import Link
 from mavlink_bridge.logs.records import PhotoMarker
 from mavlink_bridge.modes import GUIDED_MODE, Flavour
@@ -105,6 +106,8 @@ class VehicleBase(abc.ABC):
         self.state = VehicleState()
         self.frames = FieldFrame(url, anchor=anchor, say=self.state.texts.add)
         self.target_field: FieldM | None = None
+        # The flight area: goto refuses targets outside it (None: no limit).
+        self.target_limits: TargetLimits | None = None
         self._updates = Updates()
         self._tasks = BackgroundTasks(url, on_failure=self._updates.notify)
         self._init_protocols()

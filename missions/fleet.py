@@ -22,6 +22,7 @@ from mavlink_bridge.connect import make_vehicle
 from mavlink_bridge.errors import BridgeError
 from mavlink_bridge.field_frame import VehiclePose
 from mavlink_bridge.frames import Anchor, parse_url
+from mavlink_bridge.limits import TargetLimits
 from mavlink_bridge.tasks import wait_for
 from mavlink_bridge.vehicle import Vehicle
 from missions.build import World
@@ -141,6 +142,9 @@ class Fleet:
         self.say(f"UAV {uav}: {fw.name if fw else 'firmware version unknown'}, ready")
         self._tell_notes(uav)
         home_up_m = self.check_home(uav)
+        vehicle.target_limits = TargetLimits.field(
+            self.world.field.size_m, v.geofence_margin_m, v.max_altitude_m
+        )
         if v.geofence_margin_m > 0:
             lo, hi = -v.geofence_margin_m, self.world.field.size_m + v.geofence_margin_m
             fence = await vehicle.upload_geofence([(lo, lo), (hi, lo), (hi, hi), (lo, hi)])

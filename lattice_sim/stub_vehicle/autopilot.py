@@ -324,6 +324,12 @@ class Autopilot:
     def _outside_fence(self) -> bool:
         return self._fence.outside(self._lists[1], self.kin.position_ned_m)
 
+    def fence_status(self) -> tuple[bool, bool]:
+        """``(enforced, breached)``: a fence is loaded (and so enforced), and the
+        vehicle is outside it."""
+        enforced = bool(self._lists[1])
+        return enforced, enforced and self._outside_fence()
+
     def _disarm_when_idle(self) -> None:
         k, behaviour = self.kin, self._modes.behaviour
         idle = k.on_ground and (

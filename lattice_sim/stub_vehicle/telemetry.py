@@ -205,8 +205,13 @@ def _attitude(t: Telemetry) -> Message:
 
 def _sys_status(t: Telemetry) -> Message:
     battery = round(100 * t.autopilot.kin.battery_remaining)
+    # The geofence as ArduPilot reports it: present and enabled while one is enforced,
+    # healthy unless breached (a ground station shows an unhealthy fence as a breach).
+    enforced, breached = t.autopilot.fence_status()
+    fence = mav.MAV_SYS_STATUS_GEOFENCE if enforced else 0
+    healthy = _SENSORS | (0 if breached else fence)
     return mav.MAVLink_sys_status_message(
-        _SENSORS, _SENSORS, _SENSORS, 200, 16000, 1000, battery, 0, 0, 0, 0, 0, 0
+        _SENSORS | fence, _SENSORS | fence, healthy, 200, 16000, 1000, battery, 0, 0, 0, 0, 0, 0
     )
 
 

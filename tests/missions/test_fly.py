@@ -14,9 +14,7 @@ import numpy as np
 import pytest
 
 from autonomy.lattice import Pose
-from lattice_sim.stub_vehicle.config import StubConfig
 from lattice_sim.stub_vehicle.kinematics import Limits
-from lattice_sim.stub_vehicle.vehicle import StubVehicle
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.logs.track import read_track
 from missions.build import build_world
@@ -166,19 +164,6 @@ def test_one_url_per_uav_is_required(tmp_path, capsys):
     code = run_cli("fly", mission(tmp_path, uavs=2), "--vehicle", "udpin://127.0.0.1:14599")
     assert code == 2
     assert "team.uavs" in capsys.readouterr().err
-
-
-@pytest.fixture
-def with_stub(free_udp_port):
-    """``with_stub(**config)``: a started stub on a fresh port and its URL (the test
-    stops it)."""
-
-    def start(**config):
-        port = free_udp_port()
-        stub = StubVehicle(StubConfig(connect=(f"udpout:127.0.0.1:{port}",), **config)).start()
-        return stub, f"udpin://127.0.0.1:{port}"
-
-    return start
 
 
 def test_fly_fences_the_field_before_arming(tmp_path, with_stub):

@@ -168,3 +168,37 @@ def test_mission_current_follows_the_mission(make_autopilot):
     ap.set_mission_current(7)  # past the end: done
     assert current() == (1, 2, mav.MISSION_STATE_COMPLETE)
     assert sent[-1].get_type() == "MISSION_CURRENT"
+
+
+def _fence_square(frame, half_m):
+    items = []
+    for seq, (n, e) in enumerate([(-half_m, -half_m), (half_m, -half_m), (half_m, half_m),
+                                  (-half_m, half_m)]):  # fmt: skip
+        lat, lon, _ = frame.to_geodetic(np.array([n, e, 0.0]))
+        vertex = mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+        x, y = round(lat * 1e7), round(lon * 1e7)
+        items.append(MissionItem(seq, 0, vertex, 0, 1, 4, 0, 0, 0, x, y, 0.0, 1))
+    return items
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_sys_status_reports_the_geofence_as_autopilots_do(make_autopilot, flavour):
+    """No fence: no geofence bit at all (an idle stub shows no breach); a fence loaded:
+    present, enabled and healthy inside it; outside it: present, enabled, unhealthy."""
+    ap, _, lists = make_autopilot(flavour)
+    tel = Telemetry(ap, [].append, lambda sigma: np.zeros(3))
+    fence = mav.MAV_SYS_STATUS_GEOFENCE
+
+    def bits():
+        m = tel.message(ID["SYS_STATUS"])
+        return (bool(m.onboard_control_sensors_present & fence),
+                bool(m.onboard_control_sensors_enabled & fence),
+                bool(m.onboard_control_sensors_health & fence))  # fmt: skip
+
+    assert bits() == (False, False, False)
+    lists[1] = _fence_square(ap.frame, 20.0)
+    assert bits() == (True, True, True)
+    ap.kin.position_ned_m[:] = (30.0, 0.0, -5.0)  # outside, as a drift would leave it
+    assert bits() == (True, True, False)
+    others = tel.message(ID["SYS_STATUS"])
+    assert others.onboard_control_sensors_health & mav.MAV_SYS_STATUS_SENSOR_GPS
