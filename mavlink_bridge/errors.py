@@ -142,15 +142,14 @@ class LogError(BridgeError):
 
 
 class TargetRefused(BridgeError):
-    """A target outside the flight area (the field ± the geofence margin, below the
-    altitude limit): refused before it was sent."""
+    """A target outside the vehicle's flight area: refused before it was sent.
+    ``source`` says what set the area."""
 
-    def __init__(self, url: str, target_m: tuple[float, float, float], why: str) -> None:
+    def __init__(
+        self, url: str, target_m: tuple[float, float, float], why: str, source: str
+    ) -> None:
         self.url, self.target_m, self.why = url, target_m, why
-        self.hint = (
-            "nothing was sent; the planner proposed a pose outside the field "
-            "(field.size_m ± vehicle.geofence_margin_m, up to vehicle.max_altitude_m)"
-        )
+        self.hint = f"nothing was sent; the area is {source}"
         n, e, u = target_m
         super().__init__(
             f"{url}: target north {n:.2f}, east {e:.2f}, up {u:.2f} m refused: {why} ({self.hint})"

@@ -74,6 +74,8 @@ class VehicleBase(abc.ABC):
         Home, its local origin, the anchor and the conversions between them.
     target_field : (float, float, float) or None
         The last goto target, ``(north_m, east_m, up_m)`` in the field frame.
+    target_limits : TargetLimits or None
+        The flight area: ``goto`` refuses a target outside it (None: no limit).
     commands : Commands
         COMMAND_LONG to this vehicle through the link, with ACKs and retries (both
         backends: MAVSDK's plugins do not cover every firmware).

@@ -143,8 +143,10 @@ class Fleet:
         self._tell_notes(uav)
         home_up_m = self.check_home(uav)
         vehicle.target_limits = TargetLimits.field(
-            self.world.field.size_m, v.geofence_margin_m, v.max_altitude_m
-        )
+            self.world.field.size_m, v.geofence_margin_m, v.max_altitude_m,
+            "the field (field.size_m) ± vehicle.geofence_margin_m, from its ground up to "
+            "vehicle.max_altitude_m: the planner proposed a pose outside it",
+        )  # fmt: skip
         if v.geofence_margin_m > 0:
             lo, hi = -v.geofence_margin_m, self.world.field.size_m + v.geofence_margin_m
             fence = await vehicle.upload_geofence([(lo, lo), (hi, lo), (hi, hi), (lo, hi)])

@@ -17,10 +17,11 @@ set, nothing here is collected, so a plain ``pytest`` has nothing to skip::
   simulator. ``UAVSENSE_PX4_SPEEDUP`` sets ``PX4_SIM_SPEED_FACTOR`` (default 2: twice
   real time; PX4's start-up script stretches its link-loss timeouts to match).
 
-The tests that both autopilots can do are parametrised by the ``autopilot`` fixture;
-``test_px4_*.py`` are PX4's own. They fly the real command line (``python -m
-missions.cli``) in subprocesses and watch the vehicles through a second MAVLink client
-(:mod:`tests.integration.monitor`) on another port of each vehicle.
+The tests are parametrised by the ``autopilot`` fixture (every test runs on each
+autopilot switched on; a ``test_px4_*.py`` would be PX4's own). They fly the real
+command line (``python -m missions.cli``) in subprocesses and watch the vehicles
+through a second MAVLink client (:mod:`tests.integration.monitor`) on another port of
+each vehicle.
 """
 
 from __future__ import annotations
@@ -45,9 +46,9 @@ if "px4" not in _AVAILABLE:
 @pytest.fixture(scope="module", params=_AVAILABLE)
 def autopilot(request: pytest.FixtureRequest) -> Autopilot:
     """Each autopilot whose switch is set, in turn."""
-    from tests.integration.fleet import autopilot
+    from tests.integration.fleet import autopilot as settings
 
-    return autopilot(request.param)
+    return settings(request.param)
 
 
 @pytest.fixture(scope="module")
@@ -55,8 +56,9 @@ def start_vehicles(
     autopilot: Autopilot, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[Callable[..., Fleet]]:
     """``start_vehicles(n, boot=True)``: ``n`` fresh simulated vehicles of
-    ``autopilot`` (homes 4 m apart eastwards from the field anchor, system ids
-    1…n), booted and watched unless ``boot=False``. A test may stop its own with
+    ``autopilot`` (homes 4 m apart eastwards from the field anchor; ArduCopter:
+    system ids 1…n, PX4: instance + 1 on the first free instances), booted and
+    watched unless ``boot=False``. A test may stop its own with
     ``Fleet.stop()``; whatever is still running at the end of the module is stopped
     then."""
     from tests.integration.fleet import start_fleet

@@ -162,7 +162,8 @@ def _start(ap: Autopilot, folder: Path, homes: Sequence[Home], boot: bool) -> li
 
 def start_fleet(ap: Autopilot, folder: Path, n: int, *, boot: bool = True) -> Fleet:
     """``n`` fresh vehicles of autopilot ``ap`` in ``folder``: homes 4 m apart
-    eastwards from the field anchor, system ids 1…n; booted and watched unless
+    eastwards from the field anchor, system ids 1…n (PX4: instance + 1, on the first
+    free instances); booted and watched unless
     ``boot=False`` (an ArduCopter SITL then waits for its first client; PX4 boots
     anyway)."""
     fleet = Fleet(

@@ -195,9 +195,10 @@ class Monitor:
                         return s
                 left = deadline - time.monotonic()
                 if left <= 0:
+                    stopped = "" if self.error is None else f" (its reader stopped: {self.error!r})"
                     raise MonitorError(
-                        f"{self.url}: no {what} within {timeout_s:.0f} s; states seen:\n"
-                        + (self._history() or "  (none)")
+                        f"{self.url}: no {what} within {timeout_s:.0f} s{stopped}; states "
+                        "seen:\n" + (self._history() or "  (none)")
                     )
                 self._changed.wait(min(left, 0.5))
 

@@ -10,7 +10,8 @@ numbers. Instance ``i`` (``-i i``) is system ``i + 1`` and speaks MAVLink on UDP
   monitor's port (``udpout:127.0.0.1:18570+i``).
 
 Each runs in a scratch folder: ``w/`` is its ``-w`` working folder (parameters,
-dataman, and the ULog PX4 writes of the whole session, ``w/log/<date>/<time>.ulg``),
+dataman, and the ULogs PX4 writes, ``w/log/<date>/<time>.ulg``: from the start to the
+first disarm, then one per arming),
 ``sitl.log`` its output. PX4's start-up script calls its commands as ``px4-<name>``
 programs on the ``PATH``, links to the one ``px4`` executable; a copy of PX4 whose
 ``px4-*`` files are not links (an archive that flattened them) cannot run them, so
@@ -93,8 +94,8 @@ class Px4Instance(SimProcess):
         return self.folder / "w"
 
     def onboard_logs(self) -> list[Path]:
-        """The ULog files PX4 wrote so far (one per session: it logs from its start),
-        oldest first."""
+        """The ULog files PX4 wrote so far, oldest first (SITL's ``SDLOG_MODE`` 1: the
+        first from the start to the first disarm, then one per arming)."""
         return sorted((self.workdir / "log").glob("*/*.ulg"))
 
 
@@ -171,11 +172,12 @@ def _wait_started(proc: Px4Instance, timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         text = proc.log_path.read_text(encoding="utf-8", errors="replace")
-        if _READY in text:
-            return True
+        # A link that could not bind does not stop the start-up script: look first.
         if "already running" in text or "bind failed" in text.lower():
             proc.stop()
             return False
+        if _READY in text:
+            return True
         proc.check_alive()
         time.sleep(0.05)
     proc.stop()

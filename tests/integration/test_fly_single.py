@@ -82,7 +82,7 @@ def fly_on(fleet: Fleet, backend: str, out: Path) -> Flight:
     fence = m.download_fence()
     logs = fleet[0].process.onboard_logs()
     onboard = None
-    if logs:  # the newest, copied now: PX4 goes on writing it
+    if logs:  # the newest (the flight's), copied now: the next flight may add to it
         onboard = out.parent / f"onboard{logs[-1].suffix}"
         shutil.copyfile(logs[-1], onboard)
     return Flight(
@@ -144,7 +144,8 @@ def test_fly_one_uav(flights: Callable[[str, int], Flight], backend: str) -> Non
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_fly_again_after_landing(flights: Callable[[str, int], Flight], backend: str) -> None:
-    """The next flight of the day: the vehicle landed by RTL (and is still in RTL)."""
+    """The next flight of the day: the vehicle landed by RTL (ArduCopter stays in RTL,
+    PX4 shows OFFBOARD again: each must be armed from there)."""
     first = flights(backend, 1)
     assert first.code == 0, f"the first flight failed:\n{first.log}"
     check_flight(flights(backend, 2), f"fly 1 UAV again, {STEPS} steps, {backend}")
@@ -234,12 +235,12 @@ def test_the_vehicles_own_log_replays_the_flown_track(
     origin = (own.lat_deg[first], own.lon_deg[first], own.alt_amsl_m[first])
     ok = np.isfinite(own.lat_deg) & np.isfinite(own.lon_deg) & np.isfinite(own.alt_amsl_m)
     flown = _enu_m(own, origin)[own.armed[ok]]
+    assert len(flown) > 100, f"only {len(flown)} armed samples in the tlog"
     off_m = _distance_to_polyline(flown, _enu_m(onboard, origin))
     print(
         f"\n{autopilot.name}: {len(flown)} armed tlog samples off the {onboard.format} track by "
         f"median {np.median(off_m):.3f} m, max {off_m.max():.3f} m"
     )
-    assert len(flown) > 100, f"only {len(flown)} armed samples in the tlog"
     assert off_m.max() <= 0.05, f"the tlog leaves the on-board track by up to {off_m.max():.3f} m"
 
     # uavsense replay of the on-board log, in the flight's field frame: the photos it

@@ -1,8 +1,9 @@
 """``uavsense fly`` with two vehicles of each autopilot: a BM-sharing team, and the
 pilot who takes one of them over in the middle of the mission.
 
-Each test starts its own pair (homes 4 m apart, system ids 1 and 2; PX4: instances
-``-i 0`` and ``-i 1``, on UDP 14540 and 14541).
+Each test starts its own pair (homes 4 m apart; ArduCopter system ids 1 and 2; PX4
+the first two free instances, ``-i 0`` and ``-i 1`` on UDP 14540 and 14541 on a quiet
+machine).
 """
 
 from __future__ import annotations

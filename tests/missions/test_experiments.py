@@ -66,29 +66,35 @@ def test_a_stop_ends_the_sweep_soon_and_the_running_runs_keep_what_they_did(tmp_
     out = tmp_path / "exp"
     stop = StopSignals()
 
+    done = threading.Event()  # the sweep returned: no signal may follow (pytest's own)
+
     def stop_once_both_run() -> None:
         # SIGTERM once both workers have stepped (on a loaded machine their start-up
         # alone can take seconds: a fixed delay would stop them before they began).
         deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not done.is_set():
             metrics = list(out.glob("base/seed*/metrics.csv"))
             if len(metrics) == 2 and all(len(m.read_bytes().splitlines()) > 2 for m in metrics):
                 break
             time.sleep(0.05)
-        killed_at.append(time.monotonic())
-        os.kill(os.getpid(), signal.SIGTERM)
+        if not done.is_set():
+            killed_at.append(time.monotonic())
+            os.kill(os.getpid(), signal.SIGTERM)
 
     # Each run would take minutes: 100000 steps.
-    killer = threading.Thread(target=stop_once_both_run)
+    killer = threading.Thread(target=stop_once_both_run, daemon=True)
     killed_at: list[float] = []
-    with stop.installed(), pytest.raises(KeyboardInterrupt):
-        killer.start()
-        run_experiment(
-            QUICK, out, seeds=4, jobs=2, stop=stop,
-            base_overrides=["field.cells=60", "mission.steps=100000"],
-        )  # fmt: skip
+    try:
+        with stop.installed(), pytest.raises(KeyboardInterrupt):
+            killer.start()
+            run_experiment(
+                QUICK, out, seeds=4, jobs=2, stop=stop,
+                base_overrides=["field.cells=60", "mission.steps=100000"],
+            )  # fmt: skip
+    finally:
+        done.set()
+        killer.join()
     took = time.monotonic() - killed_at[0]  # from the stop to the end of the sweep
-    killer.join()
     assert stop.signum == signal.SIGTERM and took < 30
     summaries = [json.loads(p.read_text()) for p in out.glob("base/seed*/summary.json")]
     assert len(summaries) == 2  # the two runs in flight; the others never started

@@ -27,7 +27,8 @@ speedup = 20
 def test_a_target_outside_the_field_is_refused_before_it_is_sent(
     backend, tmp_path, capsys, with_stub, monkeypatch
 ):
-    """The third pose the planner proposes is 1 km north of the field: fly refuses it
+    """The third pose the planner proposes is 1000 lattice steps north of the field
+    (about 3 km): fly refuses it
     (exit 2, the error names the coordinate and the bounds), never sends it (the
     vehicle stays inside field ± margin), aborts, and the vehicle returns."""
     real = Fleet.fly_to
@@ -53,6 +54,7 @@ def test_a_target_outside_the_field_is_refused_before_it_is_sent(
     err = capsys.readouterr().err
     assert code == 2, err
     assert "refused" in err and "north" in err and "not in [-10, 60]" in err, err
+    assert "nothing was sent" in err and "vehicle.geofence_margin_m" in err, err
     assert mode in ("RTL", "LAND"), mode
     flight = json.loads((out / "summary.json").read_text(encoding="utf-8"))["flight"]
     assert flight["aborted"] is True and flight["decisions"] == 2, flight
@@ -65,4 +67,5 @@ def test_a_target_outside_the_field_is_refused_before_it_is_sent(
         f.origin_lat_deg, f.origin_lon_deg, f.origin_alt_amsl_m,
     )  # fmt: skip
     margin = cfg.vehicle.geofence_margin_m
-    assert north.max() < f.size_m + margin and east.max() < f.size_m + margin
+    assert -margin < north.min() and north.max() < f.size_m + margin, (north.min(), north.max())
+    assert -margin < east.min() and east.max() < f.size_m + margin, (east.min(), east.max())

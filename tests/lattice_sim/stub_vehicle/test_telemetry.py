@@ -182,9 +182,11 @@ def _fence_square(frame, half_m):
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-def test_sys_status_reports_the_geofence_as_autopilots_do(make_autopilot, flavour):
-    """No fence: no geofence bit at all (an idle stub shows no breach); a fence loaded:
-    present, enabled and healthy inside it; outside it: present, enabled, unhealthy."""
+def test_sys_status_reports_the_geofence_as_ardupilot_does(make_autopilot, flavour):
+    """In either flavour (PX4 itself leaves the bit unset; the stub reports it as
+    ArduPilot does). No fence: no geofence bit at all (an idle stub shows no breach); a
+    fence loaded: present, enabled and healthy inside it; outside it: present,
+    enabled, unhealthy."""
     ap, _, lists = make_autopilot(flavour)
     tel = Telemetry(ap, [].append, lambda sigma: np.zeros(3))
     fence = mav.MAV_SYS_STATUS_GEOFENCE
