@@ -3,7 +3,7 @@
 
 ::
 
-    async with connect("udpin://0.0.0.0:14540", backend="mavsdk") as vehicle:
+    async with connect("udpin://127.0.0.1:14540", backend="mavsdk") as vehicle:
         await vehicle.wait_ready()
 
 This module imports the backends, which import :mod:`mavlink_bridge.vehicle`; nothing
@@ -36,7 +36,7 @@ def make_vehicle(
     Parameters
     ----------
     url : str
-        Connection URL, either spelling (``udpin://0.0.0.0:14540``, ``tcp:127.0.0.1:5760``).
+        Connection URL, either spelling (``udpin://127.0.0.1:14540``, ``tcp:127.0.0.1:5760``).
     backend : {"pymavlink", "mavsdk"}
     **options
         ``anchor``, ``tlog``, ``link_timeout_s``, ``telemetry_hz``: see

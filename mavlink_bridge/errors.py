@@ -31,7 +31,7 @@ class ConnectionTimeout(BridgeError):
         self.url, self.waited_s = url, waited_s
         self.hint = hint or (
             "is the vehicle sending to this port? PX4 SITL instance i sends to UDP "
-            "14540+i (udpin://0.0.0.0:14540), ArduPilot SITL listens on tcp:127.0.0.1:5760, "
+            "14540+i (udpin://127.0.0.1:14540), ArduPilot SITL listens on tcp:127.0.0.1:5760, "
             "QGroundControl takes 14550; `uavsense stub` sends to 14540"
         )
         super().__init__(f"{url}: no autopilot heartbeat within {waited_s:g} s ({self.hint})")

@@ -106,8 +106,9 @@ class ConnectionUrl:
 
 
 def parse_url(url: str) -> ConnectionUrl:
-    """Parse ``udpin:0.0.0.0:14540``, ``udpin://0.0.0.0:14540``, ``tcp:127.0.0.1:5760``,
-    ``serial:///dev/ttyUSB0:57600`` and the like.
+    """Parse ``udpin:127.0.0.1:14540``, ``udpin://127.0.0.1:14540``, ``tcp:127.0.0.1:5760``,
+    ``serial:///dev/ttyUSB0:57600`` and the like. A listening URL without a host
+    (``udpin://:14540``) listens on loopback.
 
     Raises
     ------
@@ -116,7 +117,7 @@ def parse_url(url: str) -> ConnectionUrl:
     """
     hint = (
         f"connection URL {url!r}: expected SCHEME:HOST:PORT or SCHEME://HOST:PORT with "
-        f"SCHEME one of {', '.join(_SCHEMES)} (e.g. udpin://0.0.0.0:14540, "
+        f"SCHEME one of {', '.join(_SCHEMES)} (e.g. udpin://127.0.0.1:14540, "
         "tcp:127.0.0.1:5760, serial:///dev/ttyUSB0:57600)"
     )
     m = _PAT.match(url.strip())
@@ -129,7 +130,9 @@ def parse_url(url: str) -> ConnectionUrl:
     if scheme == "udp":
         scheme = "udpin"  # MAVSDK's bare udp:// listens
     if not host and scheme in ("udpin", "tcpin"):
-        host = "0.0.0.0"  # listening on every interface, spelled out for both backends
+        # Loopback unless asked: every interface (0.0.0.0) lets any machine on the
+        # network command the vehicle; a remote link names its address or 0.0.0.0.
+        host = "127.0.0.1"
     port_n = int(port)
     if scheme != "serial" and not 0 < port_n < 65536:
         raise ValueError(f"connection URL {url!r}: port {port_n} is not in 1..65535")

@@ -39,7 +39,7 @@ class Link:
     Parameters
     ----------
     url : str
-        Either spelling (``udpin:0.0.0.0:14540``, ``udpin://0.0.0.0:14540``,
+        Either spelling (``udpin:127.0.0.1:14540``, ``udpin://127.0.0.1:14540``,
         ``tcp:127.0.0.1:5760``, ``serial:///dev/ttyUSB0:57600``).
     tlog : str or Path, optional
         Record every packet, both directions, to this file.

@@ -74,8 +74,9 @@ class Playback:
     path : str or Path
         A ``.tlog``, ``.ulg`` or ``.bin``.
     to : str
-        Where to send: a connection URL (``udpout:127.0.0.1:14550``, ``tcpin:0.0.0.0:5760``,
-        ``udpin://0.0.0.0:14550`` which answers whoever sends first...).
+        Where to send: a connection URL (``udpout:127.0.0.1:14550``, ``tcpin:127.0.0.1:5760``,
+        ``udpin://127.0.0.1:14550`` which answers whoever sends first; ``0.0.0.0`` to
+        serve other machines...).
     speed : float
         Log seconds per wall second.
     system : int, optional

@@ -4,7 +4,7 @@
 
     from mavlink_bridge.connect import connect
 
-    async with connect("udpin://0.0.0.0:14540", backend="pymavlink") as v:
+    async with connect("udpin://127.0.0.1:14540", backend="pymavlink") as v:
         await v.wait_ready()
         await v.arm()
         await v.takeoff(10.0)               # alt_rel_m: above home

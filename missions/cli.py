@@ -29,10 +29,10 @@ _EXAMPLES = """\
 examples:
   uavsense sim missions/configs/quickstart.toml                 offline, in a second
   uavsense fly missions/configs/quickstart.toml                 on a bundled stub vehicle
-  uavsense fly mission.toml --vehicle udpin://0.0.0.0:14540     on PX4 SITL or a drone
+  uavsense fly mission.toml --vehicle udpin://127.0.0.1:14540   on PX4 SITL or a drone
   uavsense experiment missions/configs/table1-synthetic-30.toml \\
       --vary planner.kind=ig,sweep,random --seeds 5             the paper's Table I
-  uavsense doctor udpin://0.0.0.0:14540                         what a vehicle reports
+  uavsense doctor udpin://127.0.0.1:14540                       what a vehicle reports
   uavsense replay flight.tlog --terrain field.tif               a log's belief map
   uavsense replay runs/FLY-RUN --set mapping.lbp=evidence       a flight re-processed
   uavsense replay flight.ulg --live --speed 4                   a log as a live vehicle
@@ -84,7 +84,7 @@ def _add_sim_and_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
         "--vehicle",
         action="append",
         metavar="stub|URL",
-        help="one URL per UAV (repeat, in UAV order), e.g. udpin://0.0.0.0:14540 (PX4 "
+        help="one URL per UAV (repeat, in UAV order), e.g. udpin://127.0.0.1:14540 (PX4 "
         "SITL), tcp:127.0.0.1:5760 (ArduPilot SITL), serial:///dev/ttyUSB0:57600; "
         "or 'stub'",
     )
@@ -195,7 +195,7 @@ def _add_tools(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "its mode, home, GPS, battery and position, and what a flight would still wait "
         "for and why.",
     )
-    doc.add_argument("url", help="e.g. udpin://0.0.0.0:14540, tcp:127.0.0.1:5760")
+    doc.add_argument("url", help="e.g. udpin://127.0.0.1:14540, tcp:127.0.0.1:5760")
     doc.add_argument("--listen-s", type=float, default=3.0, help="listen after the heartbeat")
     doc.add_argument("--timeout-s", type=float, default=10.0, help="wait for a heartbeat")
     doc.add_argument(

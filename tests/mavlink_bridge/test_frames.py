@@ -38,7 +38,9 @@ def test_anchor_is_validated():
     [
         ("udpin:0.0.0.0:14540", "udpin:0.0.0.0:14540", "udpin://0.0.0.0:14540"),
         ("udpin://0.0.0.0:14540", "udpin:0.0.0.0:14540", "udpin://0.0.0.0:14540"),
-        ("udp://:14540", "udpin:0.0.0.0:14540", "udpin://0.0.0.0:14540"),
+        ("udp://:14540", "udpin:127.0.0.1:14540", "udpin://127.0.0.1:14540"),  # loopback
+        ("udpin://:14540", "udpin:127.0.0.1:14540", "udpin://127.0.0.1:14540"),
+        ("tcpin::5760", "tcpin:127.0.0.1:5760", "tcpin://127.0.0.1:5760"),
         ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14550", "udpout://127.0.0.1:14550"),
         ("tcp:127.0.0.1:5760", "tcp:127.0.0.1:5760", "tcp://127.0.0.1:5760"),
         ("serial:///dev/ttyUSB0:57600", "/dev/ttyUSB0", "serial:///dev/ttyUSB0:57600"),
@@ -59,7 +61,7 @@ def test_bad_urls_name_the_url_and_the_accepted_forms(url):
     assert message.startswith(f"connection URL {url!r}: expected SCHEME:HOST:PORT or ")
     assert "SCHEME://HOST:PORT" in message
     assert "SCHEME one of udpin, udpout, udp, tcp, tcpin, serial" in message
-    for example in ("udpin://0.0.0.0:14540", "tcp:127.0.0.1:5760", "serial:///dev/ttyUSB0:57600"):
+    for example in ("udpin://127.0.0.1:14540", "tcp:127.0.0.1:5760", "serial:///dev/ttyUSB0:57600"):
         assert example in message
 
 

@@ -238,7 +238,7 @@ def test_help_speaks_to_users(uavsense):
         assert command in out
     assert "``" not in out and ":class:" not in out and ":func:" not in out  # no reST markup
     fly = uavsense("fly", "--help").stdout
-    assert "--vehicle" in fly and "udpin://0.0.0.0:14540" in fly
+    assert "--vehicle" in fly and "udpin://127.0.0.1:14540" in fly
 
 
 def test_a_vehicle_url_reaches_the_config_as_a_value(tmp_path, capsys):
