@@ -192,8 +192,9 @@ class FieldFrame:
         self._update_origin(flavour, home, home_local_ned_m, origin, in_flight)
         if self.origin is None and fallback is not None and local_ned_m is not None:
             n, e, d = local_ned_m
-            self.origin = Anchor(*fallback.to_geodetic(-n, -e, d))
-            self._say("bridge: no GPS_GLOBAL_ORIGIN, local origin taken from the position")
+            self.origin = Anchor.received(*fallback.to_geodetic(-n, -e, d))
+            if self.origin is not None:
+                self._say("bridge: no GPS_GLOBAL_ORIGIN, local origin taken from the position")
 
     def _update_home(self, home: Anchor | None, fallback: Anchor | None) -> None:
         if home is not None:
@@ -218,7 +219,7 @@ class FieldFrame:
         elif not self._origin_reported and flavour == "px4" and home is not None:
             if home_local_ned_m is not None and all(map(math.isfinite, home_local_ned_m)):
                 n, e, d = home_local_ned_m
-                self.origin = Anchor(*home.to_geodetic(-n, -e, d))
+                self.origin = Anchor.received(*home.to_geodetic(-n, -e, d))
 
     def missing(self) -> list[str]:
         """What is not known yet, as a readiness report lists it."""

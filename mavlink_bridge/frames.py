@@ -13,6 +13,7 @@ Connection URLs come in two spellings: pymavlink's ``udpin:HOST:PORT`` and MAVSD
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -42,6 +43,18 @@ class Anchor:
             raise ValueError(f"lat_deg must be in [-90, 90], got {self.lat_deg!r}")
         if not -180.0 <= self.lon_deg <= 180.0:
             raise ValueError(f"lon_deg must be in [-180, 180], got {self.lon_deg!r}")
+
+    @classmethod
+    def received(cls, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> Anchor | None:
+        """The point a vehicle's message gives, or None if it names none (a latitude
+        or longitude out of range, a value that is not finite): telemetry from a link
+        is never trusted to be well formed."""
+        values = (lat_deg, lon_deg, alt_amsl_m)
+        if not all(math.isfinite(v) for v in values):
+            return None
+        if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
+            return None
+        return cls(*values)
 
     def to_geodetic(self, north_m: float, east_m: float, up_m: float) -> tuple[float, float, float]:
         """``(lat_deg, lon_deg, alt_amsl_m)`` of the point ``north_m``, ``east_m`` from the

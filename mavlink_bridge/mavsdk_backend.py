@@ -97,10 +97,13 @@ _LEVELS = {
 }
 
 
-def _anchor(lat_deg: float, lon_deg: float, alt_m: float) -> Anchor:
+def _anchor(lat_deg: float, lon_deg: float, alt_m: float) -> Anchor | None:
     """Back to the values on the wire (1e-7 degrees, millimetres): MAVSDK hands
-    altitudes over as float32, 30 µm off at 500 m."""
-    return Anchor(round(lat_deg, 7), round(lon_deg, 7), round(alt_m, 3))
+    altitudes over as float32, 30 µm off at 500 m. None for values that name no
+    point."""
+    if not all(math.isfinite(v) for v in (lat_deg, lon_deg, alt_m)):
+        return None
+    return Anchor.received(round(lat_deg, 7), round(lon_deg, 7), round(alt_m, 3))
 
 
 def _to_logging(level: LogLevel, message: str, file: str | None, line: int) -> bool:
@@ -172,7 +175,8 @@ class MavsdkVehicle(Vehicle):
         # GPS_GLOBAL_ORIGIN as the link heard it: asked for with home by the
         # negotiation (both ways), not once more through MAVSDK's REQUEST_MESSAGE.
         if kind == "GPS_GLOBAL_ORIGIN":
-            self._origin = Anchor(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
+            origin = Anchor.received(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
+            self._origin = origin or self._origin
             self._refresh_frames()
 
     async def _follow(

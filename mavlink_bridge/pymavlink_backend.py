@@ -194,6 +194,7 @@ class PymavlinkVehicle(Vehicle):
         self._drop_target()  # the streams stopped with the background tasks
 
 
-def _anchor(lat_e7: int, lon_e7: int, alt_mm: int) -> Anchor:
-    """A geodetic point from MAVLink's integers (1e-7 degrees, millimetres)."""
-    return Anchor(lat_e7 / 1e7, lon_e7 / 1e7, alt_mm / 1e3)
+def _anchor(lat_e7: int, lon_e7: int, alt_mm: int) -> Anchor | None:
+    """A geodetic point from MAVLink's integers (1e-7 degrees, millimetres); None for
+    values that name no point."""
+    return Anchor.received(lat_e7 / 1e7, lon_e7 / 1e7, alt_mm / 1e3)

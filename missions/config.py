@@ -101,6 +101,12 @@ SCHEMA: dict[str, dict[str, Spec]] = {
 """Every key of a mission file, by section, with what it allows."""
 
 
+def _name(text: str) -> str:
+    """A section or key name as an error shows it: quoted when it has characters that
+    would break the one-line message (a newline, a control character) or is empty."""
+    return text if text.isprintable() and text.strip() else repr(text)
+
+
 def _fail(where: str, value: Any, reason: str) -> MissionError:
     return MissionError(f"{where} = {format_value(value)}: {reason}")
 
@@ -115,7 +121,7 @@ def _values(sname: str, table: Any) -> dict[str, Any]:
         spec = schema.get(kname)
         if spec is None:
             raise MissionError(
-                f"{sname}.{kname}: unknown key (allowed in [{sname}]: {', '.join(schema)})"
+                f"{sname}.{_name(kname)}: unknown key (allowed in [{sname}]: {', '.join(schema)})"
             )
         try:
             values[kname] = spec.convert(value)
@@ -183,7 +189,7 @@ def parse_mission(data: dict[str, Any], *, base: Path | None = None) -> MissionC
     unknown = [s for s in data if s not in _SECTION_TYPES]
     if unknown:
         raise MissionError(
-            f"[{unknown[0]}]: unknown section (allowed: {', '.join(_SECTION_TYPES)})"
+            f"[{_name(unknown[0])}]: unknown section (allowed: {', '.join(_SECTION_TYPES)})"
         )
     built: dict[str, Any] = {}
     for sname in _SECTION_TYPES:  # in order: later sections derive from earlier ones

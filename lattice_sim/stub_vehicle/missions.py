@@ -46,6 +46,7 @@ _RETRIES = 30
 # every _RETRY_S until the client starts another transfer): MAVSDK does not resend its
 # last item, so a lost ACK would leave it waiting until its retries run out.
 _FINAL_ACKS = 8
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 
 
 @dataclass(frozen=True)
@@ -69,9 +70,22 @@ class MissionItem:
 
     @classmethod
     def from_message(cls, msg: Message) -> MissionItem:
+        """The item a MISSION_ITEM_INT or MISSION_ITEM carries.
+
+        Raises
+        ------
+        ValueError, OverflowError
+            A MISSION_ITEM position that no MISSION_ITEM_INT could carry (not finite,
+            or beyond int32 once in 1e-7 degrees): the stub ignores the message.
+        """
         x, y = msg.x, msg.y
         if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
             x, y = round(x * 1e7), round(y * 1e7)
+        for name, v in (("x", x), ("y", y)):
+            if not _INT32_MIN <= int(v) <= _INT32_MAX:
+                raise ValueError(
+                    f"MISSION_ITEM {name} {msg.x if name == 'x' else msg.y!r} out of range"
+                )
         return cls(
             msg.seq,
             msg.frame,

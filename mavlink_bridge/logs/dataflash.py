@@ -22,6 +22,7 @@ from pathlib import Path
 from pymavlink import DFReader
 
 from mavlink_bridge.dialect import Message, mav
+from mavlink_bridge.logs.damaged import refused
 from mavlink_bridge.logs.records import CameraTrigger, Home, LogRecord, VehicleSample
 from mavlink_bridge.logs.tlog import ReadStats
 
@@ -98,13 +99,16 @@ class DataflashReader:
     def records(self) -> Iterator[LogRecord]:
         """Every record of the log, in log order."""
         sink = io.StringIO()
-        with _quiet(sink), _quiet_fd2():  # DFReader prints what it skips: counted instead
-            log = DFReader.DFReader_binary(str(self.path), zero_time_base=False)
+        try:
+            with _quiet(sink), _quiet_fd2():  # DFReader prints what it skips: counted
+                log = DFReader.DFReader_binary(str(self.path), zero_time_base=False)
+        except Exception as exc:  # a damaged header: DFReader raises whatever it hits
+            raise refused(self.path, "is a DataFlash log DFReader cannot read", exc) from None
         state = _State()
         try:
             while True:
                 with _quiet(sink):
-                    batch = _batch(log)
+                    batch = self._batch(log)
                 self._note(log, sink, len(batch))
                 types = self.stats.types
                 for m, mode, mav_type in batch:
@@ -112,13 +116,27 @@ class DataflashReader:
                     kind = m.get_type()
                     types[kind] = types.get(kind, 0) + 1
                     self.mav_type = mav_type
-                    record = self._record(state, m, mode)
+                    try:
+                        record = self._record(state, m, mode)
+                    # A damaged FMT leaves a message without the fields of its type.
+                    except (AttributeError, KeyError, TypeError, ValueError):
+                        self.stats.bad_packets += 1
+                        continue
                     if record is not None:
                         yield record
                 if len(batch) < _BATCH:
                     return
         finally:
             log.close()
+
+    def _batch(self, log: DFReader.DFReader_binary) -> list[tuple[Message, str | None, int]]:
+        try:
+            return _batch(log)
+        except Exception as exc:  # a damaged format or message further on
+            where = f"DFReader stopped at byte {int(log.offset)} of {log.data_len}"
+            raise refused(
+                self.path, f"{where}; the {self.messages} messages before it were read", exc
+            ) from None
 
     def _note(self, log: DFReader.DFReader_binary, sink: io.StringIO, batch: int) -> None:
         """What a batch read and skipped, into ``stats``."""

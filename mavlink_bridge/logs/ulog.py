@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from mavlink_bridge.dialect import mav
+from mavlink_bridge.logs.damaged import refused
 from mavlink_bridge.logs.records import CameraTrigger, Home, LogRecord, VehicleSample
 
 __all__ = ["UlogReader"]
@@ -61,8 +62,13 @@ _NAV_STATES = {
 def _ulog(path: Path) -> Any:
     from pyulog import ULog  # here, not at import: most runs read no .ulg
 
-    with contextlib.redirect_stdout(io.StringIO()):  # pyulog prints what it finds odd
-        return ULog(str(path), message_name_filter_list=_TOPICS)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # pyulog prints what it finds odd
+            return ULog(str(path), message_name_filter_list=_TOPICS)
+    # pyulog meets a damaged file with whatever its parsing hits (a seek before the
+    # start, a short struct, a bad index, undecodable names): all mean the same here.
+    except Exception as exc:
+        raise refused(path, "is a ULog that pyulog cannot read", exc) from None
 
 
 def _geodetic(topic: str, d: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:

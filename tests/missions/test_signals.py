@@ -56,12 +56,17 @@ def test_shielded_holds_signals_until_the_block_is_done_then_hands_them_on():
             written.append("summary.json")
             assert not stop.requested  # held, not yet handed on
         assert written == ["summary.json"] and stop.requested
-    # Without a stop request installed, the default Ctrl-C raises after the block.
-    with pytest.raises(KeyboardInterrupt), shielded():
-        deliver(signal.SIGINT)
-        written.append("belief_final.npz")
-    assert written == ["summary.json", "belief_final.npz"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # Without a stop request installed, the default Ctrl-C raises after the block
+    # (installed here: a runner started in the background may have SIGINT ignored).
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt), shielded():
+            deliver(signal.SIGINT)
+            written.append("belief_final.npz")
+        assert written == ["summary.json", "belief_final.npz"]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, inherited)
 
 
 def test_off_the_main_thread_nothing_is_installed():

@@ -95,3 +95,13 @@ def test_the_completing_ack_is_repeated_until_the_client_moves_on(transfer):
     clock[0] += 0.11
     proto.poll()
     assert "MISSION_ACK" not in [m.get_type() for m in sent]  # moved on: no more ACKs
+
+
+@pytest.mark.parametrize("x", [1e30, -1e30, float("inf"), float("nan")])
+def test_a_float_item_no_int_item_could_carry_is_refused(x):
+    """Found by fuzzing: such an item was stored and its download then failed to pack."""
+    msg = mav.MAVLink_mission_item_message(
+        1, 1, 0, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, 16, 0, 1, 0, 0, 0, 0, x, 8.5, 10.0
+    )
+    with pytest.raises((ValueError, OverflowError)):
+        MissionItem.from_message(msg)
