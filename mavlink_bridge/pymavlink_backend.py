@@ -23,6 +23,7 @@ from mavlink_bridge.errors import CommandRejected
 from mavlink_bridge.field_frame import NedM, Sample
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.modes import HOLD_MODE, Flavour
+from mavlink_bridge.params import ParamError
 from mavlink_bridge.pymavlink_commands import result_name
 from mavlink_bridge.pymavlink_fence import FENCE_MESSAGES, FenceUpload
 from mavlink_bridge.vehicle import Vehicle
@@ -34,13 +35,24 @@ _NO_HEADING = 65535  # GLOBAL_POSITION_INT.hdg when unknown
 
 
 class _Px4:
-    """PX4: take-off ``param7`` is AMSL."""
+    """PX4: a take-off without an altitude climbs ``MIS_TAKEOFF_ALT`` above PX4's own
+    home, as MAVSDK takes off.
+
+    PX4 sets home anew when it arms. An altitude above sea level (``param7``) made
+    from the home heard before was off by the estimator's drift since: a second SITL
+    flight stopped 1.7 m short. It is the fallback for a vehicle that keeps no
+    ``MIS_TAKEOFF_ALT``.
+    """
 
     async def takeoff(self, v: PymavlinkVehicle, alt_rel_m: float) -> None:
-        assert v.home is not None
         nan = math.nan
-        await v.commands.run(mav.MAV_CMD_NAV_TAKEOFF, nan, 0, 0, nan, nan, nan,
-                             v.home.alt_amsl_m + alt_rel_m)  # fmt: skip
+        try:
+            await v.params.set("MIS_TAKEOFF_ALT", alt_rel_m)
+            amsl = nan
+        except ParamError:
+            assert v.home is not None
+            amsl = v.home.alt_amsl_m + alt_rel_m
+        await v.commands.run(mav.MAV_CMD_NAV_TAKEOFF, nan, 0, 0, nan, nan, nan, amsl)
 
     async def land(self, v: PymavlinkVehicle) -> None:
         nan = math.nan

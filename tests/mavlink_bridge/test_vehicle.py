@@ -258,3 +258,18 @@ def test_goto_takeoff_arrival_and_fence_check_their_arguments_before_any_link():
     with pytest.raises(BridgeError, match=r"udpin://127.0.0.1:14540: wait_arrived\(\) before"):
         asyncio.run(v.wait_arrived())
     assert v.target_field is None
+
+
+def test_px4_takes_off_to_the_altitude_above_its_own_home(run):
+    """pymavlink on PX4 sets MIS_TAKEOFF_ALT and sends NAV_TAKEOFF without an altitude
+    (as MAVSDK does): PX4 climbs above the home it set when it armed, whatever home
+    the bridge heard before (an AMSL altitude from that drifted between flights)."""
+
+    async def scenario(v, stub):
+        await v.wait_ready(10)
+        pose = await v.takeoff(7.5, timeout_s=30)
+        return pose, stub.autopilot.params["MIS_TAKEOFF_ALT"]
+
+    pose, param = run(scenario, flavour="px4", backend="pymavlink")
+    assert param == pytest.approx(7.5)
+    assert pose.alt_rel_m == pytest.approx(7.5, abs=0.4)
