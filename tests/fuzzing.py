@@ -59,3 +59,16 @@ def message_of(name: str) -> st.SearchStrategy[Any]:
 def messages(names: list[str]) -> st.SearchStrategy[Any]:
     """One message of any of the types ``names``."""
     return st.sampled_from(sorted(names)).flatmap(message_of)
+
+
+def damaged(draw: st.DrawFn, packet: bytes) -> bytes:
+    """``packet`` as sent (twice as likely), with up to 4 bytes flipped, or noise in
+    its place: for an ``@st.composite`` strategy's ``draw``."""
+    data = bytearray(packet)
+    kind = draw(st.sampled_from(["whole", "whole", "flipped", "noise"]))
+    if kind == "flipped":
+        for i in draw(st.lists(st.integers(0, len(data) - 1), min_size=1, max_size=4)):
+            data[i] ^= draw(st.integers(1, 255))
+    elif kind == "noise":
+        data = bytearray(draw(st.binary(min_size=1, max_size=280)))
+    return bytes(data)

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from mavlink_bridge.connect import BACKENDS, make_vehicle
 from mavlink_bridge.dialect import mav
-from tests.fuzzing import EXAMPLES, messages
+from tests.fuzzing import EXAMPLES, damaged, messages
 
 HEARD = [
     "HEARTBEAT", "STATUSTEXT", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE",
@@ -31,14 +31,7 @@ def chunks(draw):
     msg = draw(messages(HEARD))
     other = mav.MAVLink(None, draw(st.integers(0, 255)), draw(st.integers(0, 255)))
     sender = VEHICLE if draw(st.booleans()) else other
-    data = bytearray(msg.pack(sender))
-    kind = draw(st.sampled_from(["whole", "whole", "flipped", "noise"]))
-    if kind == "flipped":
-        for i in draw(st.lists(st.integers(0, len(data) - 1), min_size=1, max_size=4)):
-            data[i] ^= draw(st.integers(1, 255))
-    elif kind == "noise":
-        data = bytearray(draw(st.binary(min_size=1, max_size=280)))
-    return bytes(data)
+    return damaged(draw, msg.pack(sender))
 
 
 @pytest.fixture(scope="module", params=BACKENDS)

@@ -15,7 +15,7 @@ from lattice_sim.stub_vehicle.config import StubConfig
 from lattice_sim.stub_vehicle.dispatch import MISSION_MESSAGES
 from lattice_sim.stub_vehicle.vehicle import StubVehicle
 from mavlink_bridge.dialect import mav
-from tests.fuzzing import EXAMPLES, messages
+from tests.fuzzing import EXAMPLES, damaged, messages
 
 HANDLED = [
     "COMMAND_LONG", "COMMAND_INT", "SET_POSITION_TARGET_LOCAL_NED",
@@ -44,14 +44,7 @@ def packets(draw):
         msg = _addressed(msg)
     if msg.get_type() in ("COMMAND_LONG", "COMMAND_INT") and draw(st.booleans()):
         msg.command = draw(st.sampled_from(KNOWN_COMMANDS))
-    data = bytearray(msg.pack(GCS))
-    kind = draw(st.sampled_from(["whole", "whole", "flipped", "noise"]))
-    if kind == "flipped":
-        for i in draw(st.lists(st.integers(0, len(data) - 1), min_size=1, max_size=4)):
-            data[i] ^= draw(st.integers(1, 255))
-    elif kind == "noise":
-        data = bytearray(draw(st.binary(min_size=1, max_size=280)))
-    return bytes(data)
+    return damaged(draw, msg.pack(GCS))
 
 
 class Station:
