@@ -100,9 +100,7 @@ _LEVELS = {
 def _anchor(lat_deg: float, lon_deg: float, alt_m: float) -> Anchor | None:
     """Back to the values on the wire (1e-7 degrees, millimetres): MAVSDK hands
     altitudes over as float32, 30 µm off at 500 m. None for values that name no
-    point."""
-    if not all(math.isfinite(v) for v in (lat_deg, lon_deg, alt_m)):
-        return None
+    point (rounding keeps NaN and infinities for :meth:`Anchor.received` to see)."""
     return Anchor.received(round(lat_deg, 7), round(lon_deg, 7), round(alt_m, 3))
 
 

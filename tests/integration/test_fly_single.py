@@ -184,10 +184,14 @@ def test_geofence_is_the_field_plus_margin(
         assert min(abs(a[0] - b[0]), abs(a[1] - b[1])) < 0.05, got
 
 
-def _enu_m(track: Track, origin: tuple[float, float, float]) -> np.ndarray:
-    """The track's positions (where it has one) in metres east, north, up of
-    ``origin``, shape (n, 3)."""
+def _enu_m(
+    track: Track, origin: tuple[float, float, float], *, armed_only: bool = False
+) -> np.ndarray:
+    """The track's positions (where it has one; only while armed if ``armed_only``)
+    in metres east, north, up of ``origin``, shape (n, 3)."""
     ok = np.isfinite(track.lat_deg) & np.isfinite(track.lon_deg) & np.isfinite(track.alt_amsl_m)
+    if armed_only:
+        ok &= track.armed
     east, north, up = pymap3d.geodetic2enu(
         track.lat_deg[ok], track.lon_deg[ok], track.alt_amsl_m[ok], *origin
     )
@@ -233,8 +237,7 @@ def test_the_vehicles_own_log_replays_the_flown_track(
     assert onboard.format == {"px4": "ulog", "arducopter": "dataflash"}[autopilot.name]
     first = int(np.flatnonzero(np.isfinite(own.lat_deg))[0])
     origin = (own.lat_deg[first], own.lon_deg[first], own.alt_amsl_m[first])
-    ok = np.isfinite(own.lat_deg) & np.isfinite(own.lon_deg) & np.isfinite(own.alt_amsl_m)
-    flown = _enu_m(own, origin)[own.armed[ok]]
+    flown = _enu_m(own, origin, armed_only=True)
     assert len(flown) > 100, f"only {len(flown)} armed samples in the tlog"
     off_m = _distance_to_polyline(flown, _enu_m(onboard, origin))
     print(
@@ -249,7 +252,7 @@ def test_the_vehicles_own_log_replays_the_flown_track(
     photos = _replayed_photos(f.onboard_log, mission, tmp_path / "replay")
     cfg = tomllib.loads(mission.read_text(encoding="utf-8"))["field"]
     anchor = (cfg["origin_lat_deg"], cfg["origin_lon_deg"], cfg["origin_alt_amsl_m"])
-    east, north, up = _enu_m(own, anchor)[own.armed[ok]].T
+    east, north, up = _enu_m(own, anchor, armed_only=True).T
     photo_off_m = _distance_to_polyline(photos, np.stack([north, east, up], axis=1))
     print(f"{len(photos)} photos replayed from it, off the tlog's track by at most "
           f"{photo_off_m.max():.3f} m")  # fmt: skip
