@@ -3,9 +3,12 @@
 One or more pymavlink endpoints (``udpout:HOST:PORT``, ``udpin:HOST:PORT``) speaking
 MAVLink 2 from the vehicle's system id, component 1 (``docs/mavlink.md``). Every
 packet sent goes out on all of them; packets are dropped at random both ways, delayed
-by a fixed latency, or all dropped while the link is cut. Every random draw, the GPS
-noise of the reported positions included, comes from one generator seeded with
-:attr:`Faults.seed`, in the order the vehicle makes them.
+by a fixed latency, or all dropped while the link is cut. Every random draw comes from
+:attr:`Faults.seed`: the GPS noise of the reported positions from one generator, and the
+fate of the n-th packet of each message type in each direction from a generator of its
+own. So which MISSION_ITEM_INT is lost does not depend on how many telemetry packets
+happened to go between them, and a seeded test meets the same losses on a loaded
+machine as on an idle one.
 """
 
 from __future__ import annotations
@@ -20,6 +23,8 @@ import numpy as np
 from mavlink_bridge.dialect import Connection, Message, mavlink2_connection
 
 __all__ = ["Faults", "FaultyLink"]
+
+_IN, _OUT = 0, 1  # the directions, in the seeds of the loss draws
 
 
 @dataclass(frozen=True)
@@ -67,6 +72,7 @@ class FaultyLink:
             for url in endpoints
         )
         self._rng = np.random.default_rng(faults.seed)
+        self._loss_rngs: dict[tuple[int, int], np.random.Generator] = {}
         self._delayed: list[tuple[float, Message]] = []  # (wall time due, message)
         self._cut_until = -float("inf")
 
@@ -101,13 +107,13 @@ class FaultyLink:
                     break
                 if msg is None:
                     break
-                if self.is_cut() or self._drop(self.faults.loss_in):
+                if self.is_cut() or self._drop(self.faults.loss_in, _IN, msg):
                     continue
                 yield msg
 
     def send(self, msg: Message) -> None:
         """Send on every connection, unless the faults drop or delay it."""
-        if self.is_cut() or self._drop(self.faults.loss_out):
+        if self.is_cut() or self._drop(self.faults.loss_out, _OUT, msg):
             return
         if self.faults.latency_s > 0:
             self._delayed.append((time.monotonic() + self.faults.latency_s, msg))
@@ -124,8 +130,14 @@ class FaultyLink:
         for msg in due:
             self._transmit(msg)
 
-    def _drop(self, probability: float) -> bool:
-        return probability > 0.0 and self._rng.random() < probability
+    def _drop(self, probability: float, direction: int, msg: Message) -> bool:
+        if probability <= 0.0:
+            return False
+        key = (direction, msg.get_msgId() % (1 << 24))  # bad data is -1
+        rng = self._loss_rngs.get(key)
+        if rng is None:
+            rng = self._loss_rngs[key] = np.random.default_rng([self.faults.seed, *key])
+        return bool(rng.random() < probability)
 
     def _transmit(self, msg: Message) -> None:
         if self.is_cut():

@@ -53,16 +53,20 @@ async def first(stream, predicate, timeout_s: float):
     return await asyncio.wait_for(scan(), timeout_s)
 
 
+_opened: list = []  # this test's Mavsdk instances, destroyed by run_with_stub
+
+
 async def connect(port: int):
     m = mavsdk_asyncio.Mavsdk(
         mavsdk_asyncio.Configuration.create_with_component_type(
             mavsdk_asyncio.ComponentType.GROUND_STATION
         )
     )
+    _opened.append(m)
     await m.add_any_connection(f"udpin://127.0.0.1:{port}")  # loopback only
     system = await m.first_autopilot(timeout_s=10.0)
     assert system is not None, "MAVSDK did not find the stub as an autopilot"
-    return m, system
+    return system
 
 
 async def arm_and_take_off(tel: TelemetryAsync, act: ActionAsync) -> None:
@@ -76,7 +80,9 @@ async def arm_and_take_off(tel: TelemetryAsync, act: ActionAsync) -> None:
 @pytest.fixture
 def run_with_stub(free_udp_port):
     """``run_with_stub(scenario, **config)``: ``scenario(port, vehicle)`` against a
-    stub on a fresh port, stopped afterwards."""
+    stub on a fresh port, stopped afterwards, and every MAVSDK instance the scenario
+    connected destroyed even when it failed (left to the garbage collector, MAVSDK's
+    destructor warns in whichever later test it happens to run)."""
 
     def run(scenario, **config):
         port = free_udp_port()
@@ -87,6 +93,8 @@ def run_with_stub(free_udp_port):
         try:
             asyncio.run(asyncio.wait_for(scenario(port, vehicle), 120))
         finally:
+            while _opened:
+                _opened.pop().destroy()
             vehicle.stop()
 
     return run
@@ -94,7 +102,7 @@ def run_with_stub(free_udp_port):
 
 def test_mavsdk_health_home_params_arm_takeoff_goto_rtl(run_with_stub):
     async def scenario(port, vehicle):
-        m, system = await connect(port)
+        system = await connect(port)
         tel, act, par = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
         await first(tel.subscribe_health_all_ok(), bool, 15)
         home = await first(tel.subscribe_home(), lambda h: h.latitude_deg != 0, 10)
@@ -120,14 +128,13 @@ def test_mavsdk_health_home_params_arm_takeoff_goto_rtl(run_with_stub):
         await first(tel.subscribe_armed(), lambda a: not a, 90)
         p = await first(tel.subscribe_position(), lambda p: True, 5)
         assert abs(p.latitude_deg - HOME[0]) < 2e-6 and abs(p.relative_altitude_m) < 0.1
-        m.destroy()
 
     run_with_stub(scenario)
 
 
 def test_mavsdk_offboard_position_control(run_with_stub):
     async def scenario(port, vehicle):
-        m, system = await connect(port)
+        system = await connect(port)
         tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
         await arm_and_take_off(tel, act)
         await off.set_position_ned(PositionNedYaw(10.0, 5.0, -8.0, 90.0))
@@ -148,14 +155,13 @@ def test_mavsdk_offboard_position_control(run_with_stub):
         await off.stop()
         await act.land()
         await first(tel.subscribe_armed(), lambda a: not a, 60)
-        m.destroy()
 
     run_with_stub(scenario)
 
 
 def test_mavsdk_uploads_downloads_and_flies_a_three_waypoint_mission(run_with_stub):
     async def scenario(port, vehicle):
-        m, system = await connect(port)
+        system = await connect(port)
         tel, act, mis = TelemetryAsync(system), ActionAsync(system), MissionAsync(system)
         await first(tel.subscribe_health_all_ok(), bool, 15)
         metres = 1.0 / 6378137.0
@@ -192,14 +198,13 @@ def test_mavsdk_uploads_downloads_and_flies_a_three_waypoint_mission(run_with_st
         assert seen == [0, 1, 2]
         await act.return_to_launch()
         await first(tel.subscribe_armed(), lambda a: not a, 90)
-        m.destroy()
 
     run_with_stub(scenario)
 
 
 def test_mavsdk_mission_upload_survives_30_percent_loss_both_ways(run_with_stub):
     async def scenario(port, vehicle):
-        m, system = await connect(port)
+        system = await connect(port)
         mis = MissionAsync(system)
         items = [mission_item(HOME[0] + 1e-4 * i, HOME[1], 10.0) for i in range(1, 9)]
         await mis.upload_mission(MissionPlan(items))  # MAVSDK's retries carry it through
@@ -207,14 +212,16 @@ def test_mavsdk_mission_upload_survives_30_percent_loss_both_ways(run_with_stub)
         assert [it.seq for it in stored] == list(range(len(stored)))  # none lost, none twice
         waypoints = [it for it in stored if it.command == 16]  # MAV_CMD_NAV_WAYPOINT
         assert [it.x for it in waypoints] == [round(i.latitude_deg * 1e7) for i in items]
-        m.destroy()
 
-    run_with_stub(scenario, faults=Faults(loss_in=0.3, loss_out=0.3, seed=4))
+    # MAVSDK sends an item at most 5 times, so 5 losses in a row on one stream fail any
+    # upload whatever the vehicle does; with seed 7 each message type's draws lose 30 %
+    # with no more than 3 in a row (the draws are per type, so the same on a loaded CI).
+    run_with_stub(scenario, faults=Faults(loss_in=0.3, loss_out=0.3, seed=7))
 
 
 def test_mavsdk_flies_the_ardupilot_flavour(run_with_stub):
     async def scenario(port, vehicle):
-        m, system = await connect(port)
+        system = await connect(port)
         tel, act = TelemetryAsync(system), ActionAsync(system)
         await first(tel.subscribe_health_all_ok(), bool, 15)
         await act.set_takeoff_altitude(5.0)  # ArduPilot: MAVSDK keeps it and sends it in p7
@@ -232,6 +239,5 @@ def test_mavsdk_flies_the_ardupilot_flavour(run_with_stub):
         await act.land()
         await first(tel.subscribe_armed(), lambda a: not a, 60)
         assert vehicle.mode == "LAND"
-        m.destroy()
 
     run_with_stub(scenario, flavour="ardupilot")
