@@ -114,6 +114,21 @@ class Mission:
         asking, self._asking = self._asking, None
         self._answer = (observation, asking.pose if reached is None else reached)
 
+    def skip(self) -> None:
+        """The last :class:`~autonomy.team.PhotoRequest` gets no photo: the UAV misses
+        this turn (in flight, its link is lost). It keeps its pose and map and sends no
+        news; the planner's choice for the turn is dropped.
+
+        Raises
+        ------
+        RuntimeError
+            When the last item was no photo request (or it was answered already).
+        """
+        if self._asking is None:
+            raise RuntimeError("Mission.skip(): no photo request is waiting")
+        asking, self._asking = self._asking, None
+        self._answer = (None, asking.pose)
+
 
 def run_mission(team: Team, steps: int, sense: Sense, on_step: OnStep | None = None) -> None:
     """Run a mission synchronously: ``sense(request)`` answers every photo request,

@@ -172,9 +172,11 @@ class Agent:
         )
 
 
-Photo = tuple[Observation, Pose]
+Photo = tuple[Observation | None, Pose]
 """The answer to a photo request: the observation, and the lattice pose it was taken
-at (the requested one offline and in flight; the logged one in replay)."""
+at (the requested one offline and in flight; the logged one in replay). No observation
+means the UAV missed its turn (its link was lost in flight): it neither moves, nor
+updates its map, nor shares."""
 
 TeamSteps = Generator[PhotoRequest, Photo, list[AgentState]]
 
@@ -238,7 +240,8 @@ class Team:
         returns the states."""
         for agent in self.agents:
             obs, reached = yield PhotoRequest(0, agent.uav_id, agent.pose)
-            agent.integrate(reached, obs)
+            if obs is not None:
+                agent.integrate(reached, obs)
         for agent in self.agents:
             self._share(agent)
         return self.states()
@@ -251,9 +254,24 @@ class Team:
             agent = self.agents[int(i)]
             target = agent.decide([b.pose for b in self.neighbours(agent)])
             obs, reached = yield PhotoRequest(step, agent.uav_id, target)
+            if obs is None:  # the UAV missed its turn: no photo, no move, no news
+                continue
             agent.integrate(reached, obs)
             self._share(agent)
         return self.states()
+
+    def relocate(self, uav: int, pose: Pose) -> None:
+        """UAV ``uav`` is at lattice ``pose`` (it rejoins after missing turns): its
+        next plan starts there; its map and news are unchanged.
+
+        Raises
+        ------
+        ValueError
+            No such UAV.
+        """
+        if not 0 <= uav < len(self.agents):
+            raise ValueError(f"relocate: no UAV {uav} in a team of {len(self.agents)}")
+        self.agents[uav].pose = pose
 
     def _share(self, sender: Agent) -> None:
         """The sender gives its news to every UAV in range; they fuse it."""

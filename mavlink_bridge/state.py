@@ -82,6 +82,8 @@ class VehicleState:
     armed : bool
     last_heard_s : float
         Clock time the vehicle (its component 1) last sent anything; -inf before.
+    heartbeat_s : float
+        Clock time of its last heartbeat (so of ``mode`` and ``armed``); -inf before.
     texts : StatusTexts
     """
 
@@ -93,6 +95,7 @@ class VehicleState:
         self.mode = "UNKNOWN"
         self.armed = False
         self.last_heard_s = -math.inf
+        self.heartbeat_s = -math.inf
         self.texts = StatusTexts(clock=clock)
         self._clock = clock
         self._chunks: dict[int, list[str]] = {}
@@ -114,6 +117,7 @@ class VehicleState:
             return None
         self.last_heard_s = self._clock()
         if kind == "HEARTBEAT":
+            self.heartbeat_s = self.last_heard_s
             self.mode = mode_name(self.flavour, msg.custom_mode)
             self.armed = bool(msg.base_mode & _SAFETY_ARMED)
         elif kind == "STATUSTEXT":

@@ -275,6 +275,12 @@ class VehicleBase(abc.ABC):
         the bridge's own notes, which start with ``bridge:``)."""
         return self.state.texts.since(t_s)
 
+    def heard_since(self, t_s: float) -> bool:
+        """Whether a heartbeat and a position came after ``time.monotonic()`` = ``t_s``
+        (so that :attr:`mode`, :attr:`armed` and :meth:`pose` are news since then)."""
+        pose = self.pose()
+        return self.state.heartbeat_s > t_s and pose is not None and pose.time_s > t_s
+
     def silent_s(self) -> float:
         """Seconds since the vehicle (our system, component 1) last spoke."""
         return self.state.silent_s()

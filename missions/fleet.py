@@ -4,8 +4,9 @@ A :class:`Fleet` holds one bridge :class:`~mavlink_bridge.vehicle.Vehicle` per U
 the stub processes it started, if it flies stubs). :meth:`Fleet.prepare` takes one UAV
 from connecting to hovering at its start pose: wait until ready, check that its home
 is at the field, fence the field, arm, take off, switch to OFFBOARD / GUIDED.
-:meth:`Fleet.watch` is a UAV's watchdog while the mission flies; :meth:`Fleet.finish`
-sends every vehicle we still fly to RTL / land / hold.
+:meth:`Fleet.watch` is a UAV's watchdog while the mission flies: it notices a lost
+link, and a vehicle heard again (:mod:`missions.link_loss` says what happens then);
+:meth:`Fleet.finish` sends every vehicle we still fly to RTL / land / hold.
 """
 
 from __future__ import annotations
@@ -19,14 +20,16 @@ from typing import Any
 
 from autonomy.lattice import Pose
 from mavlink_bridge.connect import make_vehicle
-from mavlink_bridge.errors import BridgeError
+from mavlink_bridge.errors import BridgeError, LinkLost
 from mavlink_bridge.field_frame import VehiclePose
 from mavlink_bridge.frames import Anchor, parse_url
 from mavlink_bridge.limits import TargetLimits
+from mavlink_bridge.modes import HOLD_MODES
 from mavlink_bridge.tasks import wait_for
 from mavlink_bridge.vehicle import Vehicle
 from missions.build import World
 from missions.config import MissionConfig, MissionError
+from missions.link_loss import Gap, LinkWatch, Status
 from missions.stubs import StubProcess, start_stub
 
 __all__ = ["Fleet", "check_flight"]
@@ -37,6 +40,8 @@ _LANDING_S = 120.0  # vehicle seconds a return and landing may take
 # size), or this much above or below its ground, means a wrong field.origin_*.
 _HOME_OFF_M = 200.0
 _HOME_UP_M = 20.0
+# The modes an autopilot's own failsafe sends a vehicle to (PX4, ArduPilot).
+_FAILSAFE_MODES = ("RTL", "LAND", "SMART_RTL")
 
 
 def check_flight(cfg: MissionConfig) -> None:
@@ -84,6 +89,8 @@ class Fleet:
     ----------
     warnings : list of str
         What ``say`` was told that lowers safety (no geofence), for the run folder.
+    links : LinkWatch
+        Which UAVs fly, which are lost, and every gap.
     """
 
     def __init__(
@@ -101,6 +108,7 @@ class Fleet:
         self.stubs: list[StubProcess] = []
         self.vehicles: list[Vehicle] = []
         self.taken_over: dict[int, str] = {}  # UAV -> the mode it was switched to
+        self.dropped: set[int] = set()  # left the mission after a link loss (abort_uav)
         # Stubs run faster than the wall clock: vehicle-time settings are scaled.
         self.time_scale = self.v.speedup if urls is None else 1.0
         self.urls = urls or []
@@ -108,6 +116,8 @@ class Fleet:
         self.say: Callable[[str], None] = say or (lambda _: None)
         self.warnings: list[str] = []
         self._notes_said: dict[int, int] = {}
+        self.links = LinkWatch(len(world.team.agents), self.v.on_link_loss)
+        self.links.listeners.append(self._tell_gap)
 
     def start(self) -> None:
         """Start the stubs (if flying stubs) and make the vehicles; :meth:`close`
@@ -195,21 +205,116 @@ class Fleet:
 
     async def watch(self, uav: int) -> None:
         """A UAV's watchdog, once it flies our targets and until cancelled: raise if
-        the vehicle goes silent or leaves its flying mode (a failsafe or the pilot)."""
+        it leaves its flying mode while its link is up (a failsafe or the pilot), or
+        goes silent under ``on_link_loss = "abort"``; otherwise mark it lost, and judge
+        it when it is heard again."""
         vehicle = self.vehicles[uav]
         while vehicle.target_field is None or vehicle.mode != vehicle.guided_mode:
             await asyncio.sleep(0.05)
         while True:
             await asyncio.sleep(0.1)
+            status = self.links.status[uav]
+            if status in (Status.FLYING, Status.BACK):
+                self._check_flying(uav)
+            elif status in (Status.LOST, Status.DROPPED) and self._heard_again(uav):
+                await self._link_back(uav)
+
+    def _check_flying(self, uav: int) -> None:
+        vehicle = self.vehicles[uav]
+        try:
             vehicle.check_link()
-            if vehicle.mode != vehicle.guided_mode:
-                texts = vehicle.texts_since(time.monotonic() - 5.0)
-                self.taken_over[uav] = vehicle.mode  # not ours any more: the abort leaves it
-                raise BridgeError(
-                    f"UAV {uav} ({vehicle.url}): the vehicle switched to {vehicle.mode}"
-                    + (f" ({texts[-1]})" if texts else "")
-                    + "; a failsafe or the pilot took over, so the mission stops"
-                )
+        except LinkLost as exc:
+            self.link_lost(uav, exc)
+            return
+        if vehicle.mode != vehicle.guided_mode:
+            texts = vehicle.texts_since(time.monotonic() - 5.0)
+            self.taken_over[uav] = vehicle.mode  # not ours any more: the abort leaves it
+            raise BridgeError(
+                f"UAV {uav} ({vehicle.url}): the vehicle switched to {vehicle.mode}"
+                + (f" ({texts[-1]})" if texts else "")
+                + "; a failsafe or the pilot took over, so the mission stops"
+            )
+
+    def link_lost(self, uav: int, exc: LinkLost) -> None:
+        """UAV ``uav`` went silent: raise ``exc`` under ``on_link_loss = "abort"``,
+        else mark it lost (once)."""
+        if self.v.on_link_loss == "abort":
+            raise exc
+        vehicle = self.vehicles[uav]
+        self.links.lost(uav, exc.silent_s, vehicle.mode, vehicle.pose())
+
+    def _heard_again(self, uav: int) -> bool:
+        """A heartbeat and a position newer than the loss, and the link not silent."""
+        gap, vehicle = self.links.gap(uav), self.vehicles[uav]
+        if gap is None or vehicle.silent_s() > self.v.link_timeout_s:
+            return False
+        return vehicle.heard_since(gap.start_monotonic_s)
+
+    async def _link_back(self, uav: int) -> None:
+        """Judge a vehicle heard again: take it back (it rejoins at the next round), or
+        leave it alone; the gap records which and why."""
+        vehicle, v = self.vehicles[uav], self.v
+        mode, armed, pose = vehicle.mode, vehicle.armed, vehicle.pose()
+        rejoins = False
+        resumable = mode == vehicle.guided_mode or mode in HOLD_MODES
+        if self.links.status[uav] is Status.DROPPED:
+            self.dropped.add(uav)
+            outcome = f"{mode}: out of the mission (vehicle.on_link_loss = 'abort_uav'), "
+            outcome += await self._command(uav, v.on_abort)
+        elif not armed:
+            outcome = f"{mode}, disarmed: it landed during the gap; out of the mission"
+        elif resumable or (mode in _FAILSAFE_MODES and v.resume_after_failsafe):
+            try:
+                if mode != vehicle.guided_mode and pose is not None:
+                    await wait_for(vehicle.goto(pose.north_m, pose.east_m, pose.up_m), 5.0)
+                rejoins = True
+                outcome = (
+                    f"still in {mode}" if mode == vehicle.guided_mode
+                    else f"{mode}: taken back into {vehicle.guided_mode} where it was"
+                ) + f"; rejoins at step {self.links.step + 1}"  # fmt: skip
+            except LinkLost:
+                return  # silent again: still lost, judged when heard next
+            except (BridgeError, TimeoutError) as exc:
+                self.taken_over[uav] = mode
+                outcome = f"{mode}: taking it back failed ({exc}); left alone"
+        else:
+            self.taken_over[uav] = mode
+            why = (
+                "its own failsafe's: left alone, vehicle.resume_after_failsafe = false"
+                if mode in _FAILSAFE_MODES
+                else "the pilot's or a failsafe's: left alone"
+            )
+            outcome = f"{mode} ({why})"
+        self.links.judged(uav, mode=mode, armed=armed, pose=pose, outcome=outcome, rejoins=rejoins)
+
+    async def _command(self, uav: int, action: str) -> str:
+        """Send UAV ``uav`` to RTL / land / hold; says how that went."""
+        vehicle = self.vehicles[uav]
+        call = {"rtl": vehicle.return_to_launch, "land": vehicle.land, "hold": vehicle.hold}
+        try:
+            await wait_for(call[action](), _ABORT_COMMAND_S)  # returns in the new mode
+        except (BridgeError, TimeoutError) as exc:
+            return f"{action} FAILED ({exc})"
+        return f"sent to {action}: now {vehicle.mode}"
+
+    def _tell_gap(self, gap: Gap, ended: bool) -> None:
+        if ended:
+            self.say(f"UAV {gap.uav}: link back after {gap.duration_s:.1f} s: {gap.outcome}")
+            return
+        what = (
+            "it is out of the mission"
+            if self.links.policy == "abort_uav"
+            else "the team carries on and its turns are skipped until it is back"
+        )
+        said = f"silent {gap.silent_s:.1f} s, last in {gap.mode_before}"
+        self.say(f"UAV {gap.uav}: LINK LOST ({said}); {what}")
+
+    def rejoin_pose(self, uav: int) -> Pose | None:
+        """The lattice pose nearest to where UAV ``uav`` is (None without a position)."""
+        pose = self.vehicles[uav].pose()
+        if pose is None:
+            return None
+        return self.world.lattice.nearest_pose(pose.north_m, pose.east_m, pose.up_m)
 
     def check_home(self, uav: int) -> float:
         """Refuse to fly a field that is not where the vehicle is: a wrong
@@ -236,8 +341,12 @@ class Fleet:
         return up
 
     async def finish(self, action: str, *, wait_landed: bool) -> list[str]:
-        """Send every vehicle to RTL / land / hold; returns one line per vehicle."""
-        lines = [self._finish_one(i, action, wait_landed) for i in range(len(self.vehicles))]
+        """Send every vehicle to RTL / land / hold (a UAV dropped after a link loss to
+        ``on_abort``); returns one line per vehicle."""
+        lines = [
+            self._finish_one(i, self.v.on_abort if i in self.dropped else action, wait_landed)
+            for i in range(len(self.vehicles))
+        ]
         return list(await asyncio.gather(*lines))
 
     async def _finish_one(self, i: int, action: str, wait_landed: bool) -> str:
@@ -251,11 +360,11 @@ class Fleet:
             )
         if not vehicle.armed:
             return f"UAV {i}: {vehicle.mode}, disarmed"
-        call = {"rtl": vehicle.return_to_launch, "land": vehicle.land, "hold": vehicle.hold}
-        try:
-            await wait_for(call[action](), _ABORT_COMMAND_S)  # returns in the new mode
-        except (BridgeError, TimeoutError) as exc:
-            return f"UAV {i}: {action} FAILED ({exc}); take over with the RC or a GCS"
+        gap = self.links.gap(i)
+        said = await self._command(i, action)
+        if said.startswith(f"{action} FAILED"):
+            lost = "" if gap is None else f" (link lost since step {gap.step})"
+            return f"UAV {i}: {said}{lost}; take over with the RC or a GCS"
         flown = vehicle.mode  # the mode it went into: RTL, LAND or the hold
         if wait_landed and action != "hold":
             await vehicle.wait_landed(_LANDING_S / self.time_scale + 5.0)

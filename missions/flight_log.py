@@ -1,16 +1,19 @@
-"""``flight.csv`` and the flight's statistics: one row per decision of ``uavsense fly``.
+"""``flight.csv`` and the flight's statistics: one row per photo of ``uavsense fly``,
+and one per link event.
 
 Columns (docs/run-folder.md): ``step, uav``, the target in the field frame, the
 telemetry pose at arrival (field frame and geodetic), ``error_m`` (3-D), ``flight_s``
-(target sent → arrived, wall seconds) and ``overhead_ms`` (previous arrival → this
-target sent: photo, map update, sharing and planning). Rows wait for :meth:`write`,
-which ``fly`` calls while the next vehicle flies, so that file output never sits
-between an arrival and the next target.
+(target sent → arrived, wall seconds), ``overhead_ms`` (previous arrival → this target
+sent: photo, map update, sharing and planning), then ``event`` (``photo``, or
+``skipped``, ``link_lost``, ``link_back``), ``time_unix_s`` and ``note``. Rows wait for
+:meth:`write`, which ``fly`` calls while the next vehicle flies, so that file output
+never sits between an arrival and the next target.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,7 +22,7 @@ import numpy as np
 from mavlink_bridge.field_frame import VehiclePose
 from missions.run_folder import Table
 
-__all__ = ["FLIGHT_COLUMNS", "FlightLog"]
+__all__ = ["EVENTS", "FLIGHT_COLUMNS", "FlightLog"]
 
 FLIGHT_COLUMNS = (
     "step",
@@ -36,7 +39,11 @@ FLIGHT_COLUMNS = (
     "error_m",
     "flight_s",
     "overhead_ms",
+    "event",
+    "time_unix_s",
+    "note",
 )
+EVENTS = ("photo", "skipped", "link_lost", "link_back")
 
 
 def _describe(values: list[float]) -> dict[str, float] | None:
@@ -49,6 +56,17 @@ def _describe(values: list[float]) -> dict[str, float] | None:
         "p95": float(np.percentile(a, 95)),
         "max": float(a.max()),
     }
+
+
+def _pose_fields(pose: VehiclePose) -> tuple[str, ...]:
+    return (
+        repr(pose.north_m),
+        repr(pose.east_m),
+        repr(pose.up_m),
+        f"{pose.lat_deg:.8f}",
+        f"{pose.lon_deg:.8f}",
+        f"{pose.alt_amsl_m:.3f}",
+    )
 
 
 @dataclass
@@ -95,15 +113,43 @@ class FlightLog:
                 step,
                 uav,
                 *(repr(float(v)) for v in target),
-                repr(pose.north_m),
-                repr(pose.east_m),
-                repr(pose.up_m),
-                f"{pose.lat_deg:.8f}",
-                f"{pose.lon_deg:.8f}",
-                f"{pose.alt_amsl_m:.3f}",
+                *_pose_fields(pose),
                 f"{err:.6f}",
                 f"{flight_s:.4f}",
                 "" if overhead_ms is None else f"{overhead_ms:.3f}",
+                "photo",
+                f"{time.time():.3f}",
+                "",
+            )
+        )
+
+    def event(
+        self,
+        step: int | None,
+        uav: int,
+        event: str,
+        *,
+        target: tuple[float, float, float] | None = None,
+        pose: VehiclePose | None = None,
+        note: str = "",
+    ) -> None:
+        """A row that is no photo: a turn ``skipped`` (with its target), a
+        ``link_lost`` (with the last pose heard) or ``link_back`` (with the pose then)."""
+        if event not in EVENTS[1:]:
+            raise ValueError(f"flight.csv event must be one of {EVENTS[1:]}, got {event!r}")
+        where = ("",) * 3 if target is None else tuple(repr(float(v)) for v in target)
+        self._pending.append(
+            (
+                "" if step is None else step,
+                uav,
+                *where,
+                *(_pose_fields(pose) if pose is not None else ("",) * 6),
+                "",
+                "",
+                "",
+                event,
+                f"{time.time():.3f}",
+                note,
             )
         )
 

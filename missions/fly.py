@@ -5,7 +5,9 @@ photo request is answered by flying: the UAV's vehicle flies to the lattice pose
 the virtual camera photographs the terrain from the pose its telemetry reports at
 arrival. Each UAV is prepared in an asyncio task of its own (connect, arm, take off,
 reach the start pose), all at once; while the mission flies, a watchdog task per UAV
-stops it if a vehicle goes silent or a failsafe or the pilot takes it over.
+stops it if a failsafe or the pilot takes a vehicle over, and marks a vehicle that goes
+silent as lost: ``vehicle.on_link_loss`` says whether the team waits for it (skipping
+its turns until it rejoins), goes on without it, or aborts (:mod:`missions.link_loss`).
 
 Abort (an error, Ctrl-C, SIGTERM): every vehicle we still fly is sent to
 ``vehicle.on_abort`` (RTL by default) and the run folder keeps every step done.
@@ -24,10 +26,12 @@ from typing import Any
 from autonomy.loop import Mission, StepDone
 from autonomy.sensor import Observation
 from autonomy.team import PhotoRequest
+from mavlink_bridge.errors import LinkLost
 from mavlink_bridge.logs.records import PhotoMarker
 from missions.config import MissionConfig, MissionError
 from missions.fleet import Fleet, check_flight
 from missions.flight_log import FLIGHT_COLUMNS, FlightLog
+from missions.link_loss import Gap
 from missions.progress import Progress
 from missions.run_folder import RunFolder
 from missions.signals import StopSignals
@@ -45,14 +49,28 @@ class _Flight:
         # the decision, and nothing changes the maps until the next photo arrives.
         self._deferred: list[StepDone] = []
         self._photos = [0] * len(run.world.team.agents)  # each UAV's camera-stream position
+        fleet.links.listeners.append(self._gap_row)
 
-    async def sense(self, request: PhotoRequest) -> Observation:
-        """Fly UAV ``request.uav`` to ``request.pose``; the photo from where it got."""
-        target = await self.fleet.fly_to(request.uav, request.pose)
-        sent = time.monotonic()
-        overhead = self.log.target_sent(sent)
-        self.flush()  # the last rows and metrics are written while the vehicle flies
-        arrived = await self.fleet.wait_arrived(request.uav)
+    async def sense(self, request: PhotoRequest) -> Observation | None:
+        """Fly UAV ``request.uav`` to ``request.pose``; the photo from where it got,
+        or None when the UAV misses its turn (its link is lost)."""
+        links = self.fleet.links
+        links.step = request.step
+        await self._wait_while_all_lost()
+        target = self.run.world.lattice.to_metres(request.pose)
+        if not links.flying(request.uav):
+            self._skip(request, target)
+            return None
+        try:
+            await self.fleet.fly_to(request.uav, request.pose)
+            sent = time.monotonic()
+            overhead = self.log.target_sent(sent)
+            self.flush()  # the last rows and metrics are written while the vehicle flies
+            arrived = await self.fleet.wait_arrived(request.uav)
+        except LinkLost as exc:
+            self.fleet.link_lost(request.uav, exc)  # raises under on_link_loss = "abort"
+            self._skip(request, target)
+            return None
         # The decision clock restarts at the telemetry sample that showed arrival.
         self.log.arrived(
             request.step, request.uav, target, arrived, time.monotonic() - sent, overhead
@@ -68,6 +86,41 @@ class _Flight:
         return world.camera.observe(
             arrived.north_m, arrived.east_m, arrived.up_m, rng=world.streams.cameras[request.uav]
         )
+
+    def _skip(self, request: PhotoRequest, target: tuple[float, float, float]) -> None:
+        self.fleet.links.skipped(request.uav)
+        self.log.event(request.step, request.uav, "skipped", target=target, note="link lost")
+
+    def _gap_row(self, gap: Gap, ended: bool) -> None:
+        if ended:
+            back, pose = gap.step_back, gap.pose_after
+            self.log.event(back, gap.uav, "link_back", pose=pose, note=gap.outcome)
+        else:
+            note = f"silent {gap.silent_s:.1f} s; last heard in {gap.mode_before}"
+            self.log.event(gap.step, gap.uav, "link_lost", pose=gap.pose_before, note=note)
+
+    async def _wait_while_all_lost(self) -> None:
+        """With every UAV lost, wait (up to ``vehicle.link_wait_s``) for one to be back;
+        with none left that could come back, stop the mission."""
+        links, v = self.fleet.links, self.run.world.config.vehicle
+        deadline = time.monotonic() + v.link_wait_s
+        while links.waiting_for_all():
+            if time.monotonic() > deadline:
+                raise MissionError(
+                    f"every vehicle's link has been lost for {v.link_wait_s:g} s "
+                    "(vehicle.link_wait_s); their own failsafes have them"
+                )
+            await asyncio.sleep(0.1)
+        if links.none_left():
+            outcomes = "; ".join(f"UAV {g.uav}: {g.outcome}" for g in links.gaps)
+            raise MissionError(f"no vehicle is left in the mission ({outcomes})")
+
+    def _rejoin(self) -> None:
+        """The UAVs taken back since the last round plan from where they are now."""
+        for uav in self.fleet.links.rejoining():
+            pose = self.fleet.rejoin_pose(uav)
+            if pose is not None:
+                self.run.world.team.relocate(uav, pose)
 
     def flush(self) -> None:
         self.log.write()
@@ -90,9 +143,14 @@ class _Flight:
         try:
             for item in mission:
                 if isinstance(item, PhotoRequest):
-                    mission.answer(await self.sense(item))
+                    photo = await self.sense(item)
+                    if photo is None:
+                        mission.skip()
+                    else:
+                        mission.answer(photo)
                 else:
                     self._deferred.append(item)
+                    self._rejoin()
         finally:
             self.flush()
 
@@ -121,6 +179,7 @@ async def fly_mission(
     finally:
         facts["protocols"] = fleet.protocols()
         facts["warnings"] = fleet.warnings
+        facts["gaps"] = fleet.links.as_dicts()
         await fleet.close()
         facts["flight_wall_s"] = time.monotonic() - t0
         facts.update(flight.log.stats())

@@ -15,6 +15,7 @@ from autonomy.lattice import Field
 from autonomy.params import check_settings, same_as, setting
 from autonomy.team import Sharing
 from lattice_sim.stub_vehicle import PX4_SITL_HOME
+from missions.link_loss import LINK_LOSS_POLICIES
 
 __all__ = [
     "PLANNERS",
@@ -168,6 +169,25 @@ class VehicleSection(_Checked):
     )
     link_timeout_s: float = setting(
         3.0, kind=float, lo=0.0, lo_open=True, help="silence after which a vehicle is lost"
+    )
+    on_link_loss: str = setting(
+        "wait",
+        kind=str,
+        choices=LINK_LOSS_POLICIES,
+        help="a lost vehicle: the team waits for it (skipping its turns), goes on "
+        "without it, or the mission aborts",
+    )
+    resume_after_failsafe: bool = setting(
+        False,
+        kind=bool,
+        help="take back a vehicle that its own failsafe sent home (RTL, LAND) during a gap",
+    )
+    link_wait_s: float = setting(
+        120.0,
+        kind=float,
+        lo=0.0,
+        lo_open=True,
+        help="wall seconds the mission waits with every vehicle lost before it aborts",
     )
     on_abort: str = setting(
         "rtl", kind=str, choices=("rtl", "hold", "land"), help="what vehicles do on abort"

@@ -126,3 +126,39 @@ def test_an_answer_without_a_waiting_request_is_an_error():
     assert isinstance(done, StepDone)
     with pytest.raises(RuntimeError, match="no photo request"):
         mission.answer(photo)  # after a StepDone
+
+
+def test_a_skipped_turn_leaves_that_uav_as_it_was_and_the_others_go_on():
+    team, lat, sensor = team_of(3)
+    mission = Mission(team, 3)
+    before = None
+    for item in mission:
+        if isinstance(item, StepDone):
+            if item.step == 0:
+                before = (team.agents[1].pose, team.agents[1].mapper.belief.copy())
+            continue
+        if item.uav == 1 and item.step >= 1:
+            mission.skip()
+        else:
+            mission.answer(photograph(lat, sensor, item))
+    assert before is not None
+    pose, belief = before
+    assert team.agents[1].pose == pose  # never moved
+    assert np.array_equal(team.agents[1].mapper.belief, belief)  # no photo, no news
+    assert all(a.pose != Pose(3 * a.uav_id, 2, 1) for a in (team.agents[0], team.agents[2]))
+    with pytest.raises(RuntimeError, match="no photo request"):
+        mission.skip()  # nothing waiting
+
+
+def test_a_relocated_uav_plans_its_next_move_from_there():
+    team, lat, sensor = team_of(1)
+    mission = Mission(team, 1)
+    mission.answer(photograph(lat, sensor, next(mission)))
+    assert isinstance(next(mission), StepDone)
+    team.relocate(0, Pose(5, 6, 2))
+    request = next(mission)
+    assert isinstance(request, PhotoRequest)
+    d = (request.pose.north - 5, request.pose.east - 6, request.pose.level - 2)
+    assert max(abs(x) for x in d) <= 1  # one lattice move from the new pose
+    with pytest.raises(ValueError, match="no UAV 5"):
+        team.relocate(5, Pose(0, 0, 0))
