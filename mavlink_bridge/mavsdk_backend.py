@@ -61,6 +61,7 @@ from mavsdk.asyncio.plugins.geofence import (
 from mavsdk.asyncio.plugins.offboard import (
     OffboardAsync,
     OffboardError,
+    OffboardResult,
     PositionNedYaw,
 )
 from mavsdk.asyncio.plugins.telemetry import (
@@ -78,7 +79,9 @@ from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.errors import CommandRejected, ConnectionTimeout, MissionUploadError
 from mavlink_bridge.field_frame import NedM, Sample
 from mavlink_bridge.frames import Anchor
-from mavlink_bridge.modes import HOLD_MODE
+from mavlink_bridge.modes import HOLD_MODE, HOLD_MODES
+from mavlink_bridge.pymavlink_commands import EFFECT_WAIT_S
+from mavlink_bridge.tasks import use_daemon_threads, wait_for
 from mavlink_bridge.vehicle import Vehicle
 from mavlink_bridge.vehicle_base import VehicleOptions
 
@@ -89,6 +92,9 @@ _MAVSDK_GCS_SYSTEM = 245  # MAVSDK's ground-station system id
 RAW_COMPONENT = mav.MAV_COMP_ID_PATHPLANNER
 """The component our own messages on a MAVSDK link come from (MAVSDK's is 190)."""
 _T = TypeVar("_T")
+_START_TRIES = 3
+_FENCE_UPLOAD_S = 30.0
+_OFFBOARD_AGAIN = (OffboardResult.COMMAND_DENIED, OffboardResult.TIMEOUT)
 _LEVELS = {
     LogLevel.DEBUG: logging.DEBUG,
     LogLevel.INFO: logging.INFO,
@@ -141,6 +147,7 @@ class MavsdkVehicle(Vehicle):
 
     async def _open(self, timeout_s: float) -> None:
         _route_mavsdk_log()
+        use_daemon_threads()  # a MAVSDK call that never returns must not hang the loop's end
         await self.link.open(source_system=_MAVSDK_GCS_SYSTEM, source_component=RAW_COMPONENT)
         self._mavsdk = Mavsdk(
             Configuration.create_with_component_type(ComponentType.GROUND_STATION)
@@ -283,13 +290,22 @@ class MavsdkVehicle(Vehicle):
             self._yaw_deg = self._heading_deg  # keep the heading it has
         north_m, east_m, down_m = ned_m
         target = PositionNedYaw(float(north_m), float(east_m), float(down_m), self._yaw_deg)
-        try:
-            await self._off.set_position_ned(target)
-            if not self._offboard or self.state.mode != self.guided_mode:
-                await self._off.start()  # PX4 OFFBOARD
+        for attempt in range(_START_TRIES):
+            try:
+                await self._off.set_position_ned(target)  # MAVSDK streams it from now on
+                if not self._offboard or self.state.mode != self.guided_mode:
+                    await self._off.start()  # PX4 OFFBOARD
+                    self._offboard = True
+                return
+            except OffboardError as exc:
+                # On a lossy link the first setpoints may not have arrived yet (PX4
+                # refuses OFFBOARD without them), or every ACK of the mode change was
+                # lost although it happened: look, wait for the stream, ask again.
+                if exc.result not in _OFFBOARD_AGAIN or attempt == _START_TRIES - 1:
+                    raise CommandRejected("offboard position", exc.result.name) from None
+            if await self._shows(lambda: self.state.mode == self.guided_mode):
                 self._offboard = True
-        except OffboardError as exc:
-            raise CommandRejected("offboard position", exc.result.name) from None
+                return
 
     async def _leave_offboard(self) -> None:
         if self._offboard:
@@ -299,17 +315,29 @@ class MavsdkVehicle(Vehicle):
 
     async def _hold(self) -> None:
         await self._leave_offboard()
-        await self._action("HOLD", self._act.hold, fallback_mode=HOLD_MODE[self.state.flavour])
+        await self._action(
+            "HOLD",
+            self._act.hold,
+            fallback_mode=HOLD_MODE[self.state.flavour],
+            effect=lambda: self.state.mode in HOLD_MODES,
+        )
         self._drop_target()
 
     async def _land(self) -> None:
         await self._leave_offboard()
-        await self._action("LAND", self._act.land, fallback_mode="LAND")
+        await self._action(
+            "LAND", self._act.land, fallback_mode="LAND", effect=lambda: self.state.mode == "LAND"
+        )
         self._drop_target()
 
     async def _return_to_launch(self) -> None:
         self._offboard = False  # MAVSDK stops the setpoint stream once the mode changes
-        await self._action("RETURN_TO_LAUNCH", self._act.return_to_launch, fallback_mode="RTL")
+        await self._action(
+            "RETURN_TO_LAUNCH",
+            self._act.return_to_launch,
+            fallback_mode="RTL",
+            effect=lambda: self.state.mode in ("RTL", "LAND"),
+        )
         self._drop_target()
 
     async def _action(
@@ -319,9 +347,12 @@ class MavsdkVehicle(Vehicle):
         *,
         fallback_mode: str | None = None,
         retry: bool = False,
+        effect: Callable[[], bool] | None = None,
     ) -> None:
         """A MAVSDK action; where the firmware refuses MAVSDK's mode change as
-        UNSUPPORTED (no DO_SET_MODE), the mode by the SET_MODE message instead.
+        UNSUPPORTED (no DO_SET_MODE), the mode by the SET_MODE message instead. With
+        ``effect`` (true once telemetry shows the action done), a TIMEOUT is followed
+        by a look at it and, if it does not show, another try (3 in all).
 
         Raises
         ------
@@ -337,23 +368,47 @@ class MavsdkVehicle(Vehicle):
                 await call()
                 return
             except ActionError as exc:
-                unsupported = exc.result == ActionResult.UNSUPPORTED
-                if fallback_mode is None or not unsupported or attempt == 2:
-                    raise CommandRejected(name, exc.result.name, reason=self._reason()) from None
-            if attempt == 0 and self.protocols.set_mode_command is not False:
-                self._no_set_mode_command()
-                await self.set_mode_message(fallback_mode)
-                if not retry:
-                    return  # the mode change was the action
+                result = exc.result
+            if attempt == 2:
+                raise CommandRejected(name, result.name, reason=self._reason())
+            if result == ActionResult.TIMEOUT and effect is not None:
+                # MAVSDK's own tries all unanswered: the command may have been carried
+                # out with every ACK lost (a lossy radio); its effect says.
+                if await self._shows(effect):
+                    return
+                continue
+            if fallback_mode is None or result != ActionResult.UNSUPPORTED:
+                raise CommandRejected(name, result.name, reason=self._reason())
+            if attempt == 0 and await self._fall_back(fallback_mode, retry):
+                return  # the mode change was the action
             # MAVSDK may not have seen the new mode yet, and would ask for it again.
             await asyncio.sleep(0.2)
 
+    async def _fall_back(self, mode: str, retry: bool) -> bool:
+        """MAVSDK's DO_SET_MODE is UNSUPPORTED: from now on modes go by SET_MODE. True
+        when that mode change was all the action needed (no ``retry``)."""
+        if self.protocols.set_mode_command is False:
+            return False
+        self._no_set_mode_command()
+        await self.set_mode_message(mode)
+        return not retry
+
+    async def _shows(self, effect: Callable[[], bool]) -> bool:
+        """Whether telemetry shows ``effect()`` within ``EFFECT_WAIT_S``."""
+        return await self._until(effect, EFFECT_WAIT_S)
+
     async def _upload_fence(self, vertices_deg: list[tuple[float, float]]) -> None:
         polygon = Polygon([Point(lat, lon) for lat, lon in vertices_deg], FenceType.INCLUSION)
+        data = GeofenceData(polygons=[polygon], circles=[])
         try:
-            await self._fence.upload_geofence(GeofenceData(polygons=[polygon], circles=[]))
+            # MAVSDK's own timeouts should end it; on a lossy link its upload was seen
+            # to wait for ever.
+            await wait_for(self._fence.upload_geofence(data), _FENCE_UPLOAD_S)
         except GeofenceError as exc:
             raise MissionUploadError(self.url, "geofence", exc.result.name) from None
+        except TimeoutError:
+            reason = f"no end after {_FENCE_UPLOAD_S:g} s"
+            raise MissionUploadError(self.url, "geofence", reason) from None
 
     async def _close(self) -> None:
         if self._mavsdk is not None:

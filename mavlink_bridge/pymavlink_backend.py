@@ -56,7 +56,11 @@ class _Px4:
 
     async def land(self, v: PymavlinkVehicle) -> None:
         nan = math.nan
-        await v.commands.run(mav.MAV_CMD_NAV_LAND, 0, 0, 0, nan, nan, nan, nan)
+
+        def landing() -> bool:
+            return v.mode == "LAND"
+
+        await v.commands.run(mav.MAV_CMD_NAV_LAND, 0, 0, 0, nan, nan, nan, nan, effect=landing)
 
 
 class _ArduPilot:
@@ -174,7 +178,11 @@ class PymavlinkVehicle(Vehicle):
 
     async def _arm_once(self) -> None:
         await self._prepare_arm()
-        await self.commands.run(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0, 0, 0, 0, 0, 0)
+
+        def armed() -> bool:
+            return self.state.armed
+
+        await self.commands.run(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0, 0, 0, 0, 0, 0, effect=armed)
 
     async def _takeoff(self, alt_rel_m: float) -> None:
         await self._fl.takeoff(self, alt_rel_m)
@@ -192,7 +200,13 @@ class PymavlinkVehicle(Vehicle):
 
     async def _return_to_launch(self) -> None:
         try:
-            await self.commands.run(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0)
+
+            def returning() -> bool:
+                return self.state.mode in ("RTL", "LAND")
+
+            await self.commands.run(
+                mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0, effect=returning
+            )
         except CommandRejected as exc:
             if exc.result != result_name(mav.MAV_RESULT_UNSUPPORTED):
                 raise

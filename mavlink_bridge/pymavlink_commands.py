@@ -5,6 +5,12 @@ autopilot and waits for the COMMAND_ACK of that command; without an answer withi
 0.5 s it sends it again with ``confirmation`` counted up, three times, as MAVSDK and
 QGroundControl do. An ACK of MAV_RESULT_IN_PROGRESS is not the answer (the final one
 follows); an ACK addressed to another ground station is not ours.
+
+On a lossy radio a command may be carried out while every ACK is lost. A command whose
+effect telemetry shows (a mode, arming) is given that ``effect``: after unanswered tries
+the bridge watches for it (``EFFECT_WAIT_S``) before another round of tries, and counts
+the command as accepted once it shows. Such commands are idempotent (a mode already
+entered, a vehicle already armed), so a repeat does no harm.
 """
 
 from __future__ import annotations
@@ -17,10 +23,20 @@ from mavlink_bridge.errors import CommandRejected
 from mavlink_bridge.link import Link
 from mavlink_bridge.tasks import ask
 
-__all__ = ["ACK_RETRIES", "ACK_TIMEOUT_S", "Commands", "command_name", "result_name"]
+__all__ = [
+    "ACK_RETRIES",
+    "ACK_TIMEOUT_S",
+    "EFFECT_ROUNDS",
+    "EFFECT_WAIT_S",
+    "Commands",
+    "command_name",
+    "result_name",
+]
 
 ACK_TIMEOUT_S = 0.5  # MAVSDK's and QGroundControl's
 ACK_RETRIES = 3
+EFFECT_WAIT_S = 1.5  # a heartbeat a second, one of them lost
+EFFECT_ROUNDS = 2
 
 
 def result_name(result: int) -> str:
@@ -86,9 +102,18 @@ class Commands:
             self._system_id(), mav.MAV_COMP_ID_AUTOPILOT1, command, confirmation, *params
         )
 
-    async def result(self, command: int, params: tuple[float, ...]) -> int:
+    async def result(
+        self,
+        command: int,
+        params: tuple[float, ...],
+        *,
+        effect: Callable[[], bool] | None = None,
+    ) -> int:
         """Send ``command`` and return the MAV_RESULT of its ACK: ``ACK_TIMEOUT_S`` for an
-        answer, then up to ``ACK_RETRIES`` more tries.
+        answer, then up to ``ACK_RETRIES`` more tries. With ``effect`` (true once
+        telemetry shows the command carried out), unanswered tries are followed by up
+        to ``EFFECT_WAIT_S`` of watching for it (ACCEPTED if it shows) and another
+        round, ``EFFECT_ROUNDS`` in all.
 
         Raises
         ------
@@ -97,24 +122,31 @@ class Commands:
         CommandRejected
             No answer (``result`` ``"no COMMAND_ACK"``).
         """
-        result = await ask(
-            lambda attempt: self.send(command, *params, confirmation=attempt),
-            self._acks,
-            command,
-            timeout_s=ACK_TIMEOUT_S,
-            tries=ACK_RETRIES + 1,
-        )
-        if result is not None:
-            return result
-        self._check_link()
+        rounds = EFFECT_ROUNDS if effect is not None else 1
+        for _ in range(rounds):
+            result = await ask(
+                lambda attempt: self.send(command, *params, confirmation=attempt),
+                self._acks,
+                command,
+                timeout_s=ACK_TIMEOUT_S,
+                tries=ACK_RETRIES + 1,
+            )
+            if result is not None:
+                return result
+            self._check_link()
+            if effect is not None and await _shows(effect, EFFECT_WAIT_S):
+                return int(mav.MAV_RESULT_ACCEPTED)  # carried out; its ACKs were lost
         raise CommandRejected(
             command_name(command),
             "no COMMAND_ACK",
-            hint=f"no answer to {ACK_RETRIES + 1} tries of {ACK_TIMEOUT_S} s",
+            hint=f"no answer to {rounds * (ACK_RETRIES + 1)} tries of {ACK_TIMEOUT_S} s",
         )
 
-    async def run(self, command: int, *params: float) -> int:
-        """Send ``command`` with its 7 params and wait until it is accepted.
+    async def run(
+        self, command: int, *params: float, effect: Callable[[], bool] | None = None
+    ) -> int:
+        """Send ``command`` with its 7 params and wait until it is accepted (see
+        :meth:`result` for ``effect``).
 
         Raises
         ------
@@ -122,7 +154,18 @@ class Commands:
             Any other result, with the vehicle's reason; or no answer.
         LinkLost
         """
-        result = await self.result(command, params)
+        result = await self.result(command, params, effect=effect)
         if result != mav.MAV_RESULT_ACCEPTED:
             raise CommandRejected(command_name(command), result_name(result), reason=self._reason())
         return result
+
+
+async def _shows(effect: Callable[[], bool], within_s: float) -> bool:
+    """Whether ``effect()`` becomes true within ``within_s`` (polled every 50 ms)."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + within_s
+    while not effect():
+        if loop.time() >= deadline:
+            return False
+        await asyncio.sleep(0.05)
+    return True

@@ -11,19 +11,69 @@ for an update that will never come.
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import contextlib
 import logging
+import threading
 import time
+import weakref
 from collections.abc import Awaitable, Callable, Coroutine
 from typing import Any, TypeVar
 
-__all__ = ["BackgroundTasks", "Updates", "ask", "wait_for"]
+__all__ = ["BackgroundTasks", "DaemonThreads", "Updates", "ask", "use_daemon_threads", "wait_for"]
 
 _T = TypeVar("_T")
 _K = TypeVar("_K")
 
 _log = logging.getLogger("mavlink_bridge.vehicle")
 _POLL_S = 0.2  # longest sleep between checks: deadlines and the link are checked too
+
+
+class DaemonThreads(concurrent.futures.ThreadPoolExecutor):
+    """An executor that runs every call in a daemon thread of its own and never waits
+    for one at shutdown.
+
+    MAVSDK's asyncio API runs each call in the loop's default executor. A call into a
+    system that is gone (its link lost mid-transfer, the instance destroyed) may never
+    return, and ``asyncio.run`` (which shuts the default executor down and waits for
+    its threads) would then never end: ``uavsense fly`` hung after an abort that way.
+    With this executor the stuck thread is abandoned, and the interpreter does not
+    wait for it at exit either.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(max_workers=1)  # no thread is ever started by the pool itself
+
+    def submit(
+        self, fn: Callable[..., _T], /, *args: Any, **kwargs: Any
+    ) -> concurrent.futures.Future[_T]:
+        future: concurrent.futures.Future[_T] = concurrent.futures.Future()
+
+        def run() -> None:
+            if not future.set_running_or_notify_cancel():
+                return
+            try:
+                future.set_result(fn(*args, **kwargs))
+            except BaseException as exc:  # handed to whoever awaits the call
+                future.set_exception(exc)
+
+        threading.Thread(target=run, name="mavsdk-call", daemon=True).start()
+        return future
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        return None  # nothing to wait for: the threads are daemons
+
+
+_DAEMON_LOOPS: weakref.WeakSet[asyncio.AbstractEventLoop] = weakref.WeakSet()
+
+
+def use_daemon_threads() -> None:
+    """Make :class:`DaemonThreads` the running loop's default executor (once per
+    loop)."""
+    loop = asyncio.get_running_loop()
+    if loop not in _DAEMON_LOOPS:
+        loop.set_default_executor(DaemonThreads())
+        _DAEMON_LOOPS.add(loop)
 
 
 async def wait_for(aw: Awaitable[_T], timeout_s: float) -> _T:

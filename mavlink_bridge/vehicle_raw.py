@@ -133,7 +133,12 @@ class RawVehicle(VehicleBase):
             await self.set_mode_message(name, timeout_s=timeout_s)
             return
         (p1, p2, p3), _ = mode_request(self.state.flavour, name, self.state.armed)
-        result = await self.commands.result(mav.MAV_CMD_DO_SET_MODE, (p1, p2, p3, 0, 0, 0, 0))
+        params = (p1, p2, p3, 0.0, 0.0, 0.0, 0.0)
+
+        def shown() -> bool:
+            return self.state.mode == name
+
+        result = await self.commands.result(mav.MAV_CMD_DO_SET_MODE, params, effect=shown)
         if result == mav.MAV_RESULT_UNSUPPORTED:
             self._no_set_mode_command()
             await self.set_mode_message(name, timeout_s=timeout_s)

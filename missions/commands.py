@@ -192,6 +192,7 @@ def experiment(args: argparse.Namespace, stop: StopSignals) -> int:
 def stub(args: argparse.Namespace, stop: StopSignals) -> int:
     from lattice_sim.stub_vehicle.config import StubConfig
     from lattice_sim.stub_vehicle.kinematics import Limits
+    from lattice_sim.stub_vehicle.link import Faults
     from lattice_sim.stub_vehicle.vehicle import StubVehicle
 
     if args.instances < 1:
@@ -217,8 +218,11 @@ def stub(args: argparse.Namespace, stop: StopSignals) -> int:
         if args.gcs:
             endpoints = (*endpoints, "udpout:127.0.0.1:14550")
         try:
+            seed = i if args.fault_seed is None else args.fault_seed + i
+            faults = Faults(args.loss, args.loss, args.latency_s, seed)
             config = StubConfig(
                 instance=i,
+                faults=faults,
                 flavour=args.flavour,
                 firmware=args.firmware,
                 speedup=args.speedup,
@@ -251,6 +255,9 @@ def _serve(vehicles: list[StubVehicle], flavour: str, speedup: float, stop: Stop
     finally:
         for v in vehicles:
             v.stop()
+            f = v.config.faults
+            if f.loss_in or f.loss_out or f.latency_s:
+                print(f"stub vehicle: system {v.config.system_id}: bad radio: {v.link.summary()}")
     print("uavsense: stub vehicles stopped", file=sys.stderr)
     return 130
 

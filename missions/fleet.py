@@ -127,7 +127,10 @@ class Fleet:
                 north, east, _ = self.world.lattice.to_metres(agent.pose)
                 home = self.anchor.to_geodetic(north, east, 0.0)
                 log = self.out_dir / f"stub_{agent.uav_id}.log"
-                self.stubs.append(start_stub(agent.uav_id, home, self.v, log))
+                # The stub adds its instance (the UAV): each draws losses and GPS noise of
+                # its own, from the mission's seed.
+                seed = self.world.config.mission.seed * 256
+                self.stubs.append(start_stub(agent.uav_id, home, self.v, log, seed))
             self.urls = [s.url for s in self.stubs]
         for i, url in enumerate(self.urls):
             self.vehicles.append(

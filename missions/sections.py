@@ -134,6 +134,12 @@ class VehicleSection(_Checked):
     stub_wind_east_m_s: float = setting(
         0.0, kind=float, lo=-30.0, hi=30.0, help="stubs: constant wind from the west"
     )
+    stub_link_loss: float = setting(
+        0.0, kind=float, lo=0.0, hi=0.9, help="stubs: packet loss each way (a bad radio)"
+    )
+    stub_link_latency_s: float = setting(
+        0.0, kind=float, lo=0.0, hi=5.0, help="stubs: delay of every packet, each way"
+    )
     # Rounds are sequential (docs/method.md §5): each UAV hovers while the others move.
     stub_battery_endurance_s: float = setting(
         3600.0, kind=float, lo=0.0, lo_open=True, help="stubs: flight time on a full battery"

@@ -56,10 +56,15 @@ class StubProcess:
 
 
 def start_stub(
-    uav: int, home: tuple[float, float, float], vehicle: VehicleSection, log_path: Path
+    uav: int,
+    home: tuple[float, float, float],
+    vehicle: VehicleSection,
+    log_path: Path,
+    seed: int = 0,
 ) -> StubProcess:
     """Start the stub of UAV ``uav`` with its home at ``home`` (lat_deg, lon_deg,
     alt_amsl_m) and the stub settings of ``vehicle``; its output goes to ``log_path``.
+    Its packet losses and GPS noise are drawn from ``seed`` (the mission's).
 
     Raises
     ------
@@ -90,6 +95,9 @@ def start_stub(
         "--wind-north-m-s", repr(v.stub_wind_north_m_s),
         "--wind-east-m-s", repr(v.stub_wind_east_m_s),
         "--battery-endurance-s", repr(v.stub_battery_endurance_s),
+        "--loss", repr(v.stub_link_loss),
+        "--latency-s", repr(v.stub_link_latency_s),
+        "--fault-seed", str(seed),
     ]  # fmt: skip
     log = open(log_path, "w", encoding="utf-8")
     try:

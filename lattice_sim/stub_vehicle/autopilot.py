@@ -46,6 +46,17 @@ _MIN_TAKEOFF_M = 1.0
 _IDLE_ON_GROUND = (Behaviour.HOLD, Behaviour.GUIDED)
 
 
+def _heartbeats_to_lose(loss: float) -> int:
+    """Heartbeats in a row the data-link failsafe waits for: 3, or enough that losing
+    them all to a random ``loss`` has a chance below 1e-6 (a lossy radio is no lost
+    ground station)."""
+    if loss <= 0.0:
+        return 3
+    if loss >= 1.0:
+        return 3  # nothing gets through: the link is as good as cut
+    return max(3, math.ceil(math.log(1e-6) / math.log(loss)))
+
+
 class Autopilot:
     """The autopilot of one stub vehicle.
 
@@ -85,9 +96,11 @@ class Autopilot:
             mission_lists, self.flavour.skips_home_item, self.kin, self.frame, outbox, self.say
         )
         # Ground stations send heartbeats at 1 Hz of *wall* time, i.e. every `speedup`
-        # vehicle seconds: the timeout never drops below three of their periods.
+        # vehicle seconds: the timeout never drops below three of their periods, nor
+        # below as many as the injected loss drops in a row once in a million.
+        beats = _heartbeats_to_lose(config.faults.loss_in)
         self.failsafes = Failsafes(
-            config.low_battery, max(config.gcs_timeout_s, 3.0 * config.speedup),
+            config.low_battery, max(config.gcs_timeout_s, beats * config.speedup),
             config.gcs_rtl_after_s,
         )  # fmt: skip
         self._outbox = outbox

@@ -45,7 +45,9 @@ class StubConfig:
         Data-link failsafe (vehicle time): once a ground station's heartbeat was seen,
         losing it for ``gcs_timeout_s`` makes an airborne vehicle hold, and
         ``gcs_rtl_after_s`` later return to launch. Heartbeats come at 1 Hz of wall
-        time, so the timeout is at least three of them: ``max(gcs_timeout_s, 3 speedup)``.
+        time, so the timeout is at least three of them, ``max(gcs_timeout_s, 3 speedup)``,
+        and with injected loss at least as many as are lost in a row once in a million
+        (9 at 20 %).
     low_battery : float
         Remaining charge (0–1) below which it returns to launch.
     faults : Faults

@@ -36,7 +36,7 @@ class Faults:
     loss_in, loss_out : float
         Probability that a received / sent packet is dropped.
     latency_s : float
-        Wall-clock delay added to every sent packet.
+        Wall-clock delay added to every packet, each way (a round trip takes twice).
     seed : int
     """
 
@@ -73,7 +73,10 @@ class FaultyLink:
         )
         self._rng = np.random.default_rng(faults.seed)
         self._loss_rngs: dict[tuple[int, int], np.random.Generator] = {}
+        # Packets seen and lost to the loss draws (not to a cut), per direction.
+        self.counts = {"in": [0, 0], "out": [0, 0]}
         self._delayed: list[tuple[float, Message]] = []  # (wall time due, message)
+        self._arriving: list[tuple[float, Message]] = []  # received, due later
         self._cut_until = -float("inf")
 
     @property
@@ -98,7 +101,9 @@ class FaultyLink:
         return noise
 
     def incoming(self) -> Iterator[Message]:
-        """The messages waiting on every connection that get through the faults."""
+        """The messages that got through the faults and are due (``latency_s`` after
+        they arrived)."""
+        latency = self.faults.latency_s
         for connection in self.connections:
             while True:
                 try:
@@ -109,7 +114,18 @@ class FaultyLink:
                     break
                 if self.is_cut() or self._drop(self.faults.loss_in, _IN, msg):
                     continue
-                yield msg
+                if latency <= 0:
+                    yield msg
+                else:
+                    self._arriving.append((time.monotonic() + latency, msg))
+        if self._arriving:
+            if self.is_cut():  # what was on its way in is lost with the link
+                self._arriving.clear()
+                return
+            now = time.monotonic()
+            due = [m for t, m in self._arriving if t <= now]
+            self._arriving = [(t, m) for t, m in self._arriving if t > now]
+            yield from due
 
     def send(self, msg: Message) -> None:
         """Send on every connection, unless the faults drop or delay it."""
@@ -131,13 +147,25 @@ class FaultyLink:
             self._transmit(msg)
 
     def _drop(self, probability: float, direction: int, msg: Message) -> bool:
+        count = self.counts["in" if direction == _IN else "out"]
+        count[0] += 1
         if probability <= 0.0:
             return False
         key = (direction, msg.get_msgId() % (1 << 24))  # bad data is -1
         rng = self._loss_rngs.get(key)
         if rng is None:
             rng = self._loss_rngs[key] = np.random.default_rng([self.faults.seed, *key])
-        return bool(rng.random() < probability)
+        lost = bool(rng.random() < probability)
+        count[1] += lost
+        return lost
+
+    def summary(self) -> str:
+        """The losses so far, in words (for the stub's log)."""
+        (seen_in, lost_in), (seen_out, lost_out) = self.counts["in"], self.counts["out"]
+        return (
+            f"lost {lost_in} of {seen_in} packets received and {lost_out} of {seen_out} sent, "
+            f"{self.faults.latency_s:g} s delay each way"
+        )
 
     def _transmit(self, msg: Message) -> None:
         if self.is_cut():

@@ -5,7 +5,9 @@ download: MISSION_REQUEST_LIST → MISSION_COUNT → (REQUEST → ITEM)… ← M
 MISSION_CLEAR_ALL → MISSION_ACK. The ``mission_type`` field selects the list (0
 mission, 1 geofence, 2 rally). MISSION_ITEM and MISSION_REQUEST (float variants) are
 accepted too. A request the client did not answer is repeated (up to 30 times, every
-0.1 s of wall time: these are link timeouts, not vehicle timers); the completing
+``retry_s`` of wall time, 0.1 s plus the link's round trip: these are link timeouts,
+not vehicle timers; repeating sooner than an answer can come would spend the client's
+retries, MAVSDK's 5 sends an item, on answers still on their way); the completing
 MISSION_ACK is repeated until the client starts another transfer (8 at most), and a
 repeated last item after the upload completed gets it again.
 
@@ -126,6 +128,9 @@ class MissionProtocol:
         Called with the mission type after a list changed (upload or clear).
     typed : bool
         False: ``mission_type`` is ignored, as ArduCopter 3.5 does (see above).
+    retry_s : float
+        Wall seconds after which an unanswered request is repeated (0.1 s plus the
+        link's round trip).
     """
 
     def __init__(
@@ -134,8 +139,10 @@ class MissionProtocol:
         send: Callable[[Message], None],
         on_change: Callable[[int], None] | None = None,
         typed: bool = True,
+        retry_s: float = _RETRY_S,
     ) -> None:
         self._enc = encoder
+        self._retry_s = retry_s
         self._send = send
         self._on_change = on_change
         self._typed = typed
@@ -174,13 +181,13 @@ class MissionProtocol:
     def poll(self) -> None:
         """Repeat an unanswered item request (giving up after the retries), and the
         completing ACK of the last upload."""
-        if self._acks_left and self._done and time.monotonic() - self._acked_at >= _RETRY_S:
+        if self._acks_left and self._done and time.monotonic() - self._acked_at >= self._retry_s:
             partner, mtype, _ = self._done
             self._ack(partner, mav.MAV_MISSION_ACCEPTED, mtype)
             self._acks_left -= 1
             self._acked_at = time.monotonic()
         up = self._upload
-        if up is None or time.monotonic() - up.asked_at < _RETRY_S:
+        if up is None or time.monotonic() - up.asked_at < self._retry_s:
             return
         if up.retries >= _RETRIES:
             self._ack(up.partner, mav.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)

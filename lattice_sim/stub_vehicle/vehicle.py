@@ -63,7 +63,11 @@ class StubVehicle:
         self.config = config
         self.link = FaultyLink(config.endpoints, config.system_id, config.faults)
         self.missions = MissionProtocol(
-            self.link.encoder, self.link.send, self._mission_changed, typed=not config.legacy
+            self.link.encoder,
+            self.link.send,
+            self._mission_changed,
+            typed=not config.legacy,
+            retry_s=0.1 + 2.0 * config.faults.latency_s,  # an answer's round trip, and some
         )
         self.autopilot = Autopilot(config, self.link.send, self.missions.lists)
         self.telemetry = Telemetry(self.autopilot, self.link.send, self.link.gps_noise_m)

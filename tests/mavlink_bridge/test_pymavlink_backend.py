@@ -28,7 +28,7 @@ def ardupilot_in(mode, received, *, result=mav.MAV_RESULT_ACCEPTED, switches=Fal
     heartbeat(mode)
     asked = []
 
-    async def command_result(command, params):
+    async def command_result(command, params, effect=None):
         asked.append((command, params))
         if switches:
             number = int(params[1])

@@ -105,3 +105,24 @@ def test_names_of_unknown_numbers_are_the_numbers():
     assert command_name(mav.MAV_CMD_DO_SET_MODE) == "MAV_CMD_DO_SET_MODE"
     assert result_name(mav.MAV_RESULT_UNSUPPORTED) == "MAV_RESULT_UNSUPPORTED"
     assert (command_name(65000), result_name(77)) == ("65000", "77")
+
+
+def test_a_command_whose_acks_were_all_lost_counts_once_its_effect_shows():
+    """The command got through, every ACK was lost: telemetry shows the effect."""
+    shown_at = time.monotonic() + 2.3  # a heartbeat after the four tries
+
+    result, sent = run(
+        [], lambda c: c.run(TAKEOFF, *PARAMS, effect=lambda: time.monotonic() > shown_at)
+    )
+    assert result == mav.MAV_RESULT_ACCEPTED and len(sent) == 4  # no second round
+
+
+def test_without_its_effect_an_unanswered_command_gets_a_second_round_then_fails():
+    t0 = time.monotonic()
+    with pytest.raises(CommandRejected) as info:
+        run([], lambda c: c.result(TAKEOFF, PARAMS, effect=lambda: False))
+    assert info.value.result == "no COMMAND_ACK" and "8 tries of 0.5 s" in str(info.value)
+    assert 2 * 2.0 + 2 * 1.5 - 0.2 < time.monotonic() - t0 < 2 * 2.0 + 2 * 1.5 + 1.0
+    answers = [None] * 4 + [[ack(mav.MAV_RESULT_ACCEPTED)]]  # the second round is answered
+    result, sent = run(answers, lambda c: c.result(TAKEOFF, PARAMS, effect=lambda: False))
+    assert result == mav.MAV_RESULT_ACCEPTED and [s[3] for s in sent] == [0, 1, 2, 3, 0]

@@ -93,7 +93,7 @@ def test_once_do_set_mode_is_known_unsupported_modes_go_by_message(received):
     v = vehicle(received)
     asked, sent = [], []
 
-    async def result(command, params):
+    async def result(command, params, effect=None):
         asked.append(command)
         return mav.MAV_RESULT_UNSUPPORTED
 

@@ -79,8 +79,13 @@ def test_a_cut_drops_both_ways_and_what_was_delayed(pair):
     link.flush()
     assert received(ground) == [0]  # the ground station now knows where to answer
     ground.mav.heartbeat_send(mav.MAV_TYPE_GCS, 8, 0, 0, 0)
-    time.sleep(0.05)
+    time.sleep(0.02)
+    assert list(link.incoming()) == []  # arrived, and delayed like everything
+    time.sleep(0.06)
     assert [m.get_type() for m in link.incoming()] == ["HEARTBEAT"]
+    ground.mav.heartbeat_send(mav.MAV_TYPE_GCS, 8, 0, 0, 0)
+    time.sleep(0.02)
+    assert list(link.incoming()) == []  # on its way in when the link is cut
     link.send(beat(1))  # delayed, then caught by the cut
     link.cut(1.0)
     assert link.is_cut()
@@ -98,9 +103,24 @@ def test_a_cut_drops_both_ways_and_what_was_delayed(pair):
     assert received(ground) == [3]
 
 
-def test_loss_in_and_gps_noise_share_the_seeded_generator(pair):
-    link, _ = pair(loss_in=0.5, seed=3)
+def test_gps_noise_comes_from_the_seed_whatever_the_losses(pair):
+    link, _ = pair(loss_in=0.5, loss_out=0.5, seed=3)
     rng = np.random.default_rng(3)
     assert link.gps_noise_m(0.5) == pytest.approx(rng.normal(0.0, 0.5, 3))
-    link.send(beat(0))  # no loss out: no draw
+    for i in range(10):  # loss draws in between do not move the noise stream
+        link.send(beat(i))
+    assert link.counts["out"][0] == 10 and 0 < link.counts["out"][1] < 10
     assert link.gps_noise_m(1.0) == pytest.approx(rng.normal(0.0, 1.0, 3))
+
+
+def test_each_message_type_meets_the_same_losses_however_others_interleave(pair):
+    """The n-th heartbeat's fate depends on the seed and n only."""
+    fates = []
+    for others in (0, 3):
+        link, ground = pair(loss_out=0.5, seed=11)
+        for i in range(30):
+            for _ in range(others):
+                link.send(mav.MAVLink_system_time_message(i, i))
+            link.send(beat(i))
+        fates.append(received(ground))
+    assert fates[0] == fates[1] and 3 < len(fates[0]) < 27
