@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from mavlink_bridge import signing
 from mavlink_bridge.dialect import Connection, Message, mav, mavlink2_connection
 from mavlink_bridge.errors import LinkOpenError
 from mavlink_bridge.frames import ConnectionUrl, parse_url
@@ -43,6 +44,10 @@ class Link:
         ``tcp:127.0.0.1:5760``, ``serial:///dev/ttyUSB0:57600``).
     tlog : str or Path, optional
         Record every packet, both directions, to this file.
+    signing_key : bytes, optional
+        Sign every packet sent, raw ones included (MAVSDK's, re-signed), and pass on
+        (to message and byte handlers, and to the tlog) only the packets that are
+        signed with it and newer than the last of their stream (and RADIO_STATUS).
 
     Attributes
     ----------
@@ -52,8 +57,12 @@ class Link:
         The system and component id this end sends as.
     """
 
-    def __init__(self, url: str, *, tlog: str | Path | None = None) -> None:
+    def __init__(
+        self, url: str, *, tlog: str | Path | None = None, signing_key: bytes | None = None
+    ) -> None:
         self.url = url
+        self._key = signing_key
+        self.rejected = 0  # packets signing refused
         self.parsed: ConnectionUrl = parse_url(url)
         self.tlog = TlogWriter(tlog) if tlog is not None else None
         self._notes = 0
@@ -71,6 +80,12 @@ class Link:
         self._parser = mav.MAVLink(None)
         self._parser.robust_parsing = True
         self._out_parser = mav.MAVLink(None)
+        self._out_parser.robust_parsing = True
+        # Raw packets from others (MAVSDK) are signed again by an encoder of their own
+        # identity: (system, component) -> encoder.
+        self._signers: dict[tuple[int, int], Any] = {}
+        if signing_key is not None:
+            signing.enable(self._parser, signing_key)
 
     # ---- life cycle ---------------------------------------------------------------
 
@@ -96,6 +111,8 @@ class Link:
         except OSError as exc:  # no such device, port taken, TCP refused
             raise LinkOpenError(self.url, exc) from exc
         conn.mav.set_send_callback(self._sent_message)
+        if self._key is not None:
+            signing.enable(conn.mav, self._key)
         self._note_encoder = mav.MAVLink(
             None, srcSystem=source_system, srcComponent=source_component
         )
@@ -169,8 +186,9 @@ class Link:
         self.peer_closed = True
 
     def _received(self, data: bytes) -> None:
-        for handler in self._byte_handlers:
-            handler(data)
+        if self._key is None:  # MAVSDK parses the stream itself
+            for handler in self._byte_handlers:
+                handler(data)
         try:
             messages = self._parser.parse_buffer(data) or []
         except Exception as exc:  # a corrupt chunk must not stop the link
@@ -179,11 +197,19 @@ class Link:
         now = time.time()
         for msg in messages:
             if msg.get_type() == "BAD_DATA":
+                self.rejected += self._key is not None and signing.rejection(msg) is not None
                 continue
-            if self.tlog is not None:
-                self.tlog.write(msg.get_msgbuf(), now)
-            for handler in self._message_handlers:
-                handler(msg)
+            self._pass(msg, now)
+
+    def _pass(self, msg: Message, now: float) -> None:
+        packet = msg.get_msgbuf()
+        if self._key is not None:  # MAVSDK gets only the packets that passed
+            for handler in self._byte_handlers:
+                handler(bytes(packet))
+        if self.tlog is not None:
+            self.tlog.write(packet, now)
+        for handler in self._message_handlers:
+            handler(msg)
 
     # ---- sending ------------------------------------------------------------------
 
@@ -220,7 +246,28 @@ class Link:
     def _write(self, data: bytes) -> None:
         if self.closed or self._conn is None:
             return
+        if self._key is not None:
+            self._write_signed(data)
+            return
         self._conn.write(data)
         if self.tlog is not None:
             for msg in self._out_parser.parse_buffer(data) or []:
                 self.tlog.write(msg.get_msgbuf())
+
+    def _write_signed(self, data: bytes) -> None:
+        """Sign raw packets (MAVSDK has no signing) as their sender, then send them."""
+        assert self._conn is not None and self._key is not None
+        for msg in self._out_parser.parse_buffer(data) or []:
+            if msg.get_type() == "BAD_DATA":
+                continue
+            sender = (msg.get_srcSystem(), msg.get_srcComponent())
+            signer = self._signers.get(sender)
+            if signer is None:
+                signer = mav.MAVLink(None, srcSystem=sender[0], srcComponent=sender[1])
+                signing.enable(signer, self._key)
+                self._signers[sender] = signer
+            signer.seq = msg.get_seq()
+            packet = msg.pack(signer)
+            self._conn.write(packet)
+            if self.tlog is not None:
+                self.tlog.write(packet)

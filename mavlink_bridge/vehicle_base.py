@@ -46,6 +46,7 @@ class VehicleOptions(TypedDict, total=False):
     tlog: str | Path | None
     link_timeout_s: float
     telemetry_hz: float
+    signing_key: bytes | None
 
 
 class VehicleBase(abc.ABC):
@@ -63,6 +64,11 @@ class VehicleBase(abc.ABC):
         Silence after which a flying vehicle counts as lost (:class:`LinkLost`).
     telemetry_hz : float
         Rate asked for the position messages (and attitude), in the vehicle's clock.
+    signing_key : bytes, optional
+        A 32-byte MAVLink 2 signing key: everything sent is signed (MAVSDK's packets
+        too, re-signed on their way out), and what the vehicle sends unsigned (but
+        RADIO_STATUS), wrongly signed or replayed is dropped before either backend
+        sees it (:mod:`mavlink_bridge.signing`).
 
     Attributes
     ----------
@@ -98,12 +104,13 @@ class VehicleBase(abc.ABC):
         tlog: str | Path | None = None,
         link_timeout_s: float = 3.0,
         telemetry_hz: float = 10.0,
+        signing_key: bytes | None = None,
     ) -> None:
         if not telemetry_hz > 0:
             raise ValueError(f"telemetry_hz must be > 0, got {telemetry_hz!r}")
         self.telemetry_hz = telemetry_hz
         self.url = url
-        self.link = Link(url, tlog=tlog)
+        self.link = Link(url, tlog=tlog, signing_key=signing_key)
         self.link_timeout_s = link_timeout_s
         self.state = VehicleState()
         self.frames = FieldFrame(url, anchor=anchor, say=self.state.texts.add)

@@ -184,6 +184,12 @@ def _add_stub(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     stub.add_argument(
         "--battery-endurance-s", type=float, help="flight time on a full battery (1200)"
     )
+    stub.add_argument(
+        "--signing-key-file",
+        metavar="PATH",
+        help="MAVLink 2 signing: sign everything, drop what is unsigned or wrongly signed "
+        "(the file holds 64 hex digits or a passphrase)",
+    )
     radio = stub.add_argument_group("a bad radio")
     radio.add_argument("--loss", type=float, default=0.0, help="packet loss each way (0-1)")
     radio.add_argument("--latency-s", type=float, default=0.0, help="delay each way (s)")

@@ -194,6 +194,7 @@ def stub(args: argparse.Namespace, stop: StopSignals) -> int:
     from lattice_sim.stub_vehicle.kinematics import Limits
     from lattice_sim.stub_vehicle.link import Faults
     from lattice_sim.stub_vehicle.vehicle import StubVehicle
+    from mavlink_bridge import signing
 
     if args.instances < 1:
         raise MissionError(f"--instances {args.instances}: must be at least 1")
@@ -212,6 +213,12 @@ def stub(args: argparse.Namespace, stop: StopSignals) -> int:
         if args.battery_endurance_s is not None
         else {}
     )
+    key = None
+    if args.signing_key_file:
+        try:
+            key = signing.load_key(args.signing_key_file)
+        except signing.SigningError as exc:
+            raise MissionError(f"uavsense stub --signing-key-file: {exc}") from None
     vehicles = []
     for i in range(args.first_instance, args.first_instance + args.instances):
         endpoints = tuple(args.connect or ()) or (f"udpout:127.0.0.1:{14540 + i}",)
@@ -223,6 +230,7 @@ def stub(args: argparse.Namespace, stop: StopSignals) -> int:
             config = StubConfig(
                 instance=i,
                 faults=faults,
+                signing_key=key,
                 flavour=args.flavour,
                 firmware=args.firmware,
                 speedup=args.speedup,
@@ -236,6 +244,8 @@ def stub(args: argparse.Namespace, stop: StopSignals) -> int:
             raise MissionError(f"uavsense stub: {exc}") from None
         vehicles.append(StubVehicle(config))
     label = args.flavour + (" 3.5 legacy firmware" if args.firmware == "legacy" else "")
+    if key is not None:
+        label += f", MAVLink 2 signing with key {signing.fingerprint(key)}"
     return _serve(vehicles, label, args.speedup, stop)
 
 

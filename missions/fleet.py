@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from autonomy.lattice import Pose
+from mavlink_bridge import signing
 from mavlink_bridge.connect import make_vehicle
 from mavlink_bridge.errors import BridgeError, LinkLost
 from mavlink_bridge.field_frame import VehiclePose
@@ -32,7 +33,7 @@ from missions.config import MissionConfig, MissionError
 from missions.link_loss import Gap, LinkWatch, Status
 from missions.stubs import StubProcess, start_stub
 
-__all__ = ["Fleet", "check_flight"]
+__all__ = ["Fleet", "check_flight", "signing_key"]
 
 _ABORT_COMMAND_S = 5.0
 _LANDING_S = 120.0  # vehicle seconds a return and landing may take
@@ -44,9 +45,28 @@ _HOME_UP_M = 20.0
 _FAILSAFE_MODES = ("RTL", "LAND", "SMART_RTL")
 
 
+def signing_key(cfg: MissionConfig) -> bytes | None:
+    """The MAVLink 2 signing key of ``vehicle.signing_key_file`` (None: unsigned).
+
+    Raises
+    ------
+    MissionError
+        The file cannot be read or is empty (the message names the file, never a key).
+    """
+    path = cfg.vehicle.signing_key_file
+    if not path:
+        return None
+    try:
+        return signing.load_key(path)
+    except signing.SigningError as exc:
+        raise MissionError(f"vehicle.signing_key_file: {exc}") from None
+
+
 def check_flight(cfg: MissionConfig) -> None:
-    """What only a flight needs of the mission: one valid URL per UAV, and a lattice
-    below ``vehicle.max_altitude_m`` (``sim`` may explore any lattice)."""
+    """What only a flight needs of the mission: one valid URL per UAV, a lattice below
+    ``vehicle.max_altitude_m`` (``sim`` may explore any lattice), a readable signing
+    key file if one is named."""
+    signing_key(cfg)
     v = cfg.vehicle
     urls = v.urls()
     if urls is not None:
@@ -122,6 +142,7 @@ class Fleet:
     def start(self) -> None:
         """Start the stubs (if flying stubs) and make the vehicles; :meth:`close`
         undoes whatever of it was done."""
+        key = signing_key(self.world.config)
         if not self.urls:
             for agent in self.world.team.agents:
                 north, east, _ = self.world.lattice.to_metres(agent.pose)
@@ -142,6 +163,7 @@ class Fleet:
                     link_timeout_s=self.v.link_timeout_s,
                     # A sped-up stub streams faster by its factor: keep ~100 samples/s.
                     telemetry_hz=min(10.0, 100.0 / self.time_scale),
+                    signing_key=key,
                 )
             )
 

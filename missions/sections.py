@@ -195,6 +195,12 @@ class VehicleSection(_Checked):
         lo_open=True,
         help="wall seconds the mission waits with every vehicle lost before it aborts",
     )
+    signing_key_file: str = setting(
+        "",
+        kind=str,
+        help="MAVLink 2 signing: a file holding the key (64 hex digits) or a passphrase; "
+        "empty: unsigned",
+    )
     on_abort: str = setting(
         "rtl", kind=str, choices=("rtl", "hold", "land"), help="what vehicles do on abort"
     )

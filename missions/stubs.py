@@ -99,6 +99,8 @@ def start_stub(
         "--latency-s", repr(v.stub_link_latency_s),
         "--fault-seed", str(seed),
     ]  # fmt: skip
+    if v.signing_key_file:  # the path only: the key never goes on a command line
+        cmd += ["--signing-key-file", str(Path(v.signing_key_file).expanduser().resolve())]
     log = open(log_path, "w", encoding="utf-8")
     try:
         process = subprocess.Popen(

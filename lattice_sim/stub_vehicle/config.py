@@ -72,6 +72,10 @@ class StubConfig:
         then False whatever it says), streams by REQUEST_DATA_STREAM only, missions
         that ignore ``mission_type``, the FENCE_POINT geofence (see
         :mod:`lattice_sim.stub_vehicle.firmware`).
+    signing_key : bytes, optional
+        A 32-byte MAVLink 2 signing key: everything sent is signed, and every packet
+        received unsigned (but RADIO_STATUS), wrongly signed or replayed is dropped, a
+        STATUSTEXT saying so (at most one a second). Never shown in its repr.
     """
 
     instance: int = 0
@@ -95,6 +99,7 @@ class StubConfig:
     arm_refusal: str = ""
     set_mode_command: bool = True
     firmware: str = "current"
+    signing_key: bytes | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if self.flavour not in FLAVOURS:
@@ -107,6 +112,8 @@ class StubConfig:
             raise ValueError(f"instance must be in [0, 253], got {self.instance!r}")
         if self.firmware not in FIRMWARES:
             raise ValueError(f"firmware {self.firmware!r} is not one of {', '.join(FIRMWARES)}")
+        if self.signing_key is not None and len(self.signing_key) != 32:
+            raise ValueError(f"signing_key must be 32 bytes, got {len(self.signing_key)}")
         if self.firmware == "legacy" and self.flavour != "ardupilot":
             raise ValueError(
                 f"firmware 'legacy' (ArduCopter 3.5) needs flavour 'ardupilot', "

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from mavlink_bridge import signing
 from mavlink_bridge.dialect import Connection, Message, mavlink2_connection
 
 __all__ = ["Faults", "FaultyLink"]
@@ -63,14 +64,27 @@ class FaultyLink:
     system_id : int
         The vehicle's MAVLink system id (component 1).
     faults : Faults
+    signing_key : bytes, optional
+        Sign everything sent; drop what arrives unsigned, wrongly signed or replayed
+        (listed in :attr:`rejected`).
     """
 
-    def __init__(self, endpoints: tuple[str, ...], system_id: int, faults: Faults) -> None:
+    def __init__(
+        self,
+        endpoints: tuple[str, ...],
+        system_id: int,
+        faults: Faults,
+        signing_key: bytes | None = None,
+    ) -> None:
         self.faults = faults
         self.connections: tuple[Connection, ...] = tuple(
             mavlink2_connection(url, source_system=system_id, source_component=1)
             for url in endpoints
         )
+        if signing_key is not None:
+            for connection in self.connections:
+                signing.enable(connection.mav, signing_key)
+        self.rejected: list[str] = []  # what signing refused since the last look
         self._rng = np.random.default_rng(faults.seed)
         self._loss_rngs: dict[tuple[int, int], np.random.Generator] = {}
         # Packets seen and lost to the loss draws (not to a cut), per direction.
@@ -113,6 +127,10 @@ class FaultyLink:
                 if msg is None:
                     break
                 if self.is_cut() or self._drop(self.faults.loss_in, _IN, msg):
+                    continue
+                refused = signing.rejection(msg)
+                if refused is not None:
+                    self.rejected.append(refused)
                     continue
                 if latency <= 0:
                     yield msg

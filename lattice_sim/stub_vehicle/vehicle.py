@@ -61,7 +61,10 @@ class StubVehicle:
 
     def __init__(self, config: StubConfig) -> None:
         self.config = config
-        self.link = FaultyLink(config.endpoints, config.system_id, config.faults)
+        self.link = FaultyLink(
+            config.endpoints, config.system_id, config.faults, config.signing_key
+        )
+        self._said_rejected_at = -float("inf")
         self.missions = MissionProtocol(
             self.link.encoder,
             self.link.send,
@@ -176,6 +179,18 @@ class StubVehicle:
             except (ValueError, OverflowError) as exc:  # odd values, not our own bugs
                 text = f"Ignored bad {msg.get_type()}: {exc}"[:50]
                 self.autopilot.say(text, mav.MAV_SEVERITY_WARNING)
+        self._tell_rejected()
+
+    def _tell_rejected(self) -> None:
+        """Say what signing refused, at most once a wall second (a flood of unsigned
+        packets must not become a flood of STATUSTEXTs)."""
+        rejected = self.link.rejected
+        if not rejected or time.monotonic() - self._said_rejected_at < 1.0:
+            return
+        more = f" (+{len(rejected) - 1})" if len(rejected) > 1 else ""
+        self.autopilot.say(f"Rejected {rejected[-1]}{more}"[:50], mav.MAV_SEVERITY_WARNING)
+        rejected.clear()
+        self._said_rejected_at = time.monotonic()
 
     def _mission_changed(self, mission_type: int) -> None:
         self.autopilot.mission_changed(mission_type)

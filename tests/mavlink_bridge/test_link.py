@@ -70,3 +70,43 @@ def test_a_tcp_peer_that_closes_is_noticed_and_both_directions_are_logged(tmp_pa
         logged.append((msg.get_type(), msg.get_srcSystem(), msg.type))
     log.close()
     assert sorted(logged) == [("HEARTBEAT", 1, 2), ("HEARTBEAT", 255, mav.MAV_TYPE_GCS)]
+
+
+def test_a_signing_link_passes_on_only_packets_signed_with_its_key(free_udp_port):
+    from mavlink_bridge import signing
+
+    key = bytes(range(32))
+    port = free_udp_port()
+    good = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    signing.enable(good, key)
+    forged = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    signing.enable(forged, bytes(32))
+    plain = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    packets = [
+        plain.heartbeat_encode(2, 12, 0, 1, 3).pack(plain),  # unsigned
+        forged.heartbeat_encode(2, 12, 0, 2, 3).pack(forged),  # another key
+        good.heartbeat_encode(2, 12, 0, 3, 3).pack(good),
+        plain.radio_status_encode(200, 190, 100, 0, 0, 0, 0).pack(plain),  # radios: unsigned
+    ]
+    packets.append(packets[2])  # a replay of the good one
+
+    async def main():
+        link = Link(f"udpin:127.0.0.1:{port}", signing_key=key)
+        heard, raw = [], []
+        link.on_message(heard.append)
+        link.on_bytes(raw.append)
+        await link.open()
+        sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for p in packets:
+            sender.sendto(p, ("127.0.0.1", port))
+        await asyncio.sleep(0.3)
+        sender.close()
+        link.close()
+        return heard, raw, link.rejected
+
+    heard, raw, rejected = asyncio.run(main())
+    assert [(m.get_type(), getattr(m, "custom_mode", None)) for m in heard] == [
+        ("HEARTBEAT", 3), ("RADIO_STATUS", None)
+    ]  # fmt: skip
+    assert raw == [bytes(packets[2]), bytes(packets[3])]  # MAVSDK sees no more than we do
+    assert rejected == 3
