@@ -16,6 +16,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from missions import atomic
 from missions.config import MissionConfig, MissionError, Override, load_mission, parse_override
 from missions.progress import StepProgress
 from missions.signals import StopSignals
@@ -144,7 +145,8 @@ def terrain(args: argparse.Namespace, stop: StopSignals) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix.lower() == ".npy":
-        np.save(out, ground)
+        with atomic.replacing(out) as tmp:
+            np.save(tmp, ground)
     else:
         title = f"terrain ({cfg.field.terrain})"
         report.plot_map(out, ground, title=title, size_m=cfg.field.size_m, cmap="Greens")

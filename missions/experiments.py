@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from missions import atomic
 from missions.config import MissionError, Override, format_override, load_mission
 from missions.run_folder import prepare_out_dir
 from missions.signals import StopSignals
@@ -99,14 +100,20 @@ def _aggregate(rows: list[dict[str, Any]], conditions: list[Condition]) -> list[
 
 def _write_tables(out: Path, rows: list[dict[str, Any]], table: list[dict[str, Any]]) -> None:
     run_cols = ["condition", "seed", *METRICS, "steps", "run_dir"]
-    with open(out / "runs.csv", "w", newline="", encoding="utf-8") as fh:
+    with (
+        atomic.replacing(out / "runs.csv") as tmp,
+        open(tmp, "w", newline="", encoding="utf-8") as fh,
+    ):
         w = csv.DictWriter(fh, run_cols)
         w.writeheader()
         w.writerows(sorted(rows, key=lambda r: (r["condition"], r["seed"])))
     if not table:
         return
     cols = list(table[0])
-    with open(out / "table.csv", "w", newline="", encoding="utf-8") as fh:
+    with (
+        atomic.replacing(out / "table.csv") as tmp,
+        open(tmp, "w", newline="", encoding="utf-8") as fh,
+    ):
         w = csv.DictWriter(fh, cols)
         w.writeheader()
         w.writerows(table)
@@ -121,7 +128,7 @@ def _write_tables(out: Path, rows: list[dict[str, Any]], table: list[dict[str, A
             f"{e['coverage_std']:.3f} | {e['final_altitude_m']:.2f} | "
             f"{e['mean_altitude_m']:.2f} ± {e['mean_altitude_m_std']:.2f} |"
         )
-    (out / "table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic.write_text(out / "table.md", "\n".join(lines) + "\n")
 
 
 def _worker_signals() -> None:
@@ -192,7 +199,8 @@ def run_experiment(
     for cond in conditions:
         load_mission(config, [*base_overrides, *cond.overrides])
     prepare_out_dir(out, overwrite=overwrite)
-    (out / "experiment.json").write_text(
+    atomic.write_text(
+        out / "experiment.json",
         json.dumps(
             {
                 "config": str(Path(config).resolve()),
@@ -205,7 +213,6 @@ def run_experiment(
             indent=2,
         )
         + "\n",
-        encoding="utf-8",
     )
     tasks: list[_Task] = [
         (

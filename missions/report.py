@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from missions import atomic
+
 __all__ = ["plot_curves", "plot_map", "plot_maps", "plot_trajectory3d"]
 
 _CURVES = (
@@ -21,6 +23,12 @@ _CURVES = (
     ("altitude_m", "altitude (m)"),
     ("coverage", "coverage"),
 )
+
+
+def _save(fig: Figure, path: Path) -> None:
+    """Save ``fig`` to ``path`` whole (written beside it, then renamed)."""
+    with atomic.replacing(path) as tmp:
+        fig.savefig(tmp, dpi=110)
 
 
 def plot_map(
@@ -64,7 +72,7 @@ def plot_maps(
         ax.set_xlabel("east (m)")
         ax.set_ylabel("north (m)")
     fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85)
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
 
 
 def plot_curves(
@@ -86,7 +94,7 @@ def plot_curves(
         if len(labels) > 1:
             ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(out_dir / f"{'altitude' if name == 'altitude_m' else name}.png", dpi=110)
+        _save(fig, out_dir / f"{'altitude' if name == 'altitude_m' else name}.png")
 
 
 def plot_trajectory3d(
@@ -107,4 +115,4 @@ def plot_trajectory3d(
     if len(labels) > 1:
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path)

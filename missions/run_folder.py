@@ -24,6 +24,7 @@ import numpy as np
 
 from autonomy.loop import StepDone
 from autonomy.team import AgentState
+from missions import atomic
 from missions.build import World, build_world
 from missions.config import MissionConfig, MissionError, dumps_toml
 from missions.signals import shielded
@@ -138,9 +139,9 @@ class RunFolder:
         folder with the resolved config and (with ``plots``) the ground-truth picture."""
         world = build_world(cfg)
         prepare_out_dir(out_dir, overwrite=overwrite)
-        (out_dir / "config.resolved.toml").write_text(
+        atomic.write_text(
+            out_dir / "config.resolved.toml",
             dumps_toml(cfg, header=f"Mission as run by {tool} (every default filled in)."),
-            encoding="utf-8",
         )
         if plots:
             cls._plot_ground_truth(world, out_dir)
@@ -237,18 +238,17 @@ class RunFolder:
 
     def write_json(self, name: str, data: dict[str, Any]) -> None:
         """A JSON file, replaced atomically (never half-written)."""
-        tmp = self.out_dir / (name + ".tmp")
-        tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-        tmp.replace(self.out_dir / name)
+        atomic.write_text(self.out_dir / name, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
     def _write_beliefs(self) -> None:
         agents = self.world.team.agents
-        np.savez_compressed(
-            self.out_dir / "belief_final.npz",
-            belief=np.stack([a.mapper.belief for a in agents]),
-            observed=np.stack([a.mapper.observed for a in agents]),
-            truth=self.world.terrain,
-        )
+        with atomic.replacing(self.out_dir / "belief_final.npz") as tmp:
+            np.savez_compressed(
+                tmp,
+                belief=np.stack([a.mapper.belief for a in agents]),
+                observed=np.stack([a.mapper.observed for a in agents]),
+                truth=self.world.terrain,
+            )
 
     def _summary(self, loop_s: float, wall_s: float, interrupted: bool) -> dict[str, Any]:
         cfg, world = self.world.config, self.world
