@@ -109,9 +109,7 @@ class Mission:
         RuntimeError
             When the last item was no photo request (or it was answered already).
         """
-        if self._asking is None:
-            raise RuntimeError("Mission.answer(): no photo request is waiting for a photo")
-        asking, self._asking = self._asking, None
+        asking = self._waiting("answer")
         self._answer = (observation, asking.pose if reached is None else reached)
 
     def skip(self) -> None:
@@ -124,10 +122,14 @@ class Mission:
         RuntimeError
             When the last item was no photo request (or it was answered already).
         """
+        self._answer = (None, self._waiting("skip").pose)
+
+    def _waiting(self, caller: str) -> PhotoRequest:
+        """The request waiting for its answer, now answered by ``caller``."""
         if self._asking is None:
-            raise RuntimeError("Mission.skip(): no photo request is waiting")
+            raise RuntimeError(f"Mission.{caller}(): no photo request is waiting for a photo")
         asking, self._asking = self._asking, None
-        self._answer = (None, asking.pose)
+        return asking
 
 
 def run_mission(team: Team, steps: int, sense: Sense, on_step: OnStep | None = None) -> None:
