@@ -38,11 +38,14 @@ class StubProcess:
     process: subprocess.Popen[bytes]
     log: IO[str]
     url: str
+    interrupted: bool = False
 
     def interrupt(self) -> None:
-        """Ask it to stop (SIGINT, as Ctrl-C), without waiting."""
-        if self.process.poll() is None:
+        """Ask it to stop (SIGINT, as Ctrl-C), once, without waiting: a second SIGINT
+        would cut its own shutdown short (as a second Ctrl-C does)."""
+        if self.process.poll() is None and not self.interrupted:
             self.process.send_signal(signal.SIGINT)
+            self.interrupted = True
 
     def stop(self) -> None:
         """Ask it to stop, kill it if it does not within a few seconds, close its log."""
