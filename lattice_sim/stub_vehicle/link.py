@@ -20,8 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from mavlink_bridge import signing
 from mavlink_bridge.dialect import Connection, Message, mavlink2_connection
+from mavlink_bridge.signing import enable as enable_signing
+from mavlink_bridge.signing import rejection
 
 __all__ = ["Faults", "FaultyLink"]
 
@@ -83,7 +84,7 @@ class FaultyLink:
         )
         if signing_key is not None:
             for connection in self.connections:
-                signing.enable(connection.mav, signing_key)
+                enable_signing(connection.mav, signing_key)
         self.rejected: list[str] = []  # what signing refused since the last look
         self._rng = np.random.default_rng(faults.seed)
         self._loss_rngs: dict[tuple[int, int], np.random.Generator] = {}
@@ -128,7 +129,7 @@ class FaultyLink:
                     break
                 if self.is_cut() or self._drop(self.faults.loss_in, _IN, msg):
                     continue
-                refused = signing.rejection(msg)
+                refused = rejection(msg)
                 if refused is not None:
                     self.rejected.append(refused)
                     continue
