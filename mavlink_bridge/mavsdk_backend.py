@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import functools
 import logging
 import math
 import time
@@ -73,12 +72,12 @@ from mavsdk.asyncio.plugins.telemetry import (
     PositionVelocityNed,
     TelemetryAsync,
 )
-from mavsdk.logging import LogLevel, log_subscribe
 
 from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.errors import CommandRejected, ConnectionTimeout, MissionUploadError
 from mavlink_bridge.field_frame import NedM, Sample
 from mavlink_bridge.frames import Anchor
+from mavlink_bridge.mavsdk_log import route_mavsdk_log
 from mavlink_bridge.modes import HOLD_MODE, HOLD_MODES
 from mavlink_bridge.pymavlink_commands import EFFECT_WAIT_S
 from mavlink_bridge.tasks import use_daemon_threads, wait_for
@@ -95,12 +94,6 @@ _T = TypeVar("_T")
 _START_TRIES = 3
 _FENCE_UPLOAD_S = 30.0
 _OFFBOARD_AGAIN = (OffboardResult.COMMAND_DENIED, OffboardResult.TIMEOUT)
-_LEVELS = {
-    LogLevel.DEBUG: logging.DEBUG,
-    LogLevel.INFO: logging.INFO,
-    LogLevel.WARN: logging.WARNING,
-    LogLevel.ERROR: logging.ERROR,
-}
 
 
 def _anchor(lat_deg: float, lon_deg: float, alt_m: float) -> Anchor | None:
@@ -108,17 +101,6 @@ def _anchor(lat_deg: float, lon_deg: float, alt_m: float) -> Anchor | None:
     altitudes over as float32, 30 µm off at 500 m. None for values that name no
     point (rounding keeps NaN and infinities for :meth:`Anchor.received` to see)."""
     return Anchor.received(round(lat_deg, 7), round(lon_deg, 7), round(alt_m, 3))
-
-
-def _to_logging(level: LogLevel, message: str, file: str | None, line: int) -> bool:
-    _log.log(_LEVELS.get(level, logging.INFO), "%s", message)
-    return True  # MAVSDK's own printing to stderr stays off: library code never prints
-
-
-@functools.cache
-def _route_mavsdk_log() -> None:
-    """MAVSDK's log lines into ours, once per process (MAVSDK keeps one subscriber)."""
-    log_subscribe(_to_logging)
 
 
 class MavsdkVehicle(Vehicle):
@@ -146,7 +128,7 @@ class MavsdkVehicle(Vehicle):
     # ---- link -----------------------------------------------------------------------
 
     async def _open(self, timeout_s: float) -> None:
-        _route_mavsdk_log()
+        route_mavsdk_log()
         use_daemon_threads()  # a MAVSDK call that never returns must not hang the loop's end
         await self.link.open(source_system=_MAVSDK_GCS_SYSTEM, source_component=RAW_COMPONENT)
         self._mavsdk = Mavsdk(

@@ -19,21 +19,21 @@ from pathlib import Path
 from typing import Any
 
 from autonomy.lattice import Pose
-from mavlink_bridge import signing
 from mavlink_bridge.connect import make_vehicle
 from mavlink_bridge.errors import BridgeError, LinkLost
 from mavlink_bridge.field_frame import VehiclePose
-from mavlink_bridge.frames import Anchor, parse_url
+from mavlink_bridge.frames import Anchor
 from mavlink_bridge.limits import TargetLimits
 from mavlink_bridge.modes import HOLD_MODES
 from mavlink_bridge.tasks import wait_for
 from mavlink_bridge.vehicle import Vehicle
 from missions.build import World
-from missions.config import MissionConfig, MissionError
+from missions.config import MissionError
 from missions.link_loss import Gap, LinkWatch, Status
+from missions.preflight import signing_key
 from missions.stubs import StubProcess, start_stub
 
-__all__ = ["Fleet", "check_flight", "signing_key"]
+__all__ = ["Fleet"]
 
 _ABORT_COMMAND_S = 5.0
 _LANDING_S = 120.0  # vehicle seconds a return and landing may take
@@ -43,52 +43,6 @@ _HOME_OFF_M = 200.0
 _HOME_UP_M = 20.0
 # The modes an autopilot's own failsafe sends a vehicle to (PX4, ArduPilot).
 _FAILSAFE_MODES = ("RTL", "LAND", "SMART_RTL")
-
-
-def signing_key(cfg: MissionConfig) -> bytes | None:
-    """The MAVLink 2 signing key of ``vehicle.signing_key_file`` (None: unsigned).
-
-    Raises
-    ------
-    MissionError
-        The file cannot be read or is empty (the message names the file, never a key).
-    """
-    path = cfg.vehicle.signing_key_file
-    if not path:
-        return None
-    try:
-        return signing.load_key(path)
-    except signing.SigningError as exc:
-        raise MissionError(f"vehicle.signing_key_file: {exc}") from None
-
-
-def check_flight(cfg: MissionConfig) -> None:
-    """What only a flight needs of the mission: one valid URL per UAV, a lattice below
-    ``vehicle.max_altitude_m`` (``sim`` may explore any lattice), a readable signing
-    key file if one is named."""
-    signing_key(cfg)
-    v = cfg.vehicle
-    urls = v.urls()
-    if urls is not None:
-        if len(urls) != cfg.team.uavs:
-            raise MissionError(
-                f"vehicle.connect = {v.connect!r}: needs one URL per UAV ({cfg.team.uavs}, "
-                "team.uavs), separated by commas (or --vehicle once per UAV), or 'stub'"
-            )
-        for url in urls:
-            try:
-                parse_url(url)
-            except ValueError as exc:
-                raise MissionError(f"vehicle.connect: {exc}") from None
-        if len(set(urls)) != len(urls):
-            raise MissionError(f"vehicle.connect = {v.connect!r}: lists one URL twice")
-    top_m = cfg.lattice.altitude_m(cfg.lattice.levels - 1)
-    if top_m > v.max_altitude_m:
-        raise MissionError(
-            f"vehicle.max_altitude_m = {v.max_altitude_m}: the lattice's top level is "
-            f"{top_m:.1f} m; lower lattice.levels or field.size_m, or raise the limit if the "
-            "airspace allows"
-        )
 
 
 class Fleet:

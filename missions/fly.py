@@ -29,9 +29,10 @@ from autonomy.team import PhotoRequest
 from mavlink_bridge.errors import LinkLost
 from mavlink_bridge.logs.records import PhotoMarker
 from missions.config import MissionConfig, MissionError
-from missions.fleet import Fleet, check_flight
+from missions.fleet import Fleet
 from missions.flight_log import FLIGHT_COLUMNS, FlightLog
 from missions.link_loss import Gap
+from missions.preflight import check_flight
 from missions.progress import Progress
 from missions.run_folder import RunFolder
 from missions.signals import StopSignals

@@ -23,7 +23,7 @@ from dataclasses import replace
 import numpy as np
 
 from lattice_sim.stub_vehicle.config import StubConfig
-from lattice_sim.stub_vehicle.failsafes import AutoDisarm, Failsafes
+from lattice_sim.stub_vehicle.failsafes import AutoDisarm, Failsafes, heartbeats_to_lose
 from lattice_sim.stub_vehicle.fence import Geofence
 from lattice_sim.stub_vehicle.firmware import flavour_for
 from lattice_sim.stub_vehicle.flavours import Behaviour, Setting
@@ -44,17 +44,6 @@ _ARRIVED_M = 0.2  # a position target is reached within this distance
 _MIN_TAKEOFF_M = 1.0
 # Behaviours in which a vehicle whose target is on the ground is idle there.
 _IDLE_ON_GROUND = (Behaviour.HOLD, Behaviour.GUIDED)
-
-
-def _heartbeats_to_lose(loss: float) -> int:
-    """Heartbeats in a row the data-link failsafe waits for: 3, or enough that losing
-    them all to a random ``loss`` has a chance below 1e-6 (a lossy radio is no lost
-    ground station)."""
-    if loss <= 0.0:
-        return 3
-    if loss >= 1.0:
-        return 3  # nothing gets through: the link is as good as cut
-    return max(3, math.ceil(math.log(1e-6) / math.log(loss)))
 
 
 class Autopilot:
@@ -98,7 +87,7 @@ class Autopilot:
         # Ground stations send heartbeats at 1 Hz of *wall* time, i.e. every `speedup`
         # vehicle seconds: the timeout never drops below three of their periods, nor
         # below as many as the injected loss drops in a row once in a million.
-        beats = _heartbeats_to_lose(config.faults.loss_in)
+        beats = heartbeats_to_lose(config.faults.loss_in)
         self.failsafes = Failsafes(
             config.low_battery, max(config.gcs_timeout_s, beats * config.speedup),
             config.gcs_rtl_after_s,

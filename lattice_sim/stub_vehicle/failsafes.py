@@ -10,16 +10,35 @@ time.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
 from lattice_sim.stub_vehicle.flavours import Behaviour
 
-__all__ = ["PREFLIGHT_DISARM_S", "AutoDisarm", "Failsafe", "FailsafeAction", "Failsafes"]
+__all__ = [
+    "PREFLIGHT_DISARM_S",
+    "AutoDisarm",
+    "Failsafe",
+    "FailsafeAction",
+    "Failsafes",
+    "heartbeats_to_lose",
+]
 
 PREFLIGHT_DISARM_S = 10.0
 """An armed vehicle that never took off disarms after this long (PX4's COM_DISARM_PRFLT)."""
+
+
+def heartbeats_to_lose(loss: float) -> int:
+    """Heartbeats in a row the data-link failsafe waits for: 3, or enough that losing
+    them all to a random ``loss`` has a chance below 1e-6 (a lossy radio is no lost
+    ground station)."""
+    if loss <= 0.0:
+        return 3
+    if loss >= 1.0:
+        return 3  # nothing gets through: the link is as good as cut
+    return max(3, math.ceil(math.log(1e-6) / math.log(loss)))
 
 
 class Failsafe(Enum):

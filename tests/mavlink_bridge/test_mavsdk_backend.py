@@ -6,7 +6,7 @@ import logging
 import pytest
 from mavsdk.logging import LogLevel
 
-from mavlink_bridge import mavsdk_backend
+from mavlink_bridge import mavsdk_log
 from mavlink_bridge.errors import ConnectionTimeout
 from mavlink_bridge.mavsdk_backend import MavsdkVehicle
 
@@ -16,10 +16,10 @@ def subscriptions(monkeypatch):
     """The callbacks ``log_subscribe`` gets while the test runs; afterwards the next
     MAVSDK vehicle subscribes for real again."""
     calls = []
-    monkeypatch.setattr(mavsdk_backend, "log_subscribe", calls.append)
-    mavsdk_backend._route_mavsdk_log.cache_clear()
+    monkeypatch.setattr(mavsdk_log, "log_subscribe", calls.append)
+    mavsdk_log.route_mavsdk_log.cache_clear()
     yield calls
-    mavsdk_backend._route_mavsdk_log.cache_clear()
+    mavsdk_log.route_mavsdk_log.cache_clear()
 
 
 def test_the_log_is_taken_over_at_the_first_open_once_per_process(subscriptions, free_udp_port):
@@ -29,13 +29,13 @@ def test_the_log_is_taken_over_at_the_first_open_once_per_process(subscriptions,
     for v in vehicles:
         with pytest.raises(ConnectionTimeout):  # nothing behind the port
             asyncio.run(v.open(0.2))
-    assert subscriptions == [mavsdk_backend._to_logging]
+    assert subscriptions == [mavsdk_log._to_logging]
 
 
 def test_mavsdk_lines_become_log_records_and_are_not_printed(caplog):
     with caplog.at_level(logging.DEBUG, logger="mavlink_bridge.mavsdk"):
-        assert mavsdk_backend._to_logging(LogLevel.WARN, "Vehicle type changed", None, 0)
-        assert mavsdk_backend._to_logging(LogLevel.DEBUG, "MAVLink: info", "x.cpp", 12)
+        assert mavsdk_log._to_logging(LogLevel.WARN, "Vehicle type changed", None, 0)
+        assert mavsdk_log._to_logging(LogLevel.DEBUG, "MAVLink: info", "x.cpp", 12)
     assert [(r.name, r.levelno, r.getMessage()) for r in caplog.records] == [
         ("mavlink_bridge.mavsdk", logging.WARNING, "Vehicle type changed"),
         ("mavlink_bridge.mavsdk", logging.DEBUG, "MAVLink: info"),
