@@ -96,24 +96,51 @@ def _add_sim_and_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
 def _add_experiment(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     exp = sub.add_parser(
         "experiment",
-        help="run a mission over conditions x seeds (the paper's tables)",
-        description="Run a mission for every combination of --vary values and every "
-        "seed, on all cores; runs.csv, table.csv and table.md (mean ± sd over seeds) "
-        "are kept up to date as runs finish.",
+        help="reproduce the paper's tables and figures, or sweep a mission file",
+        description="Run a built-in experiment (table1, fig4, table2, fig1, all), an "
+        "experiment file of yours, or a mission file over --vary conditions; every run "
+        "x seed on all cores (or on Dask). runs.csv, table.csv and table.md (mean ± sd "
+        "over seeds) are kept up to date as runs finish; a named experiment ends with "
+        "REPORT.md, the paper's values beside ours.",
     )
-    exp.add_argument("config", help="mission file (TOML)")
+    exp.add_argument(
+        "config", metavar="NAME|FILE", help="experiment name or file, or a mission file"
+    )
     exp.add_argument(
         "--vary",
         action="append",
         metavar="SECTION.KEY=V1,V2,...",
-        help="a key to vary (repeatable: the cartesian product is run)",
+        help="mission file only: a key to vary (repeatable: the cartesian product is run)",
     )
-    exp.add_argument("--seeds", type=int, default=5, help="seeds per condition (5)")
+    exp.add_argument(
+        "--seeds", type=int, help="seeds per condition (default: the experiment's, or 5)"
+    )
     exp.add_argument("--seed", type=int, help="first seed (default mission.seed)")
     exp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
-    exp.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    exp.add_argument(
+        "--workers",
+        "--jobs",
+        dest="workers",
+        type=int,
+        help="runs at once: local processes (default: one per core), or --dask local workers",
+    )
+    where = exp.add_mutually_exclusive_group()
+    where.add_argument(
+        "--dask",
+        choices=("local",),
+        help="run on a Dask LocalCluster of --workers single-threaded processes",
+    )
+    where.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask scheduler's workers"
+    )
+    exp.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue in --out: skip the runs whose results are already there",
+    )
     exp.add_argument("--out", metavar="DIR", help="experiment folder")
     exp.add_argument("--plots", action="store_true", help="also plot every run")
+    exp.add_argument("--no-report", action="store_true", help="skip REPORT.md")
     exp.add_argument("--overwrite", action="store_true")
     exp.set_defaults(func=commands.experiment, stops_at_safe_points=True)
 

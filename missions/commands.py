@@ -157,38 +157,9 @@ def terrain(args: argparse.Namespace, stop: StopSignals) -> int:
 
 
 def experiment(args: argparse.Namespace, stop: StopSignals) -> int:
-    from missions.experiments import run_experiment
+    from missions.experiments.command import experiment as run
 
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    out = (
-        Path(args.out)
-        if args.out
-        else Path("runs") / f"experiment-{Path(args.config).stem}-{stamp}"
-    )
-
-    def on_result(row: dict[str, object], done: int, total: int) -> None:
-        print(
-            f"[{done}/{total}] {row['condition']} seed {row['seed']}: "
-            f"MSE {row['mse']:.4f}, entropy {row['entropy']:.0f}",
-            flush=True,
-        )
-
-    table = run_experiment(
-        args.config,
-        out,
-        vary=args.vary or [],
-        seeds=args.seeds,
-        base_overrides=_overrides(args),
-        jobs=args.jobs,
-        plots=args.plots,
-        overwrite=args.overwrite,
-        on_result=on_result,
-        stop=stop,
-    )
-    print(f"\nmean over {args.seeds} seeds:")
-    print((out / "table.md").read_text(encoding="utf-8").rstrip())
-    print(f"tables: {out / 'table.csv'}, {out / 'runs.csv'}")
-    return 0 if table else 1
+    return run(args, stop)
 
 
 def stub(args: argparse.Namespace, stop: StopSignals) -> int:

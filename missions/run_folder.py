@@ -274,6 +274,7 @@ class RunFolder:
                 for i, k in enumerate(("entropy", "mse", "coverage"))
             },
             "mean_altitude_m": float(np.mean(altitudes)) if altitudes else None,
+            "exchanges": world.team.exchanges,
             "start": _start(self.steps[0][1]) if self.steps else [],
             "sweep_level": world.sweep_level if cfg.planner.kind == "sweep" else None,
             "terrain_vegetation_fraction": float(world.terrain.mean()),

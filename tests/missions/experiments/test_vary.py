@@ -7,7 +7,7 @@ import pytest
 from missions.config import MissionError
 from missions.experiments import conditions_from_vary, run_experiment
 
-QUICK = Path(__file__).parents[2] / "missions" / "configs" / "quickstart.toml"
+QUICK = Path(__file__).parents[3] / "missions" / "configs" / "quickstart.toml"
 TINY = ["field.cells=60", "mission.steps=15"]
 
 

@@ -1,0 +1,139 @@
+"""Where an experiment's runs execute: local processes, or a Dask cluster.
+
+Both are a :class:`concurrent.futures.Executor` (Dask's through
+``Client.get_executor``), so the runner has one code path: submit a run, collect it
+when it finishes. Every worker runs one run at a time on one thread; a run's result
+depends only on its resolved config, so the executor never changes the numbers.
+
+Dask is optional (``pip install 'uavsense[dask]'``). A remote scheduler's workers
+need this package installed and the experiment folder on a filesystem they share
+with the client (a run writes its own folder).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import signal
+from collections.abc import Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+from missions.config import MissionError
+
+__all__ = ["Pool", "open_pool"]
+
+
+def _worker_init() -> None:
+    """A local worker runs with Python's own signal handling, not the parent's stop
+    request: Ctrl-C interrupts its run, which still writes its summary. Numerical
+    libraries get one thread (one run per core)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+
+
+@dataclass
+class Pool:
+    """An open executor and what the runner needs to know about it.
+
+    Attributes
+    ----------
+    executor : Executor
+    workers : int
+        Runs it executes at once (the runner keeps that many in flight).
+    kind : str
+        ``"local"`` or ``"dask"`` (for messages).
+    address : str
+        The Dask scheduler's address ("" for local processes).
+    """
+
+    executor: Executor
+    workers: int
+    kind: str
+    address: str = ""
+    _client: Any = field(default=None, repr=False)
+
+    def interrupt(self) -> None:
+        """Stop the runs in flight soon: local workers get SIGINT (their runs still
+        write their summaries); Dask's futures are cancelled."""
+        if self._client is not None:
+            self.executor.shutdown(wait=False, cancel_futures=True)
+            return
+        for worker in multiprocessing.active_children():
+            if worker.pid is not None:
+                os.kill(worker.pid, signal.SIGINT)
+
+
+def _dask() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise MissionError(
+            "--dask/--scheduler need Dask: pip install 'uavsense[dask]' "
+            "(or run on local processes without them)"
+        ) from None
+    return distributed
+
+
+@contextlib.contextmanager
+def _dask_pool(workers: int | None, scheduler: str) -> Iterator[Pool]:
+    distributed = _dask()
+    cluster = None
+    if scheduler == "local":
+        cluster = distributed.LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,  # logging.ERROR: the CLI's output stays ours
+        )
+        address = cluster.scheduler_address
+    else:
+        address = scheduler
+    try:
+        client = distributed.Client(cluster if cluster is not None else address, timeout=30)
+    except OSError as exc:
+        if cluster is not None:
+            cluster.close()
+        raise MissionError(
+            f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({exc}); "
+            "start one with 'dask scheduler' or use --dask local"
+        ) from None
+    try:
+        threads = sum(client.nthreads().values()) or 1
+        executor = client.get_executor(pure=False)
+        yield Pool(executor, threads, "dask", address, client)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+@contextlib.contextmanager
+def open_pool(workers: int | None = None, scheduler: str | None = None) -> Iterator[Pool]:
+    """The executor for an experiment, closed when the block ends.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Local processes (default: one per core), or the workers of ``--dask local``.
+    scheduler : str, optional
+        ``"local"``: a Dask ``LocalCluster`` of ``workers`` single-threaded processes;
+        ``"tcp://HOST:PORT"``: an existing Dask scheduler; None: local processes.
+    """
+    if workers is not None and workers < 1:
+        raise MissionError(f"--workers {workers}: must be at least 1")
+    if scheduler is not None:
+        with _dask_pool(workers, scheduler) as pool:
+            yield pool
+        return
+    n = workers or os.cpu_count() or 1
+    executor = ProcessPoolExecutor(max_workers=n, initializer=_worker_init)
+    try:
+        yield Pool(executor, n, "local")
+    finally:
+        executor.shutdown(wait=True, cancel_futures=True)

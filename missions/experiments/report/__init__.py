@@ -1,0 +1,93 @@
+"""``REPORT.md`` of an experiment folder: ours beside the paper, with the figures.
+
+For each experiment (each one ``all`` includes): the paper's values beside ours (mean
+± sd over seeds, the ratio), a sentence for every value more than a factor of 2 from
+the paper's and for every ordering the paper states that ours does not hold, and the
+figures (PNG embedded, PDF beside) — the curves with spread bands, the 3-D
+trajectories, the fusion panels. Written from the run folders, so it can be rewritten
+at any time (``missions.experiments.report.write_report``).
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from missions import atomic
+from missions.experiments.report import sections
+from missions.experiments.spec import ExperimentSpec
+from missions.experiments.tables import aggregate
+from missions.experiments.tasks import Task
+
+__all__ = ["write_report"]
+
+
+def _rows(out: Path, tasks: Sequence[Task]) -> list[dict[str, Any]]:
+    from missions.experiments.runner import finished_row
+
+    rows = []
+    for task in tasks:
+        row = finished_row(task, out)
+        if row is not None:
+            rows.append({"condition": task.condition, "seed": task.seed, **row})
+    return rows
+
+
+def write_report(spec: ExperimentSpec, out: Path, tasks: Sequence[Task]) -> Path:
+    """Write ``out/REPORT.md`` (and its figures under ``out/figures``); returns its path.
+
+    Only finished runs count; an experiment with none yet says so."""
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    leaves = spec.leaves()
+    lines = [
+        f"# {spec.title}",
+        "",
+        f"Written {time.strftime('%Y-%m-%d %H:%M')} from the run folders below this file "
+        f"(Python {platform.python_version()}, numpy {np.__version__}). "
+        "Ours: mean ± sample sd over seeds; ratio: ours / the paper's. "
+        "Regenerate with `uavsense experiment "
+        f"{spec.name} --out {out} --resume` (runs nothing that is done).",
+        "",
+    ]
+    if len(leaves) > 1:
+        lines += ["Contents: " + " · ".join(f"[{leaf.title}](#{leaf.name})" for leaf in leaves)]
+        lines.append("")
+    for leaf in leaves:
+        mine = [t for t in tasks if t.experiment == (leaf.name if spec.include else "")]
+        base = out / (leaf.name if spec.include else "")
+        rows = _rows(out, mine)
+        order = list(dict.fromkeys(t.condition for t in mine))
+        table = aggregate(rows, order)
+        lines += [f'<a id="{leaf.name}"></a>', f"## {leaf.title}", ""]
+        if leaf.notes:
+            lines += [" ".join(leaf.notes.split()), ""]
+        if leaf.report == "sensing":
+            lines += sections.sensing(leaf, figures, out)
+            continue
+        if not table:
+            lines += ["No finished runs yet.", ""]
+            continue
+        seeds = sorted({r["seed"] for r in rows})
+        lines += [
+            f"{len(rows)} runs: {len(table)} conditions × seeds {seeds[0]}…{seeds[-1]}; "
+            f"tables in `{(base / 'table.md').relative_to(out)}`.",
+            "",
+        ]
+        lines += sections.comparison(leaf, table)
+        curves = sections.load_curves(out, mine)
+        if leaf.report == "fusion":
+            lines += sections.fusion(leaf, table, curves, mine, figures, out)
+        else:
+            lines += sections.curves(leaf, table, curves, figures, out)
+        first = next((t for t in mine if (out / t.run_dir / "trajectory.csv").is_file()), None)
+        if first is not None:
+            lines += sections.trajectory(leaf, first, figures, out)
+    path = out / "REPORT.md"
+    atomic.write_text(path, "\n".join(lines).rstrip() + "\n")
+    return path

@@ -1,0 +1,97 @@
+"""The report's figures: metric curves with spread bands, and the sensing curves.
+
+Figures are made with :class:`matplotlib.figure.Figure` (Agg), never through pyplot;
+each is saved as PNG (embedded in REPORT.md) and PDF (for a paper), whole or not at
+all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from missions import atomic
+
+__all__ = ["YLABELS", "plot_band_panels", "plot_sensing", "save"]
+
+YLABELS = {
+    "entropy": "entropy (nats)",
+    "mse": "MSE",
+    "coverage": "coverage",
+    "altitude_m": "altitude (m)",
+    "misalignment": "misalignment",
+}
+
+
+def save(fig: Figure, path: Path) -> None:
+    """``path`` (.png) and the same figure beside it as .pdf."""
+    for target in (path, path.with_suffix(".pdf")):
+        with atomic.replacing(target) as tmp:
+            fig.savefig(tmp, dpi=110)
+
+
+def plot_band_panels(
+    path: Path,
+    panels: Sequence[tuple[str, str, dict[str, np.ndarray]]],
+    *,
+    columns: int = 2,
+    title: str = "",
+) -> None:
+    """One subplot per panel ``(title, metric, {label: curves})``: each label's mean
+    over runs as a line, mean ± sd as a band; ``curves`` has shape (runs, steps + 1).
+    """
+    rows = -(-len(panels) // columns)
+    fig = Figure(figsize=(4.6 * columns, 3.2 * rows + (0.4 if title else 0.0)))
+    axes = fig.subplots(rows, columns, squeeze=False).ravel()
+    for ax, (name, metric, curves) in zip(axes, panels, strict=False):
+        for label, runs in curves.items():
+            mean = np.nanmean(runs, axis=0)
+            sd = np.nanstd(runs, axis=0)
+            steps = np.arange(mean.size)
+            (line,) = ax.plot(steps, mean, lw=1.3, label=label)
+            ax.fill_between(steps, mean - sd, mean + sd, color=line.get_color(), alpha=0.2, lw=0)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("step")
+        ax.set_ylabel(YLABELS.get(metric, metric))
+        ax.grid(alpha=0.3)
+        if metric in ("entropy", "mse", "misalignment"):
+            ax.set_yscale("log")
+        ax.legend(fontsize=6.5)
+    for ax in axes[len(panels) :]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    save(fig, path)
+
+
+def plot_sensing(
+    path: Path,
+    altitude_m: np.ndarray,
+    error_rates: dict[str, np.ndarray],
+    gains: dict[str, np.ndarray],
+    best: dict[str, float],
+) -> None:
+    """Fig. 1: left, error rate against altitude per ``b``; right, a photo's gain on a
+    uniform prior against altitude per configuration, its best altitude marked."""
+    fig = Figure(figsize=(10, 3.8))
+    left, right = fig.subplots(1, 2)
+    for label, rate in error_rates.items():
+        left.plot(altitude_m, rate, label=label, lw=1.3)
+    left.set_xlabel("altitude (m)")
+    left.set_ylabel("error rate σ(h)")
+    left.grid(alpha=0.3)
+    left.legend(fontsize=7)
+    for label, gain in gains.items():
+        (line,) = right.plot(altitude_m, gain, label=label, lw=1.2)
+        h = best[label]
+        right.plot([h], [np.interp(h, altitude_m, gain)], "o", color=line.get_color(), ms=4)
+    right.set_xlabel("altitude (m)")
+    right.set_ylabel("information gain of a photo (nats)")
+    right.grid(alpha=0.3)
+    right.legend(fontsize=6)
+    fig.tight_layout()
+    save(fig, path)

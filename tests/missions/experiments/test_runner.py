@@ -1,0 +1,106 @@
+"""Running an experiment: the executors agree, and --resume runs only what is missing."""
+
+import csv
+
+import pytest
+
+from missions.experiments import load_experiment, run_spec
+
+# Timing varies run to run; everything else must be equal.
+VOLATILE = {"ms_per_step", "ms_per_step_std", "run_dir"}
+
+
+def _table(path):
+    with open(path, newline="", encoding="utf-8") as fh:
+        return [{k: v for k, v in row.items() if k not in VOLATILE} for row in csv.DictReader(fh)]
+
+
+def test_local_processes_and_a_dask_local_cluster_give_identical_results(tiny_experiment, tmp_path):
+    spec = load_experiment(tiny_experiment())
+    local = run_spec(spec, tmp_path / "local", workers=2, report=False)
+    dask = run_spec(spec, tmp_path / "dask", workers=2, scheduler="local", report=False)
+    assert len(local[""]) == len(dask[""]) == 4  # 2 conditions × 2 seeds
+
+    def key(rows):
+        # repr: NaN (no misalignment for one UAV) equals itself, floats exactly.
+        return {
+            (r["condition"], r["seed"]): {k: repr(v) for k, v in r.items() if k not in VOLATILE}
+            for r in rows
+        }
+
+    assert key(local[""]) == key(dask[""])
+    assert _table(tmp_path / "local" / "table.csv") == _table(tmp_path / "dask" / "table.csv")
+    # The conditions differ from each other: the comparison is not vacuous.
+    mses = {r["condition"]: r["mse"] for r in local[""]}
+    assert mses["small/kind-ig"] != mses["small/kind-random"]
+
+
+def test_resume_runs_only_the_missing_runs_and_ends_with_the_same_table(tiny_experiment, tmp_path):
+    spec = load_experiment(tiny_experiment(seeds=3))
+    whole = tmp_path / "whole"
+    run_spec(spec, whole, workers=1, report=False)
+
+    cut = tmp_path / "cut"
+    heard = []
+
+    def interrupt_after_two(result, done, total):
+        heard.append(result)
+        if len(heard) == 2:
+            raise KeyboardInterrupt  # as a Ctrl-C between two runs
+
+    with pytest.raises(KeyboardInterrupt):
+        run_spec(spec, cut, workers=1, report=False, progress=interrupt_after_two)
+    finished = {(r.task.condition, r.task.seed) for r in heard}
+    assert len(list(cut.glob("small/*/seed*/summary.json"))) >= 2
+
+    again = []
+    run_spec(
+        spec, cut, workers=1, resume=True, report=False,
+        progress=lambda result, done, total: again.append(result),
+    )  # fmt: skip
+    resumed = {(r.task.condition, r.task.seed) for r in again if r.resumed}
+    ran = {(r.task.condition, r.task.seed) for r in again if not r.resumed}
+    assert resumed == finished  # the two finished runs were read back, not run
+    assert len(ran) == 6 - len(finished) and not ran & resumed
+    assert _table(cut / "table.csv") == _table(whole / "table.csv")
+    assert _table(cut / "runs.csv") == _table(whole / "runs.csv")
+
+
+def test_resume_reruns_a_run_whose_config_changed_or_that_was_interrupted(
+    tiny_experiment, tmp_path
+):
+    import json
+
+    spec = load_experiment(tiny_experiment(seeds=1))
+    out = tmp_path / "exp"
+    run_spec(spec, out, workers=1, report=False)
+    summary = out / "small" / "kind-ig" / "seed0" / "summary.json"
+    data = json.loads(summary.read_text())
+    summary.write_text(json.dumps({**data, "interrupted": True}))
+
+    again = []
+    run_spec(
+        spec, out, workers=1, resume=True, report=False,
+        progress=lambda result, done, total: again.append(result),
+    )  # fmt: skip
+    assert {(r.task.condition, r.resumed) for r in again} == {
+        ("small/kind-ig", False),
+        ("small/kind-random", True),
+    }
+    # Another --set changes every run's resolved config: nothing is read back.
+    again.clear()
+    run_spec(
+        spec, out, workers=1, resume=True, report=False, base_overrides=["sensor.b=0.02"],
+        progress=lambda result, done, total: again.append(result),
+    )  # fmt: skip
+    assert [r.resumed for r in again] == [False, False]
+
+
+def test_a_fresh_experiment_refuses_a_folder_with_results_unless_resumed(tiny_experiment, tmp_path):
+    from missions.config import MissionError
+
+    spec = load_experiment(tiny_experiment(seeds=1))
+    out = tmp_path / "exp"
+    run_spec(spec, out, workers=1, report=False)
+    with pytest.raises(MissionError, match="not empty"):
+        run_spec(spec, out, workers=1, report=False)
