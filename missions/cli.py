@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 from missions import commands
 from missions.config import MissionError
+from missions.export.command import add_parser as _add_export
 from missions.signals import StopSignals
 
 __all__ = ["main"]
@@ -30,8 +31,9 @@ examples:
   uavsense sim missions/configs/quickstart.toml                 offline, in a second
   uavsense fly missions/configs/quickstart.toml                 on a bundled stub vehicle
   uavsense fly mission.toml --vehicle udpin://127.0.0.1:14540   on PX4 SITL or a drone
-  uavsense experiment missions/configs/table1-synthetic-30.toml \\
-      --vary planner.kind=ig,sweep,random --seeds 5             the paper's Table I
+  uavsense experiment all --seeds 10                            the whole paper, REPORT.md
+  uavsense experiment table2 --dask local                       on a Dask LocalCluster
+  uavsense export runs/RUN --geotiff --plan                     for QGIS and QGroundControl
   uavsense doctor udpin://127.0.0.1:14540                       what a vehicle reports
   uavsense replay flight.tlog --terrain field.tif               a log's belief map
   uavsense replay runs/FLY-RUN --set mapping.lbp=evidence       a flight re-processed
@@ -271,6 +273,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_sim_and_fly(sub)
     _add_experiment(sub)
+    _add_export(sub)
     _add_replay(sub)
     _add_stub(sub)
     _add_tools(sub)
