@@ -1,10 +1,18 @@
 """Agents and the team round (docs/method.md §5–6).
 
 A team step is one round: every UAV acts once — plan (IGd discounts by the footprints
-of the neighbours in range), move, sense, update, communicate — in an order shuffled
-afresh each round, so a UAV acting later sees the new poses of those before it. When
-sharing is on, the acting UAV then sends its news to every UAV in range of its new
-pose, and each receiver fuses it into its own map.
+of the neighbours in range), move, sense, update, communicate. How the UAVs' acts
+interleave is the round's schedule (:class:`Rounds`):
+
+- ``"sequential"`` (default): in an order shuffled afresh each round, each UAV in turn
+  plans, moves, senses, updates and sends its news to every UAV in range of its new
+  pose, each of which fuses it at once; a UAV acting later sees the new poses and the
+  news of those before it.
+- ``"synchronous"`` (the reference simulator's step): every UAV plans from the maps of
+  the round's start, in a shuffled order (IGd discounts by the targets of those that
+  already chose, as the reference's planner does); then every UAV, in UAV order, is
+  photographed; then every map is updated; then every UAV that took a photo sends its
+  news to every UAV in range of the new poses.
 
 A round is a generator (:meth:`Team.round_steps`) that yields each photo request and
 is sent the observation, so that how a photo is taken — at once offline, by flying in
@@ -15,33 +23,35 @@ rounds.
 from __future__ import annotations
 
 import math
-from collections.abc import Generator, Sequence
+from collections.abc import Generator, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from autonomy.belief import RunningMetrics, misalignment
+from autonomy.agent import Agent, AgentState
+from autonomy.belief import misalignment
 from autonomy.comm import CommGraph
 from autonomy.fusion import FUSION_RULES, FusionParams
 from autonomy.lattice import Pose
-from autonomy.mapping import Mapper
 from autonomy.news import NewsBelief, NewsLog, build_news
 from autonomy.params import check_settings, setting
-from autonomy.planners import Planner
 from autonomy.sensor import Observation
 
 __all__ = [
+    "SCHEDULES",
     "SHARING_MODES",
     "Agent",
     "AgentState",
     "Photo",
     "PhotoRequest",
+    "Rounds",
     "Sharing",
     "Team",
     "TeamSteps",
 ]
 
 SHARING_MODES = ("none", "bs", "bm")
+SCHEDULES = ("sequential", "synchronous")
 
 
 @dataclass(frozen=True)
@@ -69,17 +79,29 @@ class Sharing:
 
 
 @dataclass(frozen=True)
-class AgentState:
-    """One UAV after a step: what ``metrics.csv`` records."""
+class Rounds:
+    """How the UAVs' acts interleave within a round (docs/method.md §5.1).
 
-    uav: int
-    pose: Pose
-    north_m: float
-    east_m: float
-    altitude_m: float
-    entropy: float
-    mse: float
-    coverage: float
+    Parameters
+    ----------
+    schedule : {"sequential", "synchronous"}
+        ``"sequential"``: in a shuffled order, each UAV in turn plans, flies, senses,
+        updates and shares. ``"synchronous"`` (the reference simulator): all plan (in
+        a shuffled order), then all sense (in UAV order), then all update, then all
+        share.
+    """
+
+    schedule: str = setting(
+        "sequential",
+        kind=str,
+        choices=SCHEDULES,
+        help="round order: each UAV in turn plans, flies, senses and shares "
+        "('sequential'), or all plan, then all sense, then all share ('synchronous', "
+        "the reference simulator)",
+    )
+
+    def __post_init__(self) -> None:
+        check_settings(self)
 
 
 @dataclass(frozen=True)
@@ -98,78 +120,6 @@ class PhotoRequest:
     step: int
     uav: int
     pose: Pose
-
-
-class Agent:
-    """One UAV: its pose, belief map, planner, random stream and news log.
-
-    Parameters
-    ----------
-    uav_id : int
-    pose : Pose
-        Start pose.
-    mapper : Mapper
-    planner : Planner
-    rng : numpy.random.Generator
-        The agent's own stream (tie-breaking, random actions).
-    truth : ndarray, shape (cells, cells), optional
-        Ground truth for the MSE metric (simulation only).
-    """
-
-    def __init__(
-        self,
-        uav_id: int,
-        pose: Pose,
-        mapper: Mapper,
-        planner: Planner,
-        rng: np.random.Generator,
-        truth: np.ndarray | None = None,
-    ) -> None:
-        self.uav_id = uav_id
-        self.pose = pose
-        self.mapper = mapper
-        self.planner = planner
-        self.rng = rng
-        self.metrics = RunningMetrics(mapper.belief, mapper.observed, truth)
-        self.last_observation: Observation | None = None
-        self.news: NewsLog | None = None
-
-    def decide(self, neighbours: Sequence[Pose] = ()) -> Pose:
-        """The next lattice pose the planner wants."""
-        action = self.planner.plan(
-            self.mapper.belief, self.pose, rng=self.rng, neighbours=neighbours
-        )
-        return self.pose.moved(action)
-
-    def integrate(self, pose: Pose, obs: Observation) -> None:
-        """Record the pose reached and fold its observation into the map (and news)."""
-        self.pose = pose
-        newly = int(obs.z.size - np.count_nonzero(self.mapper.observed[obs.rows, obs.cols]))
-        rows, cols = self.mapper.integrate(obs)
-        self.metrics.refresh(rows, cols, newly_observed=newly)
-        self.last_observation = obs
-        if self.news is not None:
-            self.news.append(obs)
-
-    def position_m(self) -> tuple[float, float, float]:
-        """Where the last photo was taken from (NaN before the first)."""
-        obs = self.last_observation
-        if obs is None:
-            return (math.nan,) * 3
-        return obs.north_m, obs.east_m, obs.altitude_m
-
-    def state(self) -> AgentState:
-        north, east, alt = self.position_m()
-        return AgentState(
-            self.uav_id,
-            self.pose,
-            north,
-            east,
-            alt,
-            self.metrics.entropy,
-            self.metrics.mse,
-            self.metrics.coverage,
-        )
 
 
 Photo = tuple[Observation | None, Pose]
@@ -193,6 +143,8 @@ class Team:
         Needed for position sharing (IGd) and belief sharing.
     sharing : Sharing, optional
         Belief sharing; default none.
+    rounds : Rounds, optional
+        The round's schedule; default sequential.
     """
 
     def __init__(
@@ -202,6 +154,7 @@ class Team:
         *,
         comm: CommGraph | None = None,
         sharing: Sharing | None = None,
+        rounds: Rounds | None = None,
     ) -> None:
         if not agents:
             raise ValueError("a team needs at least one agent")
@@ -209,6 +162,7 @@ class Team:
         self.rng = rng
         self.comm = comm
         self.sharing = sharing or Sharing()
+        self.rounds = rounds or Rounds()
         if self.sharing.mode != "none":
             if comm is None:
                 raise ValueError("belief sharing needs a communication graph")
@@ -227,6 +181,25 @@ class Team:
             for b in self.agents
             if b is not agent and comm.in_range(here, self._position(comm, b))
         ]
+
+    def _planning_neighbours(self, agent: Agent, chosen: dict[int, Pose]) -> list[Pose]:
+        """Synchronous rounds: the poses, for IGd, of the teammates in range of
+        ``agent``'s current position, those that already chose this round
+        (``chosen``, by UAV index) at their targets, the others where they are (the
+        reference simulator's predicted states)."""
+        comm = self.comm
+        if comm is None or len(self.agents) == 1:
+            return []
+        here = self._position(comm, agent)
+        poses = []
+        for k, b in enumerate(self.agents):
+            if b is agent:
+                continue
+            target = chosen.get(k)
+            there = self._position(comm, b) if target is None else comm.lattice.to_metres(target)
+            if comm.in_range(here, there):
+                poses.append(b.pose if target is None else target)
+        return poses
 
     @staticmethod
     def _position(comm: CommGraph, agent: Agent) -> tuple[float, float, float]:
@@ -247,9 +220,12 @@ class Team:
         return self.states()
 
     def round_steps(self, step: int) -> TeamSteps:
-        """One round as a generator (see :meth:`start_steps`): in a freshly shuffled
-        order each UAV plans, asks for the photo from its target, updates, shares."""
+        """One round as a generator (see :meth:`start_steps`). Sequential: in a freshly
+        shuffled order each UAV plans, asks for the photo from its target, updates,
+        shares. Synchronous: see :meth:`_synchronous_round`."""
         order = self.rng.permutation(len(self.agents)) if len(self.agents) > 1 else (0,)
+        if self.rounds.schedule == "synchronous":
+            return (yield from self._synchronous_round(step, order))
         for i in order:
             agent = self.agents[int(i)]
             target = agent.decide([b.pose for b in self.neighbours(agent)])
@@ -257,6 +233,29 @@ class Team:
             if obs is None:  # the UAV missed its turn: no photo, no move, no news
                 continue
             agent.integrate(reached, obs)
+            self._share(agent)
+        return self.states()
+
+    def _synchronous_round(self, step: int, order: Iterable[int]) -> TeamSteps:
+        """The reference simulator's step: every UAV plans from the maps of the round's
+        start, in ``order`` (IGd: :meth:`_planning_neighbours`); then each UAV, in UAV
+        order, asks for its photo; then every map is updated; then every UAV that got a
+        photo sends its news to every UAV in range of the new poses, in UAV order. A
+        UAV that gets no photo keeps its pose and map and sends nothing (it may still
+        receive)."""
+        chosen: dict[int, Pose] = {}
+        for i in order:
+            k = int(i)
+            agent = self.agents[k]
+            chosen[k] = agent.decide(self._planning_neighbours(agent, chosen))
+        photos: list[tuple[Agent, Photo]] = []
+        for k, agent in enumerate(self.agents):
+            answer = yield PhotoRequest(step, agent.uav_id, chosen[k])
+            photos.append((agent, answer))
+        sensed = [(agent, obs, reached) for agent, (obs, reached) in photos if obs is not None]
+        for agent, obs, reached in sensed:
+            agent.integrate(reached, obs)
+        for agent, _, _ in sensed:
             self._share(agent)
         return self.states()
 

@@ -24,7 +24,7 @@ from autonomy.planners import (
     best_sweep_level,
 )
 from autonomy.sensor import SensorModel
-from autonomy.team import Agent, Sharing, Team
+from autonomy.team import Agent, Rounds, Sharing, Team
 from lattice_sim.camera import VirtualCamera
 from lattice_sim.terrain import (
     ImageTerrainOptions,
@@ -172,7 +172,7 @@ def build_world(cfg: MissionConfig) -> World:
     return World(
         cfg,
         terrain,
-        Team(agents, streams.order, comm=comm, sharing=sharing),
+        Team(agents, streams.order, comm=comm, sharing=sharing, rounds=Rounds(t.schedule)),
         VirtualCamera(terrain, fld, sensor),
         streams,
         sweep,

@@ -13,7 +13,7 @@ from autonomy.comm import CommGraph
 from autonomy.fusion import FusionParams
 from autonomy.lattice import Field
 from autonomy.params import check_settings, same_as, setting
-from autonomy.team import Sharing
+from autonomy.team import Rounds, Sharing
 from lattice_sim.stub_vehicle import PX4_SITL_HOME
 from missions.link_loss import LINK_LOSS_POLICIES
 
@@ -103,6 +103,7 @@ class TeamSection(_Checked):
     fusion_consensus_eps: float = same_as(FusionParams, "consensus_rate")
     fusion_omega: float = same_as(FusionParams, "omega")
     fusion_clip: float = same_as(FusionParams, "eps")
+    schedule: str = same_as(Rounds, "schedule")
     start: str = setting("auto", kind=str, choices=("auto", "corner", "random"), help="start poses")
     start_level: int = setting(0, kind=int, lo=0, help="start level of a lone UAV")
 

@@ -12,6 +12,8 @@ finished runs; ``--resume`` runs only the missing ones.
 from __future__ import annotations
 
 import json
+import shlex
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -21,6 +23,7 @@ from missions.config import MissionError, Override, format_override, load_missio
 from missions.experiments.executors import Pool, open_pool
 from missions.experiments.runner import Progress, RunResult, run_tasks
 from missions.experiments.spec import (
+    BUILTIN_DIR,
     ExperimentSpec,
     builtin_names,
     find_experiment,
@@ -152,13 +155,47 @@ def run_spec(
         + "\n",
     )
     rows: dict[str, list[dict[str, Any]]] = {}
+    t0 = time.perf_counter()
+    where = "local processes"
     if tasks:
         with open_pool(workers, scheduler) as pool:
+            where = f"{pool.workers} {'Dask' if pool.kind == 'dask' else 'local'} workers"
             rows = run_tasks(
                 pool, tasks, out, resume=resume, plots=plots, progress=progress, stop=stop
             )
     if report:
         from missions.experiments.report import write_report  # matplotlib only here
 
-        write_report(spec, out, tasks)
+        runs_s = time.perf_counter() - t0
+        write_report(
+            spec,
+            out,
+            tasks,
+            command=_command(spec, out, seeds, first_seed, base_overrides),
+            facts=[
+                f"{len(tasks)} runs on {where}; this invocation took {runs_s:.0f} s "
+                "for its runs (resumed runs cost nothing)."
+            ],
+        )
     return rows
+
+
+def _command(
+    spec: ExperimentSpec,
+    out: Path,
+    seeds: int | None,
+    first_seed: int | None,
+    overrides: Sequence[Override | str],
+) -> str:
+    """The command line that runs ``spec`` with these settings again."""
+    parts = [
+        "uavsense experiment",
+        spec.name if spec.path.parent == BUILTIN_DIR else str(spec.path),
+    ]
+    if seeds is not None:
+        parts.append(f"--seeds {seeds}")
+    if first_seed is not None:
+        parts.append(f"--seed {first_seed}")
+    parts += [shlex.quote(f"--set={format_override(o)}") for o in overrides]
+    parts.append(f"--out {shlex.quote(str(out))}")
+    return " ".join(parts)

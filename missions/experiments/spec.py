@@ -301,9 +301,7 @@ def load_experiment(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> E
     data = _read(path)
     head = data.get("experiment")
     if not isinstance(head, dict):
-        raise MissionError(
-            f"{path}: no [experiment] table (a mission file? sweep it with --vary)"
-        )
+        raise MissionError(f"{path}: no [experiment] table (a mission file? sweep it with --vary)")
     _unknown(str(path), data, _TOP_KEYS)
     _unknown(f"{path}: [experiment]", head, _EXPERIMENT_KEYS)
     seeds = head.get("seeds", 5)

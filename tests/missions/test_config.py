@@ -170,7 +170,7 @@ def test_each_key_is_declared_once_with_help_and_the_core_sections_are_core_type
     from autonomy.fusion import FusionParams
     from autonomy.lattice import Field
     from autonomy.params import settings_of
-    from autonomy.team import Sharing
+    from autonomy.team import Rounds, Sharing
 
     fed = {
         ("field", "size_m"): (Field, "size_m"),
@@ -185,6 +185,7 @@ def test_each_key_is_declared_once_with_help_and_the_core_sections_are_core_type
         ("team", "fusion_consensus_eps"): (FusionParams, "consensus_rate"),
         ("team", "fusion_omega"): (FusionParams, "omega"),
         ("team", "fusion_clip"): (FusionParams, "eps"),
+        ("team", "schedule"): (Rounds, "schedule"),
     }
     for (section, key), (core, name) in fed.items():
         assert SCHEMA[section][key] is dict(settings_of(core))[name], f"{section}.{key}"

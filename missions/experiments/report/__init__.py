@@ -38,10 +38,47 @@ def _rows(out: Path, tasks: Sequence[Task]) -> list[dict[str, Any]]:
     return rows
 
 
-def write_report(spec: ExperimentSpec, out: Path, tasks: Sequence[Task]) -> Path:
+def _leaf(
+    leaf: ExperimentSpec, tasks: Sequence[Task], out: Path, base: Path, figures: Path
+) -> list[str]:
+    """The section of one experiment."""
+    rows = _rows(out, tasks)
+    table = aggregate(rows, list(dict.fromkeys(t.condition for t in tasks)))
+    lines = [f'<a id="{leaf.name}"></a>', f"## {leaf.title}", ""]
+    if leaf.notes:
+        lines += [" ".join(leaf.notes.split()), ""]
+    if leaf.report == "sensing":
+        return lines + sections.sensing(leaf, figures, out)
+    if not table:
+        return [*lines, "No finished runs yet.", ""]
+    seeds = sorted({r["seed"] for r in rows})
+    lines += [
+        f"{len(rows)} runs: {len(table)} conditions × seeds {seeds[0]}…{seeds[-1]}; "
+        f"tables in `{(base / 'table.md').relative_to(out)}`.",
+        "",
+    ]
+    lines += sections.comparison(leaf, table)
+    curves = sections.load_curves(out, tasks)
+    if leaf.report == "fusion":
+        lines += sections.fusion(leaf, table, curves, tasks, figures, out)
+    else:
+        lines += sections.curves(leaf, table, curves, figures, out)
+    return lines + sections.trajectories(leaf, tasks, figures, out)
+
+
+def write_report(
+    spec: ExperimentSpec,
+    out: Path,
+    tasks: Sequence[Task],
+    *,
+    command: str = "",
+    facts: Sequence[str] = (),
+) -> Path:
     """Write ``out/REPORT.md`` (and its figures under ``out/figures``); returns its path.
 
-    Only finished runs count; an experiment with none yet says so."""
+    ``command`` is the command that rewrites it (shown), ``facts`` lines shown under
+    the title (how long the runs took, on what). Only finished runs count; an
+    experiment with none yet says so."""
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     leaves = spec.leaves()
@@ -50,44 +87,21 @@ def write_report(spec: ExperimentSpec, out: Path, tasks: Sequence[Task]) -> Path
         "",
         f"Written {time.strftime('%Y-%m-%d %H:%M')} from the run folders below this file "
         f"(Python {platform.python_version()}, numpy {np.__version__}). "
-        "Ours: mean ± sample sd over seeds; ratio: ours / the paper's. "
-        "Regenerate with `uavsense experiment "
-        f"{spec.name} --out {out} --resume` (runs nothing that is done).",
+        "Ours: mean ± sample sd over seeds; ratio: ours / the paper's.",
         "",
     ]
+    if command:
+        lines += [f"Rewrite it (runs nothing that is done): `{command} --resume`", ""]
+    lines += [f"- {fact}" for fact in facts]
+    if facts:
+        lines.append("")
     if len(leaves) > 1:
         lines += ["Contents: " + " · ".join(f"[{leaf.title}](#{leaf.name})" for leaf in leaves)]
         lines.append("")
     for leaf in leaves:
-        mine = [t for t in tasks if t.experiment == (leaf.name if spec.include else "")]
-        base = out / (leaf.name if spec.include else "")
-        rows = _rows(out, mine)
-        order = list(dict.fromkeys(t.condition for t in mine))
-        table = aggregate(rows, order)
-        lines += [f'<a id="{leaf.name}"></a>', f"## {leaf.title}", ""]
-        if leaf.notes:
-            lines += [" ".join(leaf.notes.split()), ""]
-        if leaf.report == "sensing":
-            lines += sections.sensing(leaf, figures, out)
-            continue
-        if not table:
-            lines += ["No finished runs yet.", ""]
-            continue
-        seeds = sorted({r["seed"] for r in rows})
-        lines += [
-            f"{len(rows)} runs: {len(table)} conditions × seeds {seeds[0]}…{seeds[-1]}; "
-            f"tables in `{(base / 'table.md').relative_to(out)}`.",
-            "",
-        ]
-        lines += sections.comparison(leaf, table)
-        curves = sections.load_curves(out, mine)
-        if leaf.report == "fusion":
-            lines += sections.fusion(leaf, table, curves, mine, figures, out)
-        else:
-            lines += sections.curves(leaf, table, curves, figures, out)
-        first = next((t for t in mine if (out / t.run_dir / "trajectory.csv").is_file()), None)
-        if first is not None:
-            lines += sections.trajectory(leaf, first, figures, out)
+        name = leaf.name if spec.include else ""
+        mine = [t for t in tasks if t.experiment == name]
+        lines += _leaf(leaf, mine, out, out / name, figures)
     path = out / "REPORT.md"
     atomic.write_text(path, "\n".join(lines).rstrip() + "\n")
     return path

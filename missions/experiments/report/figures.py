@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 
 from missions import atomic
 
-__all__ = ["YLABELS", "plot_band_panels", "plot_sensing", "save"]
+__all__ = ["YLABELS", "plot_band_panels", "plot_sensing", "plot_tracks", "save"]
 
 YLABELS = {
     "entropy": "entropy (nats)",
@@ -93,5 +93,29 @@ def plot_sensing(
     right.set_ylabel("information gain of a photo (nats)")
     right.grid(alpha=0.3)
     right.legend(fontsize=6)
+    fig.tight_layout()
+    save(fig, path)
+
+
+def plot_tracks(
+    path: Path, runs: Sequence[tuple[str, Sequence[np.ndarray]]], size_m: float
+) -> None:
+    """One 3-D subplot per run ``(title, tracks)``; each track (one per UAV) has shape
+    (steps + 1, 3): north, east, altitude (m)."""
+    fig = Figure(figsize=(4.4 * len(runs), 4.2))
+    for i, (title, tracks) in enumerate(runs):
+        ax = fig.add_subplot(1, len(runs), i + 1, projection="3d")
+        for uav, track in enumerate(tracks):
+            ax.plot(track[:, 1], track[:, 0], track[:, 2], lw=0.8, label=f"UAV {uav}")
+            ax.scatter(track[:1, 1], track[:1, 0], track[:1, 2], marker="o", s=14)
+        ax.set_xlim(0, size_m)
+        ax.set_ylim(0, size_m)
+        ax.set_zlim(bottom=0)
+        ax.set_xlabel("east (m)", fontsize=7)
+        ax.set_ylabel("north (m)", fontsize=7)
+        ax.set_zlabel("altitude (m)", fontsize=7)
+        ax.set_title(title, fontsize=8)
+        if len(tracks) > 1:
+            ax.legend(fontsize=6)
     fig.tight_layout()
     save(fig, path)

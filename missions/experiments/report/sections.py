@@ -15,7 +15,7 @@ from missions.experiments.report.sensing import sensing_curves
 from missions.experiments.spec import ExperimentSpec
 from missions.experiments.tasks import Task
 
-__all__ = ["comparison", "curves", "fmt", "fusion", "load_curves", "sensing", "trajectory"]
+__all__ = ["comparison", "curves", "fmt", "fusion", "load_curves", "sensing", "trajectories"]
 
 _NAMES = {
     "entropy": "entropy",
@@ -27,6 +27,7 @@ _NAMES = {
     "exchanges": "exchanges",
 }
 _PANELS = ("entropy", "mse", "altitude_m", "coverage")
+_TEAM_PANELS = ("mse", "misalignment", "altitude_m")
 
 
 def fmt(value: float, sd: float | None = None) -> str:
@@ -43,30 +44,44 @@ def _image(path: Path, out: Path, caption: str) -> list[str]:
     return [f"![{caption}]({path.relative_to(out).as_posix()})", ""]
 
 
+def _cells(spec: ExperimentSpec, e: dict[str, Any], m: str, papered: bool) -> list[str]:
+    """A condition's cells for metric ``m``: ours, and (``papered``) the paper's and the
+    ratio."""
+    ours = fmt(e.get(m, math.nan), e.get(m + "_std"))
+    if not papered:
+        return [ours]
+    paper = compare.paper_value(spec, e["condition"], m)
+    ratio = e.get(m, math.nan) / paper if paper else math.nan
+    return [
+        ours,
+        "—" if paper is None else fmt(paper),
+        "—" if math.isnan(ratio) else f"{ratio:.2f}",
+    ]
+
+
 def comparison(spec: ExperimentSpec, table: Sequence[dict[str, Any]]) -> list[str]:
     """Ours beside the paper for every condition the paper gives a value for (all
     conditions when it gives none), then the disagreements and orderings."""
     metrics = [m for m in spec.metrics if m in _NAMES]
+    papered = {
+        m: any(compare.paper_value(spec, e["condition"], m) is not None for e in table)
+        for m in metrics
+    }
     with_paper = [
-        e for e in table if any(compare.paper_value(spec, e["condition"], m) for m in metrics)
+        e
+        for e in table
+        if any(compare.paper_value(spec, e["condition"], m) is not None for m in metrics)
     ]
     shown = with_paper or list(table)
     head = "| condition | runs | " + " | ".join(
-        f"{_NAMES[m]}: ours | paper | ratio" if with_paper else _NAMES[m] for m in metrics
+        f"{_NAMES[m]}: ours | paper | ratio" if papered[m] else _NAMES[m] for m in metrics
     )
-    cols = 2 + len(metrics) * (3 if with_paper else 1)
+    cols = 2 + sum(3 if papered[m] else 1 for m in metrics)
     lines = [head + " |", "|" + "---|" * cols]
     for e in shown:
         cells = [e["condition"], str(e["runs"])]
         for m in metrics:
-            ours = fmt(e.get(m, math.nan), e.get(m + "_std"))
-            if not with_paper:
-                cells.append(ours)
-                continue
-            paper = compare.paper_value(spec, e["condition"], m)
-            ratio = e.get(m, math.nan) / paper if paper else math.nan
-            shown_ratio = "—" if math.isnan(ratio) else f"{ratio:.2f}"
-            cells += [ours, "—" if paper is None else fmt(paper), shown_ratio]
+            cells += _cells(spec, e, m, papered[m])
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     off = compare.disagreements(spec, table)
@@ -108,8 +123,11 @@ def curves(
     return lines
 
 
-def _team_keys(tasks: Sequence[Task]) -> dict[str, tuple[str, str, str, str]]:
-    """Per condition: planner, sharing, range (with its unit) and fusion rule."""
+_Keys = dict[str, tuple[str, str, str, str, str]]
+
+
+def _team_keys(tasks: Sequence[Task]) -> _Keys:
+    """Per condition: planner, sharing, range (with its unit), fusion rule, schedule."""
     keys = {}
     for t in tasks:
         team = t.config.team
@@ -118,25 +136,22 @@ def _team_keys(tasks: Sequence[Task]) -> dict[str, tuple[str, str, str, str]]:
             if team.comm_metric == "lattice-box"
             else f"R={team.comm_range_m:g} m"
         )
-        keys[t.condition] = (t.config.planner.kind, team.sharing, rng, team.fusion)
+        keys[t.condition] = (t.config.planner.kind, team.sharing, rng, team.fusion, team.schedule)
     return keys
 
 
 def _fusion_table(
-    spec: ExperimentSpec,
-    table: Sequence[dict[str, Any]],
-    keys: dict[str, tuple[str, str, str, str]],
-    grid: str,
-    metric: str,
+    spec: ExperimentSpec, table: Sequence[dict[str, Any]], keys: _Keys, grid: str, metric: str
 ) -> list[str]:
     """The paper's Table II layout for one grid (one meaning of R): planner × rule
     rows, sharing × range columns, each cell ``ours (paper)``."""
-    by = {keys[e["condition"]]: e for e in table if _grid_of(e["condition"]) == grid}
-    if not by:
-        return []
+    by = {keys[e["condition"]][:4]: e for e in table if _grid_of(e["condition"]) == grid}
     planners = list(dict.fromkeys(k[0] for k in by))
     rules = list(dict.fromkeys(k[3] for k in by))
-    columns = list(dict.fromkeys((k[1], k[2]) for k in by))
+    # The paper's column order: range, then sharing (BS R=5, BM R=5, BS R=25, …).
+    columns = sorted(
+        dict.fromkeys((k[1], k[2]) for k in by), key=lambda c: (_range(c[1]), c[0] != "bs")
+    )
     head = "| planner | rule | " + " | ".join(f"{s.upper()} {r}" for s, r in columns) + " |"
     lines = [head, "|" + "---|" * (2 + len(columns))]
     for planner in planners:
@@ -154,6 +169,59 @@ def _fusion_table(
     return [*lines, ""]
 
 
+def _range(label: str) -> float:
+    """The number of a range label (``"R=25 m"`` → 25)."""
+    return float(label.split("=", 1)[1].split()[0])
+
+
+def _schedule_table(table: Sequence[dict[str, Any]], keys: _Keys, grid: str) -> list[str]:
+    """A grid that varies the round schedule: one row per planner and schedule."""
+    lines = [
+        f"**Round schedules, grid `{grid}`** (sequential: ours; synchronous: the "
+        "reference simulator's):",
+        "",
+        "| planner | sharing, range, rule | schedule | MSE | entropy | misalignment | exchanges |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for e in table:
+        if _grid_of(e["condition"]) != grid:
+            continue
+        planner, sharing, rng, rule, schedule = keys[e["condition"]]
+        lines.append(
+            f"| {planner} | {sharing.upper()}, {rng}, {rule} | {schedule} | "
+            + " | ".join(fmt(e[m], e[m + "_std"]) for m in ("mse", "entropy", "misalignment"))
+            + f" | {fmt(e['exchanges'], e['exchanges_std'])} |"
+        )
+    return [*lines, ""]
+
+
+def _rule_panels(
+    spec: ExperimentSpec,
+    runs: dict[str, dict[str, np.ndarray]],
+    keys: _Keys,
+    grid: str,
+    labels: Sequence[str],
+    folder: Path,
+    out: Path,
+) -> list[str]:
+    """Figs. 5–7 for one grid: a figure per sharing and range, a row per planner, a
+    line per rule, panels MSE, misalignment and altitude."""
+    lines = []
+    mine = [lab for lab in labels if _grid_of(lab) == grid]
+    for sharing, rng in dict.fromkeys(keys[lab][1:3] for lab in mine):
+        panels = []
+        for planner in dict.fromkeys(keys[lab][0] for lab in mine):
+            chosen = [lab for lab in mine if keys[lab][:3] == (planner, sharing, rng)]
+            for m in _TEAM_PANELS:
+                band = {keys[lab][3]: runs[lab][m] for lab in chosen}
+                panels.append((f"{planner}, {sharing.upper()}, {rng}", m, band))
+        tag = f"{grid}-{sharing}-{rng.replace('=', '').replace(' ', '')}"
+        path = folder / f"{spec.name}-{tag}.png"
+        figures.plot_band_panels(path, panels, columns=3, title=f"{grid}: {sharing} {rng}")
+        lines += _image(path, out, tag)
+    return lines
+
+
 def fusion(
     spec: ExperimentSpec,
     table: Sequence[dict[str, Any]],
@@ -162,53 +230,55 @@ def fusion(
     folder: Path,
     out: Path,
 ) -> list[str]:
-    """Table II in the paper's layout per grid (meaning of R), and the panels of
-    Figs. 5–7: per grid, sharing and range, MSE, misalignment and altitude per rule,
-    a row of panels per planner; the grids that share nothing in one figure."""
+    """Table II in the paper's layout per grid (meaning of R), a table per grid that
+    varies the schedule, and the panels of Figs. 5–7; the grids that share nothing in
+    one figure."""
     keys = _team_keys(tasks)
+    grids: dict[str, set[tuple[str, str]]] = {}
+    for e in table:
+        k = keys[e["condition"]]
+        grids.setdefault(_grid_of(e["condition"]), set()).add((k[1], k[4]))
+    unshared = [g for g, kinds in grids.items() if all(s == "none" for s, _ in kinds)]
+    schedules = [g for g, kinds in grids.items() if len({sc for _, sc in kinds}) > 1]
+    shared = [g for g in grids if g not in unshared and g not in schedules]
     lines = []
-    grids = list(dict.fromkeys(_grid_of(e["condition"]) for e in table))
-    shared = [g for g in grids if any(keys[e["condition"]][1] != "none" for e in table
-                                       if _grid_of(e["condition"]) == g)]  # fmt: skip
     for grid in shared:
         for metric in ("mse", "misalignment"):
             rows = _fusion_table(spec, table, keys, grid, metric)
-            if rows:
-                lines += [f"**{_NAMES[metric]}, grid `{grid}`**, ours (paper):", "", *rows]
+            lines += [f"**{_NAMES[metric]}, grid `{grid}`**, ours (paper):", "", *rows]
+    for grid in schedules:
+        lines += _schedule_table(table, keys, grid)
     labels = [e["condition"] for e in table if e["condition"] in runs]
-    metrics = ("mse", "misalignment", "altitude_m")
-    alone = [lab for lab in labels if _grid_of(lab) not in shared]
+    alone = [lab for lab in labels if _grid_of(lab) in unshared]
     if alone:
-        panels = [(m, m, {lab: runs[lab][m] for lab in alone}) for m in metrics]
+        panels = [(m, m, {lab: runs[lab][m] for lab in alone}) for m in _TEAM_PANELS]
         path = folder / f"{spec.name}-unshared.png"
         figures.plot_band_panels(path, panels, columns=3, title="no sharing")
         lines += _image(path, out, "no sharing")
     for grid in shared:
-        mine = [lab for lab in labels if _grid_of(lab) == grid]
-        for sharing, rng in dict.fromkeys(keys[lab][1:3] for lab in mine):
-            panels = []
-            for planner in dict.fromkeys(keys[lab][0] for lab in mine):
-                chosen = [lab for lab in mine if keys[lab][:3] == (planner, sharing, rng)]
-                for m in metrics:
-                    band = {keys[lab][3]: runs[lab][m] for lab in chosen}
-                    panels.append((f"{planner}, {sharing.upper()}, {rng}", m, band))
-            tag = f"{grid}-{sharing}-{rng.replace('=', '').replace(' ', '')}"
-            path = folder / f"{spec.name}-{tag}.png"
-            figures.plot_band_panels(path, panels, columns=3, title=f"{grid}: {sharing} {rng}")
-            lines += _image(path, out, tag)
+        lines += _rule_panels(spec, runs, keys, grid, labels, folder, out)
     return lines
 
 
-def trajectory(spec: ExperimentSpec, task: Task, folder: Path, out: Path) -> list[str]:
-    """The 3-D photo positions of one run (the experiment's first)."""
-    from missions import report
+def trajectories(spec: ExperimentSpec, tasks: Sequence[Task], folder: Path, out: Path) -> list[str]:
+    """The 3-D photo positions of the first finished run of each grid (IG's, where the
+    grid varies the planner: its first condition), in one figure."""
+    from missions.experiments.report.figures import plot_tracks
 
-    tracks = load_tracks(out / task.run_dir)
-    path = folder / f"{spec.name}-trajectory3d.png"
-    labels = [f"UAV {i}" for i in range(len(tracks))]
-    report.plot_trajectory3d(path, tracks, labels, task.config.field.size_m)
-    caption = f"{task.condition}, seed {task.seed}: 3-D trajectory"
-    return [*_image(path, out, caption), f"3-D trajectory: {task.condition}, seed {task.seed}.", ""]
+    firsts: dict[str, Task] = {}
+    for t in tasks:
+        if _grid_of(t.condition) not in firsts and (out / t.run_dir / "trajectory.csv").is_file():
+            firsts[_grid_of(t.condition)] = t
+    if not firsts:
+        return []
+    chosen = list(firsts.values())[:4]
+    path = folder / f"{spec.name}-trajectories.png"
+    plot_tracks(
+        path,
+        [(f"{t.condition}, seed {t.seed}", load_tracks(out / t.run_dir)) for t in chosen],
+        chosen[0].config.field.size_m,
+    )
+    return _image(path, out, "3-D trajectories")
 
 
 def sensing(spec: ExperimentSpec, folder: Path, out: Path) -> list[str]:

@@ -9,16 +9,19 @@ from missions.experiments import builtin_names, load_experiment, plan_runs
 def test_the_builtin_experiments_are_the_papers_tables_and_figures():
     assert builtin_names() == ["all", "fig1", "fig4", "table1", "table2"]
     counts = {n: len(plan_runs(load_experiment(n), seeds=2)) for n in builtin_names()}
-    # table1: 3 terrains × 3 planners; fig4: 4 weights; table2: 2 planners × (none +
-    # 2 sharings × 2 ranges × 7 rules × 2 meanings of R); fig1 has no runs.
+    # table1: 3 terrains × 3 planners; fig4: 4 weights; table2: 2 planners × (2
+    # schedules + none + 2 sharings × 2 ranges × 7 rules × 2 meanings of R); fig1 has
+    # no runs.
     assert counts == {
         "table1": 9 * 2,
         "fig4": 4 * 2,
-        "table2": 2 * (1 + 2 * 2 * 7 * 2) * 2,
+        "table2": 2 * (2 + 1 + 2 * 2 * 7 * 2) * 2,
         "fig1": 0,
-        "all": (9 + 4 + 114) * 2,
+        "all": (9 + 4 + 118) * 2,
     }
     table2 = plan_runs(load_experiment("table2"), seeds=1)
+    schedules = {t.config.team.schedule for t in table2 if t.condition.startswith("schedule/")}
+    assert schedules == {"sequential", "synchronous"}
     box = [t for t in table2 if t.condition.startswith("box/")]
     assert {t.config.team.comm_metric for t in box} == {"lattice-box"}
     assert {t.config.team.comm_range_steps for t in box} == {5, 25}
