@@ -61,7 +61,7 @@ class Pool:
         """Stop the runs in flight soon: local workers get SIGINT (their runs still
         write their summaries); Dask's futures are cancelled."""
         if self._client is not None:
-            self.executor.shutdown(wait=False, cancel_futures=True)
+            self.executor.shutdown(wait=False)  # Dask's executor: cancels what is left
             return
         for worker in multiprocessing.active_children():
             if worker.pid is not None:
@@ -88,7 +88,9 @@ def _dask_pool(workers: int | None, scheduler: str) -> Iterator[Pool]:
             n_workers=workers or os.cpu_count() or 1,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            # Its HTTP server starts anyway: on loopback and a free port, so that a
+            # second cluster (or anything on the default 8787) never collides.
+            dashboard_address="127.0.0.1:0",
             silence_logs=40,  # logging.ERROR: the CLI's output stays ours
         )
         address = cluster.scheduler_address

@@ -288,5 +288,11 @@ def sensing(spec: ExperimentSpec, folder: Path, out: Path) -> list[str]:
     figures.plot_sensing(path, c.altitude_m, c.error_rates, c.gains, c.best_altitude_m)
     lines = _image(path, out, "sensing curves")
     lines += ["| configuration | best altitude (m) |", "|---|---|"]
-    lines += [f"| {k} | {v:.1f} |" for k, v in c.best_altitude_m.items()]
+    top = float(c.altitude_m[-1])
+    lines += [
+        f"| {k} | {v:.1f} |"
+        if v < top
+        else f"| {k} | ≥ {top:.0f} (still rising at the curve's end) |"
+        for k, v in c.best_altitude_m.items()
+    ]
     return [*lines, ""]

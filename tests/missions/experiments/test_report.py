@@ -5,6 +5,7 @@ import pytest
 
 from missions.experiments import load_experiment, plan_runs, run_spec
 from missions.experiments.report import compare, write_report
+from missions.experiments.report.sections import fmt
 from missions.experiments.report.sensing import sensing_curves
 
 EXPLAINED = """
@@ -99,3 +100,56 @@ def test_the_sensing_curves_peak_where_the_sweep_level_is_chosen():
     assert abs(best - level) <= step / 2
     rate = curves.error_rates["b=0.015"]
     assert rate[0] < rate[-1] <= 0.5 and not np.isnan(rate).any()
+
+
+def test_a_team_experiment_reports_in_the_papers_table_ii_layout(tmp_path):
+    from tests.missions.experiments.conftest import QUICK
+
+    path = tmp_path / "team.toml"
+    team = '"team.uavs" = 2, "field.cells" = 60, "mission.steps" = 4'
+    rules = '"team.fusion" = ["bayes", "weighted"]'
+    path.write_text(
+        f"""
+[experiment]
+title = "team"
+seeds = 1
+report = "fusion"
+metrics = ["mse", "misalignment"]
+
+[[grid]]
+name = "none"
+mission = "{QUICK.as_posix()}"
+set = {{ {team}, "team.sharing" = "none" }}
+
+[[grid]]
+name = "metres"
+mission = "{QUICK.as_posix()}"
+set = {{ {team} }}
+vary = {{ "team.sharing" = ["bs", "bm"], "team.comm_range_m" = [5, 25], {rules} }}
+
+[[grid]]
+name = "schedule"
+mission = "{QUICK.as_posix()}"
+set = {{ {team}, "team.sharing" = "bm" }}
+vary = {{ "team.schedule" = ["sequential", "synchronous"] }}
+
+[[paper]]
+condition = "metres/sharing-bm_comm_range_m-25_fusion-bayes"
+mse = 0.0011
+"""
+    )
+    out = tmp_path / "exp"
+    rows = run_spec(load_experiment(path), out, workers=2)
+    text = (out / "REPORT.md").read_text()
+    lines = text.splitlines()
+    head = lines.index("| planner | rule | BS R=5 m | BM R=5 m | BS R=25 m | BM R=25 m |")
+    bayes, weighted = lines[head + 2], lines[head + 3]
+    assert bayes.startswith("| ig | bayes |") and weighted.startswith("| ig | weighted |")
+    bm25 = next(
+        r for r in rows[""] if r["condition"] == "metres/sharing-bm_comm_range_m-25_fusion-bayes"
+    )
+    assert bayes.endswith(f" ({fmt(0.0011)}) |") and fmt(bm25["mse"], 0.0) in bayes.split("|")[-2]
+    schedules = [line for line in lines if line.startswith("| ig | BM, R=")]
+    assert [line.split("|")[3].strip() for line in schedules] == ["sequential", "synchronous"]
+    assert (out / "figures" / "team-unshared.png").is_file()
+    assert (out / "figures" / "team-metres-bm-R25m.png").is_file()

@@ -104,3 +104,26 @@ def test_a_fresh_experiment_refuses_a_folder_with_results_unless_resumed(tiny_ex
     run_spec(spec, out, workers=1, report=False)
     with pytest.raises(MissionError, match="not empty"):
         run_spec(spec, out, workers=1, report=False)
+
+
+def test_a_stop_during_a_dask_experiment_keeps_the_finished_runs(tiny_experiment, tmp_path):
+    import distributed
+
+    spec = load_experiment(tiny_experiment(seeds=3))
+    out = tmp_path / "dask"
+    heard = []
+
+    def interrupt_after_one(result, done, total):
+        heard.append(result)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_spec(spec, out, workers=2, scheduler="local", report=False,
+                 progress=interrupt_after_one)  # fmt: skip
+    rows = _table(out / "runs.csv")
+    assert [(r["condition"], r["seed"]) for r in rows] == [
+        (heard[0].task.condition, str(heard[0].task.seed))
+    ]
+    # The cluster is gone: nothing of it is left running in this process.
+    with pytest.raises(ValueError, match="No global client"):
+        distributed.get_client()
