@@ -31,7 +31,14 @@ from missions.experiments.spec import (
     load_experiment,
 )
 from missions.experiments.tables import aggregate
-from missions.experiments.tasks import Condition, Task, conditions_from_vary, plan_runs, vary_runs
+from missions.experiments.tasks import (
+    Condition,
+    Task,
+    condition_order,
+    conditions_from_vary,
+    plan_runs,
+    vary_runs,
+)
 from missions.run_folder import prepare_out_dir
 from missions.signals import StopSignals
 
@@ -59,15 +66,6 @@ def _prepare(out: Path, *, overwrite: bool, resume: bool) -> None:
         out.mkdir(parents=True, exist_ok=True)
     else:
         prepare_out_dir(out, overwrite=overwrite)
-
-
-def _order(tasks: Sequence[Task]) -> dict[str, list[str]]:
-    order: dict[str, list[str]] = {}
-    for t in tasks:
-        labels = order.setdefault(t.experiment, [])
-        if t.condition not in labels:
-            labels.append(t.condition)
-    return order
 
 
 def run_experiment(
@@ -148,7 +146,7 @@ def run_spec(
                 "first_seed": first_seed,
                 "overrides": [format_override(o) for o in base_overrides],
                 "scheduler": scheduler or "local processes",
-                "conditions": _order(tasks),
+                "conditions": condition_order(tasks),
             },
             indent=2,
         )

@@ -84,15 +84,21 @@ def _dask_pool(workers: int | None, scheduler: str) -> Iterator[Pool]:
     distributed = _dask()
     cluster = None
     if scheduler == "local":
-        cluster = distributed.LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            # Its HTTP server starts anyway: on loopback and a free port, so that a
-            # second cluster (or anything on the default 8787) never collides.
-            dashboard_address="127.0.0.1:0",
-            silence_logs=40,  # logging.ERROR: the CLI's output stays ours
-        )
+        import dask
+
+        # Dask's nannies set MALLOC_TRIM_THRESHOLD_ in their workers, which freezes
+        # glibc's mmap threshold at 128 KiB: every map-sized temporary of numpy is then
+        # mapped and unmapped afresh, and a team run takes twice as long. Unset.
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            cluster = distributed.LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                # Its HTTP server starts anyway: on loopback and a free port, so that a
+                # second cluster (or anything on the default 8787) never collides.
+                dashboard_address="127.0.0.1:0",
+                silence_logs=40,  # logging.ERROR: the CLI's output stays ours
+            )
         address = cluster.scheduler_address
     else:
         address = scheduler

@@ -18,7 +18,7 @@ from typing import Any
 from missions.config import MissionConfig
 from missions.experiments.executors import Pool
 from missions.experiments.tables import row_from_summary, write_tables
-from missions.experiments.tasks import Task
+from missions.experiments.tasks import Task, condition_order
 from missions.signals import StopSignals
 from missions.sim import run_sim
 
@@ -81,11 +81,7 @@ class _Tables:
 
     def __init__(self, out: Path, tasks: Sequence[Task]) -> None:
         self.out = out
-        self.order: dict[str, list[str]] = {}
-        for t in tasks:
-            labels = self.order.setdefault(t.experiment, [])
-            if not labels or labels[-1] != t.condition:
-                labels.append(t.condition)
+        self.order = condition_order(tasks)
         self.rows: dict[str, list[dict[str, Any]]] = {e: [] for e in self.order}
         self._dirty: set[str] = set()
         self._written = 0.0

@@ -22,6 +22,7 @@ from missions.experiments.spec import ExperimentSpec, Grid
 __all__ = [
     "Condition",
     "Task",
+    "condition_order",
     "conditions_from_vary",
     "grid_conditions",
     "plan_runs",
@@ -196,3 +197,13 @@ def vary_runs(
         for cond in conditions
         for seed, cfg in _seeded(mission, [*base_overrides, *cond.overrides], seeds, first_seed)
     ]
+
+
+def condition_order(tasks: Sequence[Task]) -> dict[str, list[str]]:
+    """Per experiment ("" for a single one), its condition labels in run order."""
+    order: dict[str, list[str]] = {}
+    for t in tasks:
+        labels = order.setdefault(t.experiment, [])
+        if t.condition not in labels:
+            labels.append(t.condition)
+    return order

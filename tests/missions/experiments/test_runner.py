@@ -127,3 +127,16 @@ def test_a_stop_during_a_dask_experiment_keeps_the_finished_runs(tiny_experiment
     # The cluster is gone: nothing of it is left running in this process.
     with pytest.raises(ValueError, match="No global client"):
         distributed.get_client()
+
+
+def test_dask_workers_keep_glibcs_adaptive_allocator():
+    # Dask's nannies set MALLOC_TRIM_THRESHOLD_, which makes glibc map and unmap every
+    # map-sized temporary: team runs twice as slow. Our LocalCluster unsets it.
+    import os
+
+    from missions.experiments import open_pool
+
+    with open_pool(1, "local") as pool:
+        got = pool.executor.submit(os.environ.get, "MALLOC_TRIM_THRESHOLD_").result()
+        threads = pool.executor.submit(os.environ.get, "OMP_NUM_THREADS").result()
+    assert got is None and threads == "1"
