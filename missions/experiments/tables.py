@@ -49,7 +49,9 @@ def row_from_summary(summary: dict[str, Any]) -> dict[str, Any]:
 def aggregate(rows: Sequence[dict[str, Any]], order: Sequence[str]) -> list[dict[str, Any]]:
     """Mean and sample std (ddof 1; 0 for one seed) per condition, in ``order``."""
     by_condition: dict[str, list[dict[str, Any]]] = {}
-    for r in rows:
+    # By seed: a mean does not depend on the order the runs finished in (a float sum
+    # does), so every executor writes the same tables.
+    for r in sorted(rows, key=lambda r: r["seed"]):
         by_condition.setdefault(r["condition"], []).append(r)
     table = []
     for label in order:

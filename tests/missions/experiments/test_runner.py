@@ -140,3 +140,17 @@ def test_dask_workers_keep_glibcs_adaptive_allocator():
         got = pool.executor.submit(os.environ.get, "MALLOC_TRIM_THRESHOLD_").result()
         threads = pool.executor.submit(os.environ.get, "OMP_NUM_THREADS").result()
     assert got is None and threads == "1"
+
+
+def test_the_tables_do_not_depend_on_the_order_runs_finish_in():
+    from missions.experiments.tables import METRICS, aggregate
+
+    rows = [
+        {"condition": "c", "seed": s, **{m: v for m in METRICS}}
+        for s, v in enumerate([0.1, 0.2, 0.7])
+    ]
+    forward = aggregate(rows, ["c"])
+    backward = aggregate(rows[::-1], ["c"])
+    # 0.1 + 0.2 + 0.7 and 0.7 + 0.2 + 0.1 differ in the last bit.
+    assert (0.1 + 0.2 + 0.7) != (0.7 + 0.2 + 0.1)
+    assert repr(forward) == repr(backward)
