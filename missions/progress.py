@@ -26,10 +26,13 @@ class StepProgress:
     ----------
     label : str
         Shown before the bar (the mission's name).
+    unit : str
+        What is counted ("step"; an experiment counts runs).
     """
 
-    def __init__(self, label: str) -> None:
+    def __init__(self, label: str, unit: str = "step") -> None:
         self._label = label
+        self._unit = unit
         self._bar: tqdm[Never] | None = None
 
     def __call__(self, step: int, steps: int) -> None:
@@ -37,7 +40,7 @@ class StepProgress:
         if bar is None:
             # disable=None: off when stderr is not a terminal.
             bar = self._bar = tqdm(
-                total=steps, desc=self._label, unit="step", disable=None, file=sys.stderr
+                total=steps, desc=self._label, unit=self._unit, disable=None, file=sys.stderr
             )
         bar.update(step - bar.n)
 

@@ -68,6 +68,11 @@ def _prepare(out: Path, *, overwrite: bool, resume: bool) -> None:
         prepare_out_dir(out, overwrite=overwrite)
 
 
+def _write_experiment_json(out: Path, facts: dict[str, Any]) -> None:
+    """``experiment.json``: what was asked (docs/run-folder.md §11.2), whole or absent."""
+    atomic.write_text(out / "experiment.json", json.dumps(facts, indent=2) + "\n")
+
+
 def run_experiment(
     config: str | Path,
     out: Path,
@@ -94,20 +99,16 @@ def run_experiment(
     tasks = vary_runs(Path(config), conditions, seeds=seeds, base_overrides=base_overrides)
     seed0 = load_mission(config, list(base_overrides)).mission.seed
     _prepare(out, overwrite=overwrite, resume=resume)
-    atomic.write_text(
-        out / "experiment.json",
-        json.dumps(
-            {
-                "config": str(Path(config).resolve()),
-                "vary": list(vary),
-                "seeds": seeds,
-                "seed0": seed0,
-                "overrides": [format_override(o) for o in base_overrides],
-                "conditions": [c.label for c in conditions],
-            },
-            indent=2,
-        )
-        + "\n",
+    _write_experiment_json(
+        out,
+        {
+            "config": str(Path(config).resolve()),
+            "vary": list(vary),
+            "seeds": seeds,
+            "seed0": seed0,
+            "overrides": [format_override(o) for o in base_overrides],
+            "conditions": [c.label for c in conditions],
+        },
     )
     with open_pool(jobs, scheduler) as pool:
         rows = run_tasks(pool, tasks, out, resume=resume, plots=plots, progress=progress, stop=stop)
@@ -136,21 +137,17 @@ def run_spec(
     if not tasks and not any(leaf.report == "sensing" for leaf in spec.leaves()):
         raise MissionError(f"experiment {spec.name}: it has no runs")
     _prepare(out, overwrite=overwrite, resume=resume)
-    atomic.write_text(
-        out / "experiment.json",
-        json.dumps(
-            {
-                "experiment": spec.name,
-                "file": str(spec.path),
-                "seeds": seeds or {leaf.name: leaf.seeds for leaf in spec.leaves()},
-                "first_seed": first_seed,
-                "overrides": [format_override(o) for o in base_overrides],
-                "scheduler": scheduler or "local processes",
-                "conditions": condition_order(tasks),
-            },
-            indent=2,
-        )
-        + "\n",
+    _write_experiment_json(
+        out,
+        {
+            "experiment": spec.name,
+            "file": str(spec.path),
+            "seeds": seeds or {leaf.name: leaf.seeds for leaf in spec.leaves()},
+            "first_seed": first_seed,
+            "overrides": [format_override(o) for o in base_overrides],
+            "scheduler": scheduler or "local processes",
+            "conditions": condition_order(tasks),
+        },
     )
     rows: dict[str, list[dict[str, Any]]] = {}
     t0 = time.perf_counter()

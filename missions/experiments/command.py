@@ -3,12 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
-from typing import Never
-
-from tqdm import tqdm
 
 from missions.config import MissionError, Override, parse_override
 from missions.experiments import (
@@ -19,32 +15,10 @@ from missions.experiments import (
     run_experiment,
     run_spec,
 )
+from missions.progress import StepProgress
 from missions.signals import StopSignals
 
 __all__ = ["experiment"]
-
-
-class _Bar:
-    """Runs done, with rate and time left; off when stderr is not a terminal."""
-
-    def __init__(self, label: str) -> None:
-        self._label = label
-        self._bar: tqdm[Never] | None = None
-
-    def __call__(self, result: RunResult, done: int, total: int) -> None:
-        bar = self._bar
-        if bar is None:
-            # disable=None: off when stderr is not a terminal.
-            bar = self._bar = tqdm(
-                total=total, desc=self._label, unit="run", disable=None, file=sys.stderr
-            )
-        bar.update(done - bar.n)
-        if result.resumed:
-            bar.set_postfix_str("resumed", refresh=False)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
 
 
 def _overrides(args: argparse.Namespace) -> list[Override]:
@@ -61,7 +35,11 @@ def experiment(args: argparse.Namespace, stop: StopSignals) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"experiment-{path.stem}-{stamp}"
     if args.resume and not args.out:
         raise MissionError("--resume: give the --out folder of the experiment to continue")
-    bar = _Bar(path.stem)
+    bar = StepProgress(path.stem, unit="run")
+
+    def progress(result: RunResult, done: int, total: int) -> None:
+        bar(done, total)
+
     t0 = time.perf_counter()
     try:
         if not is_experiment_file(path):
@@ -79,7 +57,7 @@ def experiment(args: argparse.Namespace, stop: StopSignals) -> int:
                 plots=args.plots,
                 overwrite=args.overwrite,
                 resume=args.resume,
-                progress=bar,
+                progress=progress,
                 stop=stop,
             )
             bar.close()
@@ -105,7 +83,7 @@ def experiment(args: argparse.Namespace, stop: StopSignals) -> int:
             overwrite=args.overwrite,
             resume=args.resume,
             report=not args.no_report,
-            progress=bar,
+            progress=progress,
             stop=stop,
         )
     finally:

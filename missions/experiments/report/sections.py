@@ -263,8 +263,6 @@ def fusion(
 def trajectories(spec: ExperimentSpec, tasks: Sequence[Task], folder: Path, out: Path) -> list[str]:
     """The 3-D photo positions of the first finished run of each grid (IG's, where the
     grid varies the planner: its first condition), in one figure."""
-    from missions.experiments.report.figures import plot_tracks
-
     firsts: dict[str, Task] = {}
     for t in tasks:
         if _grid_of(t.condition) not in firsts and (out / t.run_dir / "trajectory.csv").is_file():
@@ -273,7 +271,7 @@ def trajectories(spec: ExperimentSpec, tasks: Sequence[Task], folder: Path, out:
         return []
     chosen = list(firsts.values())[:4]
     path = folder / f"{spec.name}-trajectories.png"
-    plot_tracks(
+    figures.plot_tracks(
         path,
         [(f"{t.condition}, seed {t.seed}", load_tracks(out / t.run_dir)) for t in chosen],
         chosen[0].config.field.size_m,
