@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from autonomy.boxes import area, bounding_box
 from autonomy.sensor import binary_index
 
 __all__ = [
@@ -110,6 +111,11 @@ def coverage(observed: np.ndarray) -> float:
     return float(np.count_nonzero(observed)) / observed.size
 
 
+def _sum64(a: np.ndarray) -> float:
+    """Sum of a float32 array accumulated in float64."""
+    return float(np.add.reduce(a, axis=None, dtype=np.float64))
+
+
 def misalignment(beliefs: Sequence[np.ndarray]) -> float:
     """Mean over pairs ``i < j`` of ``mean |B_i − B_j|`` (0 for fewer than two maps).
 
@@ -135,6 +141,12 @@ class RunningMetrics:
     observation changed keeps the per-step cost proportional to the footprint.
     :meth:`exact` recomputes everything from scratch (the tests compare the two).
 
+    Per-cell entropies are kept in float32 (float32 logarithms take a third of the
+    time) and summed in float64, so the total stays the sum of the stored cells
+    however many refreshes there are: within float32's rounding of each cell, under
+    1e-6 relative (3e-8 on the recorded golden missions) of the float64 value.
+    Squared errors stay float64. Beliefs, and so every decision, stay float64.
+
     Parameters
     ----------
     belief : ndarray, shape (n, n)
@@ -151,42 +163,94 @@ class RunningMetrics:
         self._belief = belief
         self._observed = observed
         self._truth = None if truth is None else np.asarray(truth, dtype=np.float64)
-        self._cell_h = cell_entropy(belief)
-        self._entropy = float(self._cell_h.sum())
+        # Stored negated (p ln p + q ln q): a refresh then needs no negation pass.
+        self._cell_h = np.negative(cell_entropy(belief)).astype(np.float32)
+        self._entropy = -_sum64(self._cell_h)
         self._sq = None if self._truth is None else (belief - self._truth) ** 2
         self._sq_sum = np.nan if self._sq is None else float(self._sq.sum())
         self._observed_count = int(np.count_nonzero(observed))
+        # Work planes for a refresh, reused: a map-sized temporary costs page faults.
+        self._work32 = np.empty((3, belief.size), dtype=np.float32)
+        self._work64 = np.empty(belief.size, dtype=np.float64)
+        self._dirty: list[tuple[slice, slice]] = []
+        self._recount = False
 
     def refresh(self, rows: slice, cols: slice, *, newly_observed: int | None = None) -> None:
         """Account for a change of ``belief[rows, cols]``.
 
         ``newly_observed`` is how many cells the change observed for the first time
-        (``None``: recount the whole mask).
+        (``None``: recount the whole mask). The work is done when a metric is next
+        read, once for all the regions changed since: a UAV of a team fuses several
+        news beliefs a round, often over the same cells.
         """
-        b = self._belief[rows, cols]
-        h = interior_entropy(b)  # the mappers keep beliefs in [BELIEF_EPS, 1 - BELIEF_EPS]
-        self._entropy += float(h.sum() - self._cell_h[rows, cols].sum())
-        self._cell_h[rows, cols] = h
-        if self._sq is not None and self._truth is not None:
-            sq = np.subtract(b, self._truth[rows, cols])
-            sq *= sq
-            self._sq_sum += float(sq.sum() - self._sq[rows, cols].sum())
-            self._sq[rows, cols] = sq
+        self._dirty.append((rows, cols))
         if newly_observed is None:
-            self._observed_count = int(np.count_nonzero(self._observed))
+            self._recount = True
         else:
             self._observed_count += newly_observed
 
+    def _flush(self) -> None:
+        boxes = self._dirty
+        if not boxes:
+            return
+        self._dirty = []
+        if len(boxes) > 1:
+            merged = bounding_box(boxes)
+            if area(merged) <= sum(area(b) for b in boxes):
+                boxes = [merged]
+            else:
+                # Refreshing a cell twice is harmless; the same box twice is waste.
+                unique = {(r.start, r.stop, c.start, c.stop): (r, c) for r, c in boxes}
+                boxes = list(unique.values())
+        for rows, cols in boxes:
+            self._refresh_box(rows, cols)
+        if self._recount:
+            self._observed_count = int(np.count_nonzero(self._observed))
+            self._recount = False
+
+    def _refresh_box(self, rows: slice, cols: slice) -> None:
+        b = self._belief[rows, cols]
+        m, t, neg_h = (w[: b.size].reshape(b.shape) for w in self._work32)
+        d = self._work64[: b.size].reshape(b.shape)
+        # H(p) = H(m), m = min(p, 1 − p) taken in float64: float32 holds m to its
+        # relative precision where it could not hold p near 1, and log1p(−m) keeps
+        # the (1 − m) ln(1 − m) term exact for small m. (Mixed-precision ufuncs go
+        # through numpy's slow buffered casting, hence the explicit copies.)
+        np.subtract(1.0, b, out=d)
+        np.minimum(b, d, out=d)
+        np.copyto(m, d, casting="same_kind")
+        np.log(m, out=neg_h)
+        neg_h *= m
+        np.negative(m, out=t)
+        np.log1p(t, out=t)
+        np.subtract(1.0, m, out=m)
+        t *= m
+        neg_h += t  # m ln m + (1 − m) ln(1 − m) = −H
+        old = self._cell_h[rows, cols]
+        # Two float64 sums, not one of the float32 differences: the total then stays
+        # the sum of the stored cells, with no rounding that builds up over refreshes.
+        self._entropy += _sum64(old) - _sum64(neg_h)
+        old[...] = neg_h
+        if self._sq is not None and self._truth is not None:
+            sq = np.subtract(b, self._truth[rows, cols], out=d)
+            sq *= sq
+            old = self._sq[rows, cols]
+            self._sq_sum += float(sq.sum() - old.sum())
+            old[...] = sq
+
     @property
     def entropy(self) -> float:
+        self._flush()
         return self._entropy
 
     @property
     def mse(self) -> float:
+        self._flush()
         return self._sq_sum / self._belief.size
 
     @property
     def coverage(self) -> float:
+        self._flush()
         return self._observed_count / self._observed.size
 
     def exact(self) -> tuple[float, float, float]:

@@ -247,6 +247,25 @@ def _odds_to_p(total: np.ndarray) -> np.ndarray:
     return np.divide(total, den, out=den)
 
 
+def _one_sweep_from_uniform(odds: np.ndarray, t: float, tol: float) -> LBPResult:
+    """:func:`loopy_bp` for one sweep from uniform messages (the reference scheme).
+
+    With every message 1, each cell sends ``f(odds)`` to all four neighbours, so one
+    plane of messages replaces four; the products are taken in the general sweep's
+    order (north, south, west, east), so the marginals are the same to the bit.
+    """
+    sent = _message(odds, t)
+    total = odds.copy()
+    total[1:, :] *= sent[:-1, :]
+    total[:-1, :] *= sent[1:, :]
+    total[:, 1:] *= sent[:, :-1]
+    total[:, :-1] *= sent[:, 1:]
+    p = _odds_to_p(total)
+    before = _odds_to_p(odds)
+    residual = float(np.abs(np.subtract(p, before, out=before)).max()) if p.size else 0.0
+    return LBPResult(p, residual <= tol, 1, residual)
+
+
 def loopy_bp(
     unary: np.ndarray,
     w_same: float,
@@ -295,6 +314,8 @@ def loopy_bp(
     else:
         with np.errstate(divide="ignore"):
             odds = np.clip(u / (1.0 - u), 1.0 / _ODDS_MAX, _ODDS_MAX)
+    if messages is None and active is None and max_iterations == 1:
+        return _one_sweep_from_uniform(odds, t, tol)
     msgs = Messages.uniform(u.shape) if messages is None else messages
     inactive = None if active is None else ~np.asarray(active, dtype=bool)
     p = _odds_to_p(msgs.total(odds))

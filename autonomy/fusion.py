@@ -161,8 +161,8 @@ def fuse(
             raise ValueError(f"unknown fusion parameter(s): {', '.join(sorted(unknown))}")
         p = FusionParams(**{**p.__dict__, **overrides})
     lo, hi = p.eps, 1.0 - p.eps
-    b = np.clip(np.asarray(local, dtype=np.float64), lo, hi)
-    n = np.clip(np.asarray(news, dtype=np.float64), lo, hi)
+    b = _clipped(np.asarray(local, dtype=np.float64), lo, hi)
+    n = _clipped(np.asarray(news, dtype=np.float64), lo, hi)
     out = f(
         b,
         n,
@@ -172,4 +172,13 @@ def fuse(
         local_error_rate=local_error_rate,
         sender_error_rate=sender_error_rate,
     )
-    return np.clip(out, lo, hi)
+    return _clipped(out, lo, hi, in_place=True)
+
+
+def _clipped(x: np.ndarray, lo: float, hi: float, *, in_place: bool = False) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` as two ufunc calls: the same numbers without np.clip's
+    Python-level overhead, which dominates on the few thousand cells of a news box."""
+    if x.ndim == 0:
+        return np.clip(x, lo, hi)
+    out = np.maximum(x, lo, out=x if in_place else None)
+    return np.minimum(out, hi, out=out)

@@ -40,6 +40,7 @@ __all__ = [
     "WEIGHTS",
     "Mapper",
     "MappingConfig",
+    "error_rates",
     "fused_values",
     "make_mapper",
     "mapper_class",
@@ -209,6 +210,19 @@ def summed_llr(
         llr[cells] += sensor.log_likelihood_ratio(o.z, o.altitude_m)
         carried[cells] = True
     return llr, carried
+
+
+def error_rates(
+    sensor: SensorModel, rule: str, local_altitude_m: float | None, sender_altitude_m: float
+) -> dict[str, float]:
+    """The ``local_error_rate`` and ``sender_error_rate`` keywords of
+    :func:`~autonomy.fusion.fuse`: ``σ(h)`` at the receiver's and the sender's
+    altitudes for confidence-weighted fusion (0 for a receiver of unknown altitude),
+    and nothing for the rules that ignore them (they run once per exchange)."""
+    if rule != "confidence_weighted":
+        return {}
+    local = 0.0 if local_altitude_m is None else sensor.error_rate(local_altitude_m)
+    return {"local_error_rate": local, "sender_error_rate": sensor.error_rate(sender_altitude_m)}
 
 
 def fused_values(

@@ -10,7 +10,6 @@ against the expectation over ``z`` written out.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Protocol
 
@@ -19,6 +18,7 @@ import numpy as np
 from autonomy.belief import cell_entropy, interior_entropy
 from autonomy.boxes import Box, bounding_box, iou, relative
 from autonomy.lattice import Action, Lattice, Pose
+from autonomy.screening import GainScreen, clear_winner, rate_entropy
 from autonomy.sensor import SensorModel
 
 __all__ = [
@@ -31,13 +31,6 @@ __all__ = [
     "choose_best",
     "information_gain",
 ]
-
-
-def _hb(p: float) -> float:
-    """Binary entropy of a scalar rate, nats."""
-    if p <= 0.0 or p >= 1.0:
-        return 0.0
-    return -(p * math.log(p) + (1.0 - p) * math.log(1.0 - p))
 
 
 def information_gain(
@@ -77,7 +70,7 @@ def information_gain(
     p_z1 += false_positive
     inside = 0.0 < false_positive < 1.0 and 0.0 < false_negative < 1.0
     ig = interior_entropy(p_z1) if inside else cell_entropy(p_z1)
-    h_fp, h_fn = _hb(false_positive), _hb(false_negative)
+    h_fp, h_fn = rate_entropy(false_positive), rate_entropy(false_negative)
     ig -= h_fp
     if h_fn != h_fp:
         ig -= p * (h_fn - h_fp)
@@ -119,9 +112,15 @@ class IGPlanner:
         self.sensor = sensor
         self._rates = [sensor.rates(h) for h in lattice.altitudes_m()]
         self._footprints: dict[Pose, Box] = {}
+        inside = all(0.0 < r < 1.0 for rates in self._rates for r in rates)
+        self._screen = GainScreen(lattice.field.cells**2) if inside else None
+        self.reset()
 
     def reset(self) -> None:
-        """IG keeps no memory between decisions."""
+        """IG keeps no memory between decisions (only when its float32 screen last
+        helped, which changes no decision)."""
+        self._skip_screen = 0
+        self._screen_backoff = 1
 
     def footprint(self, pose: Pose) -> Box:
         """Footprint cells of a lattice pose (cached: poses repeat all mission long)."""
@@ -131,14 +130,18 @@ class IGPlanner:
             self._footprints[pose] = fp
         return fp
 
-    def gains(self, belief: np.ndarray, pose: Pose) -> dict[Action, float]:
-        """``IG_a`` of every admissible action (nats)."""
+    def _levels(self, pose: Pose) -> list[tuple[int, list[tuple[Action, Box]]]]:
+        """The admissible actions from ``pose`` with their footprints, by target level."""
         by_level: dict[int, list[tuple[Action, Box]]] = {}
         for a in self.lattice.admissible(pose):
             target = pose.moved(a)
             by_level.setdefault(target.level, []).append((a, self.footprint(target)))
+        return list(by_level.items())
+
+    def gains(self, belief: np.ndarray, pose: Pose) -> dict[Action, float]:
+        """``IG_a`` of every admissible action (nats)."""
         out: dict[Action, float] = {}
-        for level, cands in by_level.items():
+        for level, cands in self._levels(pose):
             # Same-level candidates overlap heavily: evaluate IG once on their union.
             box = bounding_box(fp for _, fp in cands)
             fpr, fnr = self._rates[level]
@@ -146,6 +149,54 @@ class IGPlanner:
             for a, fp in cands:
                 out[a] = float(ig[relative(fp, box)].sum())
         return out
+
+    def screened_gains(
+        self, belief: np.ndarray, pose: Pose
+    ) -> tuple[dict[Action, float], dict[Action, float]] | None:
+        """:meth:`gains` in float32, each with a bound on its distance from the float64
+        value (see :mod:`autonomy.screening`); None for a sensor it cannot screen."""
+        if self._screen is None:
+            return None
+        approx: dict[Action, float] = {}
+        bound: dict[Action, float] = {}
+        for level, cands in self._levels(pose):
+            box = bounding_box(fp for _, fp in cands)
+            fpr, fnr = self._rates[level]
+            neg = self._screen.negative_gain(belief[box], fpr, fnr)
+            for a, fp in cands:
+                approx[a], bound[a] = self._screen.total(neg[relative(fp, box)])
+        return approx, bound
+
+    def _choose(
+        self, belief: np.ndarray, pose: Pose, rng: np.random.Generator, others: Sequence[Box] = ()
+    ) -> Action:
+        """The action :func:`choose_best` picks from the float64 gains (discounted by
+        ``others``, IGd), taken from the float32 screen when its bounds leave one
+        clear winner, which is then provably the same action with no tie to break."""
+        if self._skip_screen:
+            self._skip_screen -= 1
+        else:
+            screened = self.screened_gains(belief, pose)
+            if screened is not None:
+                approx, bound = screened
+                for a in approx if others else ():
+                    f = _discount(self.footprint(pose.moved(a)), others)
+                    approx[a] *= f
+                    bound[a] *= f
+                best = clear_winner(approx, bound)
+                if best is not None:
+                    self._screen_backoff = 1
+                    return best
+                # Undecided screens come in runs (a map nearly known everywhere, whose
+                # gains are all within float32's reach): skip the next ones, doubling.
+                self._skip_screen = self._screen_backoff
+                self._screen_backoff = min(2 * self._screen_backoff, _MAX_SCREEN_BACKOFF)
+        gains = self.gains(belief, pose)
+        for a in gains if others else ():
+            mine = self.footprint(pose.moved(a))
+            for fp in others:
+                gains[a] *= 1.0 - iou(mine, fp)
+        return choose_best(gains, rng)
 
     def plan(
         self,
@@ -155,7 +206,17 @@ class IGPlanner:
         rng: np.random.Generator,
         neighbours: Sequence[Pose] = (),
     ) -> Action:
-        return choose_best(self.gains(belief, pose), rng)
+        return self._choose(belief, pose, rng)
+
+
+_MAX_SCREEN_BACKOFF = 32
+
+
+def _discount(mine: Box, others: Sequence[Box]) -> float:
+    f = 1.0
+    for fp in others:
+        f *= 1.0 - iou(mine, fp)
+    return f
 
 
 class IGdPlanner(IGPlanner):
@@ -170,14 +231,7 @@ class IGdPlanner(IGPlanner):
         rng: np.random.Generator,
         neighbours: Sequence[Pose] = (),
     ) -> Action:
-        gains = self.gains(belief, pose)
-        if neighbours:
-            others = [self.footprint(n) for n in neighbours]
-            for a in gains:
-                mine = self.footprint(pose.moved(a))
-                for fp in others:
-                    gains[a] *= 1.0 - iou(mine, fp)
-        return choose_best(gains, rng)
+        return self._choose(belief, pose, rng, [self.footprint(n) for n in neighbours])
 
 
 def choose_best(gains: dict[Action, float], rng: np.random.Generator) -> Action:

@@ -21,7 +21,13 @@ from autonomy import crf
 from autonomy.belief import BELIEF_EPS, logistic
 from autonomy.boxes import Box, grow, relative, shape_of, whole
 from autonomy.fusion import FusionParams
-from autonomy.mapping import MappingConfig, fused_values, summed_llr, update_belief
+from autonomy.mapping import (
+    MappingConfig,
+    error_rates,
+    fused_values,
+    summed_llr,
+    update_belief,
+)
 from autonomy.sensor import Observation, SensorModel
 
 if TYPE_CHECKING:
@@ -144,12 +150,7 @@ class BayesMapper:
         newly_known : int
             Cells this map had no information on before.
         """
-        rates = {
-            "local_error_rate": 0.0
-            if local_altitude_m is None
-            else self.sensor.error_rate(local_altitude_m),
-            "sender_error_rate": self.sensor.error_rate(news.sender_altitude_m),
-        }
+        rates = error_rates(self.sensor, rule, local_altitude_m, news.sender_altitude_m)
         fused, region = fused_values(
             self._fusable, self.shape, news, rule, masked=masked, params=params, rates=rates
         )

@@ -54,7 +54,7 @@ def test_mse_coverage_misalignment():
         mse(np.zeros((2, 3)), truth)
 
 
-def test_running_metrics_follow_region_updates_exactly():
+def test_running_metrics_follow_region_updates():
     rng = np.random.default_rng(0)
     truth = (rng.random((50, 50)) < 0.4).astype(np.uint8)
     belief = np.full((50, 50), 0.5)
@@ -62,14 +62,69 @@ def test_running_metrics_follow_region_updates_exactly():
     rm = RunningMetrics(belief, observed, truth)
     assert rm.entropy == pytest.approx(2500 * math.log(2))
     assert rm.mse == pytest.approx(0.25)
-    for _ in range(60):
+    for k in range(60):
         r0, c0 = rng.integers(0, 45, 2)
         rows, cols = slice(r0, r0 + int(rng.integers(1, 6))), slice(c0, c0 + 5)
         newly = int(np.count_nonzero(~observed[rows, cols]))
         observed[rows, cols] = True
         belief[rows, cols] = rng.uniform(0.01, 0.99, belief[rows, cols].shape)
         rm.refresh(rows, cols, newly_observed=newly)
+        if k % 7 == 0:  # reads between some changes, several changes before others
+            assert rm.coverage == np.count_nonzero(observed) / observed.size
     h, m, c = rm.exact()
-    assert rm.entropy == pytest.approx(h, rel=1e-10)
-    assert rm.mse == pytest.approx(m, rel=1e-10)
+    # Per-cell entropies are float32 (the class's contract: within 1e-6 relative).
+    assert rm.entropy == pytest.approx(h, rel=1e-6)
+    assert rm.mse == pytest.approx(m, rel=1e-12)
     assert rm.coverage == c
+
+
+def test_running_metrics_do_not_drift_over_many_whole_map_changes():
+    # The averaging fusion rules change every cell at every exchange, thousands of
+    # times a mission: the float32 cells must not let the float64 total wander.
+    rng = np.random.default_rng(1)
+    belief = rng.uniform(0.05, 0.95, (120, 120))
+    truth = (rng.random(belief.shape) < 0.5).astype(np.float64)
+    rm = RunningMetrics(belief, np.ones(belief.shape, dtype=bool), truth)
+    everything = (slice(0, 120), slice(0, 120))
+    for _ in range(2000):
+        np.multiply(belief, 0.5, out=belief)
+        belief += 0.25 + rng.uniform(-0.2, 0.2, belief.shape)
+        rm.refresh(*everything, newly_observed=0)
+        rm.entropy  # noqa: B018 - a read does the pending refresh
+    h, m, _ = rm.exact()
+    assert abs(rm.entropy - h) / h < 1e-6
+    assert rm.mse == pytest.approx(m, rel=1e-9)
+
+
+def test_running_metrics_hold_beliefs_at_the_clip_limits():
+    # Float32 holds neither 1 - BELIEF_EPS nor its entropy's p ln p term (≈ −1e-12):
+    # the cells must still be finite and exact to float32's relative precision.
+    belief = np.full((4, 4), 0.5)
+    observed = np.zeros((4, 4), dtype=bool)
+    rm = RunningMetrics(belief, observed)
+    observed[:] = True
+    belief[:2] = BELIEF_EPS
+    belief[2:] = 1.0 - BELIEF_EPS
+    rm.refresh(slice(0, 4), slice(0, 4), newly_observed=16)
+    h, _, c = rm.exact()
+    assert math.isfinite(rm.entropy)
+    assert rm.entropy == pytest.approx(h, rel=1e-6)
+    assert 0.0 < rm.entropy < 16 * 3e-11
+    assert rm.coverage == c == 1.0
+
+
+def test_running_metrics_merge_changes_made_between_reads():
+    rng = np.random.default_rng(2)
+    belief = np.full((60, 60), 0.5)
+    rm = RunningMetrics(belief, np.zeros((60, 60), dtype=bool))
+    boxes = [
+        (slice(5, 30), slice(5, 30)),
+        (slice(10, 35), slice(8, 33)),
+        (slice(40, 60), slice(0, 60)),
+    ]
+    for rows, cols in boxes * 2:  # overlapping, far apart and repeated boxes
+        belief[rows, cols] = rng.uniform(0.01, 0.99, belief[rows, cols].shape)
+        rm.refresh(rows, cols, newly_observed=None)
+    h, _, c = rm.exact()
+    assert rm.entropy == pytest.approx(h, rel=1e-6)
+    assert rm.coverage == c == 0.0  # newly_observed=None recounts the (empty) mask

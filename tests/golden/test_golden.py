@@ -1,8 +1,15 @@
-"""The recorded golden missions give the same numbers and decisions, bit for bit.
+"""The recorded golden missions give the same decisions and beliefs, bit for bit, and
+the same metrics within 1e-6 relative.
 
-A mismatch names what moved and by how much (largest relative change of a metric,
-largest change of a belief cell in the recorded sample). Regenerate the recordings
-with ``python -m tests.golden.record`` only for an intended change of behaviour.
+Decisions, trajectories, coverage and the final beliefs (their SHA-256) must not move
+at all. The entropy and MSE columns, and the summary's running totals, are allowed
+``METRIC_RTOL``: the running metrics keep per-cell entropies in float32 (issue 16),
+which moves their last digits (by under 1e-7 relative on the recorded missions); the
+totals recomputed in float64 from the final map (``final_exact``) must still match
+exactly. A mismatch names what moved and by how much (largest relative change of a
+value, largest change of a belief cell in the recorded sample). Regenerate the
+recordings with ``python -m tests.golden.record`` only for an intended change of
+behaviour.
 """
 
 from __future__ import annotations
@@ -15,6 +22,51 @@ import pytest
 
 from missions.cli import main as uavsense
 from tests.golden.cases import CASES, Case, fingerprint, paths
+
+METRIC_RTOL = 1e-6
+# Columns of metrics.csv (and keys of the summary's "final") that are running sums.
+RUNNING_METRICS = frozenset({"entropy", "mse"})
+
+
+def _close(x: str, y: str) -> bool:
+    try:
+        fx, fy = float(x), float(y)
+    except ValueError:
+        return x == y
+    return math.isclose(fx, fy, rel_tol=METRIC_RTOL, abs_tol=0.0)
+
+
+def _same_rows(old: list[list[str]], new: list[list[str]]) -> bool:
+    """Equal, except that running-metric columns may differ by ``METRIC_RTOL``."""
+    if len(old) != len(new) or old[:1] != new[:1]:
+        return False
+    loose = {c for c, name in enumerate(old[0]) if name in RUNNING_METRICS}
+    for a, b in zip(old[1:], new[1:], strict=True):
+        if len(a) != len(b):
+            return False
+        for c, (x, y) in enumerate(zip(a, b, strict=True)):
+            if x != y and not (c in loose and _close(x, y)):
+                return False
+    return True
+
+
+def _same_summary(old: dict, new: dict) -> bool:
+    """Equal, except the running totals of ``final``, within ``METRIC_RTOL``."""
+    if set(old) != set(new):
+        return False
+    for key in old:
+        if key != "final":
+            if old[key] != new[key]:
+                return False
+            continue
+        a, b = old[key], new[key]
+        if set(a) != set(b):
+            return False
+        for name, x in a.items():
+            y = b[name]
+            if x != y and not (name in RUNNING_METRICS and math.isclose(x, y, rel_tol=METRIC_RTOL)):
+                return False
+    return True
 
 
 def _largest_change(old: list[list[str]], new: list[list[str]]) -> str:
@@ -46,10 +98,12 @@ def test_golden_mission_is_unchanged(case: Case, tmp_path):
     moved = float(np.max(np.abs(arrays["belief_sample"] - sample)))
     for key in ("metrics", "trajectory", "flight"):
         if key in expected:
-            assert got[key] == expected[key], f"{key}.csv: " + _largest_change(
+            assert _same_rows(expected[key], got[key]), f"{key}.csv: " + _largest_change(
                 expected[key], got[key]
             )
-    assert got["summary"] == expected["summary"]
+    assert _same_summary(expected["summary"], got["summary"]), (
+        f"summary.json changed: {expected['summary']} became {got['summary']}"
+    )
     assert got["sha256"] == expected["sha256"], (
         f"belief_final.npz changed; the recorded sample moved by up to {moved:.3g}"
     )

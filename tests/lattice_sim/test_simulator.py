@@ -51,6 +51,7 @@ def test_incremental_metrics_match_a_full_recomputation_in_every_mode():
         simulate(world.team, world.camera, world.lattice, 20, camera_rngs=world.streams.cameras)
         agent = world.team.agents[0]
         h, m, c = agent.metrics.exact()
-        assert np.isclose(agent.metrics.entropy, h, rtol=1e-9)
-        assert np.isclose(agent.metrics.mse, m, rtol=1e-9)
+        # Per-cell entropies are float32: within 1e-6 relative (RunningMetrics).
+        assert np.isclose(agent.metrics.entropy, h, rtol=1e-6, atol=0.0)
+        assert np.isclose(agent.metrics.mse, m, rtol=1e-9, atol=0.0)
         assert agent.metrics.coverage == c

@@ -61,7 +61,8 @@ def test_metrics_summary_and_belief_are_consistent(small_run):
     assert summary["steps"] == 40 and summary["interrupted"] is False
     final = summary["final"]
     assert final["mse"] == pytest.approx(float(rows[-1]["mse"]))
-    assert final["entropy"] == pytest.approx(summary["final_exact"]["entropy"], rel=1e-9)
+    # The running entropy sums float32 cells (RunningMetrics): within 1e-6 relative.
+    assert final["entropy"] == pytest.approx(summary["final_exact"]["entropy"], rel=1e-6)
     assert summary["mean_altitude_m"] == pytest.approx(
         np.mean([float(r["altitude_m"]) for r in rows])
     )

@@ -1,0 +1,122 @@
+"""Float32 screening of the IG planner's candidates, with decisions kept exactly as
+the float64 gains make them.
+
+The planner's cost is two logarithms a cell over every candidate footprint, and
+float32 logarithms take a third of the time of float64 ones. A float32 gain is
+within ``CELL_ERROR_NATS`` a cell of the float64 one, so each candidate's float32 sum
+comes with a bound on its distance from the float64 sum. When the best candidate's
+lower bound clears every other candidate's upper bound (by more than the planner's
+1e-12 tie tolerance), the float64 gains would choose the same action and find no tie
+to break, so the planner takes it without computing them. Otherwise (ties, near-ties,
+uniform maps at the start of a mission) it computes the float64 gains and chooses
+from them as before. Decisions, and the random streams, are the same to the bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autonomy.lattice import Action
+
+__all__ = ["CELL_ERROR_NATS", "GainScreen", "clear_winner", "rate_entropy"]
+
+CELL_ERROR_NATS = 1e-6
+"""Bound on ``|IG₃₂ − IG₆₄|`` for one cell, nats. About fourteen float32 roundings of
+values at most ln 2 (≈ 14 × 2⁻²⁴ ≈ 8e-7); the largest error seen over beliefs in
+[0, 1] and rates in (0, 0.5) is 1.8e-7 (the tests check it stays below a quarter of
+the bound)."""
+
+_TIE_RTOL = 1e-12  # choose_best's tie tolerance, relative
+
+
+class GainScreen:
+    """Per-cell information gain in float32, negated (≤ 0), into reused buffers.
+
+    ``P(z = 1) = fp + p (1 − fp − fn)`` and ``P(z = 0) = fn + (1 − p)(1 − fp − fn)``
+    are formed from float32 copies of ``p`` and of ``1 − p`` (taken in float64), so
+    both keep float32's relative precision near 0 and 1.
+
+    Parameters
+    ----------
+    cells : int
+        Size of the largest box to be screened (more is allocated on demand).
+    """
+
+    def __init__(self, cells: int) -> None:
+        self._work32 = np.empty((3, cells), dtype=np.float32)
+        self._work64 = np.empty(cells, dtype=np.float64)
+
+    def negative_gain(self, belief: np.ndarray, fp: float, fn: float) -> np.ndarray:
+        """``−IG`` per cell of ``belief`` (any shape), float32; rates in (0, 1).
+
+        The result is a view of a buffer that the next call overwrites.
+        """
+        n = belief.size
+        if n > self._work64.size:
+            self._work32 = np.empty((3, n), dtype=np.float32)
+            self._work64 = np.empty(n, dtype=np.float64)
+        x, y, out = (w[:n].reshape(belief.shape) for w in self._work32)
+        d = self._work64[:n].reshape(belief.shape)
+        k = 1.0 - fp - fn
+        # Mixed-precision ufuncs go through numpy's slow buffered casting: copy first.
+        np.copyto(x, belief, casting="same_kind")
+        np.subtract(1.0, belief, out=d)
+        np.copyto(y, d, casting="same_kind")
+        x *= k
+        x += fp  # P(z = 1)
+        y *= k
+        y += fn  # P(z = 0)
+        np.log(x, out=out)
+        out *= x
+        np.log(y, out=x)
+        x *= y
+        out += x  # −H(z)
+        h_fp, h_fn = rate_entropy(fp), rate_entropy(fn)
+        out += h_fp  # −(H(z) − H(z | m)) for a symmetric sensor
+        if h_fn != h_fp:
+            np.copyto(x, belief, casting="same_kind")
+            x *= h_fn - h_fp
+            out += x
+        return np.minimum(out, 0.0, out=out)
+
+    @staticmethod
+    def total(negative_gain: np.ndarray) -> tuple[float, float]:
+        """``(gain, bound)`` of a candidate from its cells of :meth:`negative_gain`:
+        the float64 sum, and how far the float64 gain can be from it."""
+        g = -float(np.add.reduce(negative_gain, axis=None, dtype=np.float64))
+        n = negative_gain.size
+        # Per-cell float32 error, plus float64 accumulation (n roundings of the sum).
+        return g, n * CELL_ERROR_NATS + n * 2.0**-52 * abs(g)
+
+
+def clear_winner(approx: dict[Action, float], bound: dict[Action, float]) -> Action | None:
+    """The action that :func:`~autonomy.planners.choose_best` would pick from the exact
+    gains, if the bounds prove it and prove there is no tie; else None.
+
+    Parameters
+    ----------
+    approx : dict
+        Approximate gain of each candidate (≥ 0 up to its bound).
+    bound : dict
+        ``|exact − approx|`` is at most this, per candidate.
+    """
+    if len(approx) == 1:
+        return next(iter(approx))
+    if any(math.isnan(v) for v in approx.values()):
+        return None
+    best = max(approx, key=approx.__getitem__)
+    low = approx[best] - bound[best]
+    high = approx[best] + bound[best]
+    rival = max(v + bound[a] for a, v in approx.items() if a is not best)
+    # Exact gains: best ≥ low > rival ≥ every other, and the margin exceeds the tie
+    # tolerance of the largest value the best could have.
+    return best if low - rival > _TIE_RTOL * abs(high) else None
+
+
+def rate_entropy(p: float) -> float:
+    """Binary entropy of a scalar rate, nats (0 at 0 and 1)."""
+    if p <= 0.0 or p >= 1.0:
+        return 0.0
+    return -(p * math.log(p) + (1.0 - p) * math.log(1.0 - p))
