@@ -14,6 +14,7 @@ from autonomy.lattice import Pose
 from autonomy.mapping import Mapper
 from autonomy.news import NewsLog
 from autonomy.planners import Planner
+from autonomy.scratch import Scratch
 from autonomy.sensor import Observation
 
 __all__ = ["Agent", "AgentState"]
@@ -47,6 +48,8 @@ class Agent:
         The agent's own stream (tie-breaking, random actions).
     truth : ndarray, shape (cells, cells), optional
         Ground truth for the MSE metric (simulation only).
+    scratch : Scratch, optional
+        Work arrays for the metrics, shared with the other UAVs of the mission.
     """
 
     def __init__(
@@ -57,13 +60,15 @@ class Agent:
         planner: Planner,
         rng: np.random.Generator,
         truth: np.ndarray | None = None,
+        *,
+        scratch: Scratch | None = None,
     ) -> None:
         self.uav_id = uav_id
         self.pose = pose
         self.mapper = mapper
         self.planner = planner
         self.rng = rng
-        self.metrics = RunningMetrics(mapper.belief, mapper.observed, truth)
+        self.metrics = RunningMetrics(mapper.belief, mapper.observed, truth, scratch=scratch)
         self.last_observation: Observation | None = None
         self.news: NewsLog | None = None
 

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from autonomy.boxes import area, bounding_box
+from autonomy.scratch import Scratch
 from autonomy.sensor import binary_index
 
 __all__ = [
@@ -155,12 +156,21 @@ class RunningMetrics:
         Its observed-cells mask (read, never written).
     truth : ndarray, shape (n, n), optional
         Ground truth for MSE; without it MSE is NaN.
+    scratch : Scratch, optional
+        Work arrays, shared with the other UAVs of the mission (one of its own by
+        default).
     """
 
     def __init__(
-        self, belief: np.ndarray, observed: np.ndarray, truth: np.ndarray | None = None
+        self,
+        belief: np.ndarray,
+        observed: np.ndarray,
+        truth: np.ndarray | None = None,
+        *,
+        scratch: Scratch | None = None,
     ) -> None:
         self._belief = belief
+        self._scratch = scratch or Scratch()
         self._observed = observed
         self._truth = None if truth is None else np.asarray(truth, dtype=np.float64)
         # Stored negated (p ln p + q ln q): a refresh then needs no negation pass.
@@ -169,9 +179,6 @@ class RunningMetrics:
         self._sq = None if self._truth is None else (belief - self._truth) ** 2
         self._sq_sum = np.nan if self._sq is None else float(self._sq.sum())
         self._observed_count = int(np.count_nonzero(observed))
-        # Work planes for a refresh, reused: a map-sized temporary costs page faults.
-        self._work32 = np.empty((3, belief.size), dtype=np.float32)
-        self._work64 = np.empty(belief.size, dtype=np.float64)
         self._dirty: list[tuple[slice, slice]] = []
         self._recount = False
 
@@ -210,8 +217,8 @@ class RunningMetrics:
 
     def _refresh_box(self, rows: slice, cols: slice) -> None:
         b = self._belief[rows, cols]
-        m, t, neg_h = (w[: b.size].reshape(b.shape) for w in self._work32)
-        d = self._work64[: b.size].reshape(b.shape)
+        m, t, neg_h = self._scratch.planes("metrics", np.float32, 3, b.shape)
+        (d,) = self._scratch.planes("metrics", np.float64, 1, b.shape)
         # H(p) = H(m), m = min(p, 1 − p) taken in float64: float32 holds m to its
         # relative precision where it could not hold p near 1, and log1p(−m) keeps
         # the (1 − m) ln(1 − m) term exact for small m. (Mixed-precision ufuncs go

@@ -11,6 +11,7 @@ against the expectation over ``z`` written out.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -18,7 +19,8 @@ import numpy as np
 from autonomy.belief import cell_entropy, interior_entropy
 from autonomy.boxes import Box, bounding_box, iou, relative
 from autonomy.lattice import Action, Lattice, Pose
-from autonomy.screening import GainScreen, clear_winner, rate_entropy
+from autonomy.scratch import Scratch
+from autonomy.screening import candidate_gain, clear_winner, negative_gain, rate_entropy
 from autonomy.sensor import SensorModel
 
 __all__ = [
@@ -96,24 +98,43 @@ class Planner(Protocol):
     def reset(self) -> None: ...
 
 
+@dataclass(frozen=True)
+class _Level:
+    """The candidates of one target level: their footprints' union, the level's
+    rates, and each footprint relative to the union."""
+
+    box: Box
+    false_positive: float
+    false_negative: float
+    footprints: tuple[tuple[Action, Box], ...]
+
+
 class IGPlanner:
     """Greedy one-step planner: the admissible action whose footprint gains most.
 
-    Ties (within 1e-12 relative) are broken uniformly at random with ``rng``.
+    Ties (within 1e-12 relative) are broken uniformly at random with ``rng``. The
+    candidates are scored in float32 first (:mod:`autonomy.screening`); the choice
+    is always the one the float64 gains make.
 
     Parameters
     ----------
     lattice : Lattice
     sensor : SensorModel
+    scratch : Scratch, optional
+        Work arrays, shared with the other UAVs of the mission.
     """
 
-    def __init__(self, lattice: Lattice, sensor: SensorModel) -> None:
+    def __init__(
+        self, lattice: Lattice, sensor: SensorModel, *, scratch: Scratch | None = None
+    ) -> None:
         self.lattice = lattice
         self.sensor = sensor
+        self._scratch = scratch or Scratch()
         self._rates = [sensor.rates(h) for h in lattice.altitudes_m()]
         self._footprints: dict[Pose, Box] = {}
+        self._candidates: dict[Pose, tuple[_Level, ...]] = {}
         inside = all(0.0 < r < 1.0 for rates in self._rates for r in rates)
-        self._screen = GainScreen(lattice.field.cells**2) if inside else None
+        self._screens = inside  # float32 screening needs every rate in (0, 1)
         self.reset()
 
     def reset(self) -> None:
@@ -130,24 +151,34 @@ class IGPlanner:
             self._footprints[pose] = fp
         return fp
 
-    def _levels(self, pose: Pose) -> list[tuple[int, list[tuple[Action, Box]]]]:
-        """The admissible actions from ``pose`` with their footprints, by target level."""
-        by_level: dict[int, list[tuple[Action, Box]]] = {}
-        for a in self.lattice.admissible(pose):
-            target = pose.moved(a)
-            by_level.setdefault(target.level, []).append((a, self.footprint(target)))
-        return list(by_level.items())
+    def _levels(self, pose: Pose) -> tuple[_Level, ...]:
+        """The admissible actions from ``pose`` grouped by target level (cached: a
+        mission visits a few hundred poses, thousands of times)."""
+        levels = self._candidates.get(pose)
+        if levels is None:
+            by_level: dict[int, list[tuple[Action, Box]]] = {}
+            for a in self.lattice.admissible(pose):
+                target = pose.moved(a)
+                by_level.setdefault(target.level, []).append((a, self.footprint(target)))
+            built = []
+            for level, cands in by_level.items():
+                # Same-level candidates overlap heavily: IG is evaluated once on their union.
+                box = bounding_box(fp for _, fp in cands)
+                fpr, fnr = self._rates[level]
+                rel = tuple((a, relative(fp, box)) for a, fp in cands)
+                built.append(_Level(box, fpr, fnr, rel))
+            levels = self._candidates[pose] = tuple(built)
+        return levels
 
     def gains(self, belief: np.ndarray, pose: Pose) -> dict[Action, float]:
         """``IG_a`` of every admissible action (nats)."""
         out: dict[Action, float] = {}
-        for level, cands in self._levels(pose):
-            # Same-level candidates overlap heavily: evaluate IG once on their union.
-            box = bounding_box(fp for _, fp in cands)
-            fpr, fnr = self._rates[level]
-            ig = information_gain(belief[box], false_positive=fpr, false_negative=fnr)
-            for a, fp in cands:
-                out[a] = float(ig[relative(fp, box)].sum())
+        for c in self._levels(pose):
+            ig = information_gain(
+                belief[c.box], false_positive=c.false_positive, false_negative=c.false_negative
+            )
+            for a, rel in c.footprints:
+                out[a] = float(ig[rel].sum())
         return out
 
     def screened_gains(
@@ -155,16 +186,14 @@ class IGPlanner:
     ) -> tuple[dict[Action, float], dict[Action, float]] | None:
         """:meth:`gains` in float32, each with a bound on its distance from the float64
         value (see :mod:`autonomy.screening`); None for a sensor it cannot screen."""
-        if self._screen is None:
+        if not self._screens:
             return None
         approx: dict[Action, float] = {}
         bound: dict[Action, float] = {}
-        for level, cands in self._levels(pose):
-            box = bounding_box(fp for _, fp in cands)
-            fpr, fnr = self._rates[level]
-            neg = self._screen.negative_gain(belief[box], fpr, fnr)
-            for a, fp in cands:
-                approx[a], bound[a] = self._screen.total(neg[relative(fp, box)])
+        for c in self._levels(pose):
+            neg = negative_gain(belief[c.box], c.false_positive, c.false_negative, self._scratch)
+            for a, rel in c.footprints:
+                approx[a], bound[a] = candidate_gain(neg[rel])
         return approx, bound
 
     def _choose(

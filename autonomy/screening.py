@@ -19,8 +19,9 @@ import math
 import numpy as np
 
 from autonomy.lattice import Action
+from autonomy.scratch import Scratch
 
-__all__ = ["CELL_ERROR_NATS", "GainScreen", "clear_winner", "rate_entropy"]
+__all__ = ["CELL_ERROR_NATS", "candidate_gain", "clear_winner", "negative_gain", "rate_entropy"]
 
 CELL_ERROR_NATS = 1e-6
 """Bound on ``|IG₃₂ − IG₆₄|`` for one cell, nats. About fourteen float32 roundings of
@@ -31,64 +32,50 @@ the bound)."""
 _TIE_RTOL = 1e-12  # choose_best's tie tolerance, relative
 
 
-class GainScreen:
-    """Per-cell information gain in float32, negated (≤ 0), into reused buffers.
+def negative_gain(belief: np.ndarray, fp: float, fn: float, scratch: Scratch) -> np.ndarray:
+    """``−IG`` per cell of ``belief`` (any shape) in float32 (≤ 0); rates in (0, 1).
 
     ``P(z = 1) = fp + p (1 − fp − fn)`` and ``P(z = 0) = fn + (1 − p)(1 − fp − fn)``
     are formed from float32 copies of ``p`` and of ``1 − p`` (taken in float64), so
     both keep float32's relative precision near 0 and 1.
 
-    Parameters
-    ----------
-    cells : int
-        Size of the largest box to be screened (more is allocated on demand).
+    Returns
+    -------
+    ndarray of float32, shape of ``belief``
+        A work array of ``scratch``, which the next call overwrites.
     """
-
-    def __init__(self, cells: int) -> None:
-        self._work32 = np.empty((3, cells), dtype=np.float32)
-        self._work64 = np.empty(cells, dtype=np.float64)
-
-    def negative_gain(self, belief: np.ndarray, fp: float, fn: float) -> np.ndarray:
-        """``−IG`` per cell of ``belief`` (any shape), float32; rates in (0, 1).
-
-        The result is a view of a buffer that the next call overwrites.
-        """
-        n = belief.size
-        if n > self._work64.size:
-            self._work32 = np.empty((3, n), dtype=np.float32)
-            self._work64 = np.empty(n, dtype=np.float64)
-        x, y, out = (w[:n].reshape(belief.shape) for w in self._work32)
-        d = self._work64[:n].reshape(belief.shape)
-        k = 1.0 - fp - fn
-        # Mixed-precision ufuncs go through numpy's slow buffered casting: copy first.
+    x, y, out = scratch.planes("ig-screen", np.float32, 3, belief.shape)
+    (d,) = scratch.planes("ig-screen", np.float64, 1, belief.shape)
+    k = 1.0 - fp - fn
+    # Mixed-precision ufuncs go through numpy's slow buffered casting: copy first.
+    np.copyto(x, belief, casting="same_kind")
+    np.subtract(1.0, belief, out=d)
+    np.copyto(y, d, casting="same_kind")
+    x *= k
+    x += fp  # P(z = 1)
+    y *= k
+    y += fn  # P(z = 0)
+    np.log(x, out=out)
+    out *= x
+    np.log(y, out=x)
+    x *= y
+    out += x  # −H(z)
+    h_fp, h_fn = rate_entropy(fp), rate_entropy(fn)
+    out += h_fp  # −(H(z) − H(z | m)) for a symmetric sensor
+    if h_fn != h_fp:
         np.copyto(x, belief, casting="same_kind")
-        np.subtract(1.0, belief, out=d)
-        np.copyto(y, d, casting="same_kind")
-        x *= k
-        x += fp  # P(z = 1)
-        y *= k
-        y += fn  # P(z = 0)
-        np.log(x, out=out)
-        out *= x
-        np.log(y, out=x)
-        x *= y
-        out += x  # −H(z)
-        h_fp, h_fn = rate_entropy(fp), rate_entropy(fn)
-        out += h_fp  # −(H(z) − H(z | m)) for a symmetric sensor
-        if h_fn != h_fp:
-            np.copyto(x, belief, casting="same_kind")
-            x *= h_fn - h_fp
-            out += x
-        return np.minimum(out, 0.0, out=out)
+        x *= h_fn - h_fp
+        out += x
+    return np.minimum(out, 0.0, out=out)
 
-    @staticmethod
-    def total(negative_gain: np.ndarray) -> tuple[float, float]:
-        """``(gain, bound)`` of a candidate from its cells of :meth:`negative_gain`:
-        the float64 sum, and how far the float64 gain can be from it."""
-        g = -float(np.add.reduce(negative_gain, axis=None, dtype=np.float64))
-        n = negative_gain.size
-        # Per-cell float32 error, plus float64 accumulation (n roundings of the sum).
-        return g, n * CELL_ERROR_NATS + n * 2.0**-52 * abs(g)
+
+def candidate_gain(negative: np.ndarray) -> tuple[float, float]:
+    """``(gain, bound)`` of a candidate from its cells of :func:`negative_gain`: the
+    float64 sum, and how far the float64 gain can be from it."""
+    g = -float(np.add.reduce(negative, axis=None, dtype=np.float64))
+    n = negative.size
+    # Per-cell float32 error, plus float64 accumulation (n roundings of the sum).
+    return g, n * CELL_ERROR_NATS + n * 2.0**-52 * abs(g)
 
 
 def clear_winner(approx: dict[Action, float], bound: dict[Action, float]) -> Action | None:

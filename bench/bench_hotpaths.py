@@ -32,7 +32,6 @@ import autonomy.crf
 import autonomy.evidence
 import autonomy.planners
 import autonomy.reference
-import autonomy.screening
 import autonomy.team
 from autonomy.boxes import area
 from lattice_sim.simulator import simulate
@@ -101,9 +100,9 @@ HOT_PATHS: tuple[tuple[str, Any, str, Callable[[tuple, dict, Any], tuple[int, in
     # IG: read the belief over each level's union of candidate footprints.
     (
         "IG over candidate footprints",
-        autonomy.screening.GainScreen,
+        autonomy.planners,
         "negative_gain",
-        lambda a, k, r: (_size(a[1]), F64 * _size(a[1])),
+        lambda a, k, r: (_size(a[0]), F64 * _size(a[0])),
     ),
     # The same in float64, when the float32 screen leaves the choice open.
     (

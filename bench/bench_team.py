@@ -8,7 +8,8 @@ the number of exchanges, and the peak traced memory for each N.
     python bench/bench_team.py                 # N = 4, 8, 16, pinned to one core
     python bench/bench_team.py --uavs 4 8 --repeat 5
 
-Targets (issue 3): N = 4 ≤ 1.5 s, N = 8 ≤ 3.5 s per 300 rounds.
+Targets: N = 4 ≤ 1.5 s, N = 8 ≤ 3.5 s per 300 rounds (issue 3); N = 8 ≤ 2 s,
+N = 16 ≤ 6 s (issue 16). Where each part's time goes: bench/bench_hotpaths.py.
 """
 
 from __future__ import annotations

@@ -23,6 +23,7 @@ from autonomy.planners import (
     SweepPlanner,
     best_sweep_level,
 )
+from autonomy.scratch import Scratch
 from autonomy.sensor import SensorModel
 from autonomy.team import Agent, Rounds, Sharing, Team
 from lattice_sim.camera import VirtualCamera
@@ -128,12 +129,14 @@ def start_poses(cfg: MissionConfig, lattice: Lattice, rng: np.random.Generator) 
     return [Pose(int(i // (h * n_levels)), int(i // n_levels % h), int(i % n_levels)) for i in flat]
 
 
-def _planner(cfg: MissionConfig, lattice: Lattice, sensor: SensorModel, sweep: int) -> Planner:
+def _planner(
+    cfg: MissionConfig, lattice: Lattice, sensor: SensorModel, sweep: int, scratch: Scratch
+) -> Planner:
     kind = cfg.planner.kind
     if kind == "ig":
-        return IGPlanner(lattice, sensor)
+        return IGPlanner(lattice, sensor, scratch=scratch)
     if kind == "igd":
-        return IGdPlanner(lattice, sensor)
+        return IGdPlanner(lattice, sensor, scratch=scratch)
     if kind == "random":
         return RandomPlanner(lattice)
     return SweepPlanner(lattice, sweep)
@@ -150,14 +153,16 @@ def build_world(cfg: MissionConfig) -> World:
         if cfg.planner.sweep_level is not None
         else best_sweep_level(lattice, sensor)
     )
+    scratch = Scratch()  # the UAVs run one at a time: one set of work arrays
     agents = [
         Agent(
             i,
             pose,
             make_mapper(fld.cells, sensor, cfg.mapping),
-            _planner(cfg, lattice, sensor, sweep),
+            _planner(cfg, lattice, sensor, sweep, scratch),
             streams.planners[i],
             truth=terrain,
+            scratch=scratch,
         )
         for i, pose in enumerate(start_poses(cfg, lattice, streams.starts))
     ]

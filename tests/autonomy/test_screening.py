@@ -4,7 +4,8 @@ import pytest
 from autonomy.boxes import iou
 from autonomy.lattice import Action, Lattice, Pose
 from autonomy.planners import IGdPlanner, IGPlanner, choose_best, information_gain
-from autonomy.screening import CELL_ERROR_NATS, GainScreen, clear_winner
+from autonomy.scratch import Scratch
+from autonomy.screening import CELL_ERROR_NATS, candidate_gain, clear_winner, negative_gain
 from autonomy.sensor import SensorModel
 
 RATES = [1e-6, 1e-3, 0.05, 0.2, 0.35, 0.49, 0.4999]
@@ -21,9 +22,8 @@ def _beliefs(rng: np.random.Generator) -> np.ndarray:
 @pytest.mark.parametrize("fp", RATES)
 def test_float32_gain_is_within_a_quarter_of_its_bound_of_float64(fp):
     p = _beliefs(np.random.default_rng(0))
-    screen = GainScreen(p.size)
     for fn in (fp, min(1.6 * fp, 0.4999), 0.3 * fp):
-        approx = -screen.negative_gain(p, fp, fn).astype(np.float64)
+        approx = -negative_gain(p, fp, fn, Scratch()).astype(np.float64)
         exact = information_gain(p, false_positive=fp, false_negative=fn)
         assert np.all(approx >= 0.0)
         assert np.max(np.abs(approx - exact)) < CELL_ERROR_NATS / 4
@@ -31,11 +31,10 @@ def test_float32_gain_is_within_a_quarter_of_its_bound_of_float64(fp):
 
 def test_candidate_total_bounds_the_float64_sum():
     rng = np.random.default_rng(1)
-    screen = GainScreen(10_000)
     for _ in range(20):
         p = rng.uniform(0.0, 1.0, (100, 100))
         fp = float(rng.uniform(0.01, 0.45))
-        gain, bound = screen.total(screen.negative_gain(p, fp, fp))
+        gain, bound = candidate_gain(negative_gain(p, fp, fp, Scratch()))
         exact = float(information_gain(p, fp).sum())
         assert abs(gain - exact) <= bound
         assert bound == pytest.approx(p.size * CELL_ERROR_NATS, rel=1e-6)
