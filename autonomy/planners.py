@@ -20,7 +20,13 @@ from autonomy.belief import cell_entropy, interior_entropy
 from autonomy.boxes import Box, bounding_box, iou, relative
 from autonomy.lattice import Action, Lattice, Pose
 from autonomy.scratch import Scratch
-from autonomy.screening import candidate_gain, clear_winner, negative_gain, rate_entropy
+from autonomy.screening import (
+    candidate_gain,
+    clear_winner,
+    contenders,
+    negative_gain,
+    rate_entropy,
+)
 from autonomy.sensor import SensorModel
 
 __all__ = [
@@ -170,10 +176,16 @@ class IGPlanner:
             levels = self._candidates[pose] = tuple(built)
         return levels
 
-    def gains(self, belief: np.ndarray, pose: Pose) -> dict[Action, float]:
-        """``IG_a`` of every admissible action (nats)."""
+    def gains(
+        self, belief: np.ndarray, pose: Pose, *, needed: frozenset[Action] | None = None
+    ) -> dict[Action, float]:
+        """``IG_a`` of every admissible action (nats); with ``needed``, of the actions
+        of the target levels that hold one of ``needed`` (each level's union box and
+        sums are the same either way, so are the values, to the bit)."""
         out: dict[Action, float] = {}
         for c in self._levels(pose):
+            if needed is not None and not any(a in needed for a, _ in c.footprints):
+                continue
             ig = information_gain(
                 belief[c.box], false_positive=c.false_positive, false_negative=c.false_negative
             )
@@ -200,32 +212,46 @@ class IGPlanner:
         self, belief: np.ndarray, pose: Pose, rng: np.random.Generator, others: Sequence[Box] = ()
     ) -> Action:
         """The action :func:`choose_best` picks from the float64 gains (discounted by
-        ``others``, IGd), taken from the float32 screen when its bounds leave one
-        clear winner, which is then provably the same action with no tie to break."""
+        ``others``, IGd). The float32 screen gives it outright when its bounds prove
+        it; otherwise it names the actions that can still win or tie, and only their
+        target levels are scored in float64 (the others provably cannot matter)."""
+        needed: frozenset[Action] | None = None
         if self._skip_screen:
             self._skip_screen -= 1
         else:
-            screened = self.screened_gains(belief, pose)
-            if screened is not None:
-                approx, bound = screened
-                for a in approx if others else ():
-                    f = _discount(self.footprint(pose.moved(a)), others)
-                    approx[a] *= f
-                    bound[a] *= f
-                best = clear_winner(approx, bound)
-                if best is not None:
-                    self._screen_backoff = 1
-                    return best
-                # Undecided screens come in runs (a map nearly known everywhere, whose
-                # gains are all within float32's reach): skip the next ones, doubling.
-                self._skip_screen = self._screen_backoff
-                self._screen_backoff = min(2 * self._screen_backoff, _MAX_SCREEN_BACKOFF)
-        gains = self.gains(belief, pose)
+            verdict = self._screen_verdict(belief, pose, others)
+            if isinstance(verdict, Action):
+                return verdict
+            needed = verdict
+        gains = self.gains(belief, pose, needed=needed)
         for a in gains if others else ():
             mine = self.footprint(pose.moved(a))
             for fp in others:
                 gains[a] *= 1.0 - iou(mine, fp)
         return choose_best(gains, rng)
+
+    def _screen_verdict(
+        self, belief: np.ndarray, pose: Pose, others: Sequence[Box]
+    ) -> Action | frozenset[Action] | None:
+        """The screen's answer: the action, when proven; else the contenders (None
+        when the sensor cannot be screened)."""
+        screened = self.screened_gains(belief, pose)
+        if screened is None:
+            return None
+        approx, bound = screened
+        for a in approx if others else ():
+            f = _discount(self.footprint(pose.moved(a)), others)
+            approx[a] *= f
+            bound[a] *= f
+        best = clear_winner(approx, bound)
+        if best is not None:
+            self._screen_backoff = 1
+            return best
+        # Undecided screens come in runs (a map nearly known everywhere, whose gains
+        # are all within float32's reach): skip the next ones, doubling.
+        self._skip_screen = self._screen_backoff
+        self._screen_backoff = min(2 * self._screen_backoff, _MAX_SCREEN_BACKOFF)
+        return contenders(approx, bound)
 
     def plan(
         self,

@@ -8,8 +8,10 @@ comes with a bound on its distance from the float64 sum. When the best candidate
 lower bound clears every other candidate's upper bound (by more than the planner's
 1e-12 tie tolerance), the float64 gains would choose the same action and find no tie
 to break, so the planner takes it without computing them. Otherwise (ties, near-ties,
-uniform maps at the start of a mission) it computes the float64 gains and chooses
-from them as before. Decisions, and the random streams, are the same to the bit.
+uniform maps at the start of a mission) it computes the float64 gains of the target
+levels that hold a candidate able to win or tie (:func:`contenders`) and chooses
+from them as before: the others provably can neither win nor tie. Decisions, and the
+random streams, are the same to the bit.
 """
 
 from __future__ import annotations
@@ -21,7 +23,14 @@ import numpy as np
 from autonomy.lattice import Action
 from autonomy.scratch import Scratch
 
-__all__ = ["CELL_ERROR_NATS", "candidate_gain", "clear_winner", "negative_gain", "rate_entropy"]
+__all__ = [
+    "CELL_ERROR_NATS",
+    "candidate_gain",
+    "clear_winner",
+    "contenders",
+    "negative_gain",
+    "rate_entropy",
+]
 
 CELL_ERROR_NATS = 1e-6
 """Bound on ``|IG₃₂ − IG₆₄|`` for one cell, nats. About fourteen float32 roundings of
@@ -100,6 +109,19 @@ def clear_winner(approx: dict[Action, float], bound: dict[Action, float]) -> Act
     # Exact gains: best ≥ low > rival ≥ every other, and the margin exceeds the tie
     # tolerance of the largest value the best could have.
     return best if low - rival > _TIE_RTOL * abs(high) else None
+
+
+def contenders(approx: dict[Action, float], bound: dict[Action, float]) -> frozenset[Action]:
+    """The actions whose exact gain may be the largest or tie with it (all of them
+    when a gain is NaN): every other one's exact gain is provably below the largest
+    exact gain by more than the tie tolerance, so it can neither win nor tie."""
+    if any(math.isnan(v) for v in approx.values()):
+        return frozenset(approx)
+    best = max(approx, key=approx.__getitem__)
+    low = approx[best] - bound[best]
+    # x − tol·|x| grows with x, and the largest exact gain is at least ``low``.
+    floor = low - _TIE_RTOL * abs(low)
+    return frozenset(a for a, v in approx.items() if v + bound[a] >= floor)
 
 
 def rate_entropy(p: float) -> float:

@@ -154,6 +154,7 @@ def build_world(cfg: MissionConfig) -> World:
         else best_sweep_level(lattice, sensor)
     )
     scratch = Scratch()  # the UAVs run one at a time: one set of work arrays
+    truth = terrain.astype(np.float64)  # for the MSE: one copy, not one per UAV
     agents = [
         Agent(
             i,
@@ -161,7 +162,7 @@ def build_world(cfg: MissionConfig) -> World:
             make_mapper(fld.cells, sensor, cfg.mapping),
             _planner(cfg, lattice, sensor, sweep, scratch),
             streams.planners[i],
-            truth=terrain,
+            truth=truth,
             scratch=scratch,
         )
         for i, pose in enumerate(start_poses(cfg, lattice, streams.starts))

@@ -5,7 +5,13 @@ from autonomy.boxes import iou
 from autonomy.lattice import Action, Lattice, Pose
 from autonomy.planners import IGdPlanner, IGPlanner, choose_best, information_gain
 from autonomy.scratch import Scratch
-from autonomy.screening import CELL_ERROR_NATS, candidate_gain, clear_winner, negative_gain
+from autonomy.screening import (
+    CELL_ERROR_NATS,
+    candidate_gain,
+    clear_winner,
+    contenders,
+    negative_gain,
+)
 from autonomy.sensor import SensorModel
 
 RATES = [1e-6, 1e-3, 0.05, 0.2, 0.35, 0.49, 0.4999]
@@ -75,9 +81,9 @@ def test_screened_plans_equal_the_float64_plans_and_draw_the_same_randoms(kind, 
     fallbacks = [0]
     float64_gains = planner.gains
 
-    def counted_gains(belief, pose):
+    def counted_gains(belief, pose, **kwargs):
         fallbacks[0] += 1
-        return float64_gains(belief, pose)
+        return float64_gains(belief, pose, **kwargs)
 
     planner.gains = counted_gains
     for k in range(120):
@@ -118,6 +124,32 @@ class _PerfectLowSensor(SensorModel):
     def rates(self, altitude_m: float) -> tuple[float, float]:
         fp, fn = super().rates(altitude_m)
         return (0.0, 0.0) if altitude_m < 6.0 else (fp, fn)
+
+
+def test_contenders_keep_every_action_that_can_win_or_tie():
+    a, b, c, d = Action.LEFT, Action.RIGHT, Action.UP, Action.DOWN
+    approx = {a: 10.0, b: 9.5, c: 1.0, d: 9.0}
+    bound = {a: 0.3, b: 0.3, c: 0.3, d: 0.3}
+    assert contenders(approx, bound) == {a, b}  # d: 9.3 < 9.7, c far below
+    assert contenders({a: 1.0, b: 1.0}, {a: 0.0, b: 0.0}) == {a, b}
+    # Within the tie tolerance below the best's lower bound: kept (it may tie).
+    assert contenders({a: 1.0, b: 1.0 - 5e-13}, {a: 0.0, b: 0.0}) == {a, b}
+    assert contenders({a: float("nan"), b: 1.0}, {a: 0.0, b: 0.0}) == {a, b}
+
+
+def test_gains_of_the_needed_levels_are_the_full_gains_to_the_bit():
+    lat, sensor = Lattice(), SensorModel()
+    planner = IGPlanner(lat, sensor)
+    belief = np.random.default_rng(5).uniform(1e-12, 1.0, (400, 400))
+    pose = Pose(8, 8, 2)
+    full = planner.gains(belief, pose)
+    some = planner.gains(belief, pose, needed=frozenset({Action.UP}))
+    assert list(some) == [Action.UP]  # UP is alone on its level
+    same_level = planner.gains(belief, pose, needed=frozenset({Action.LEFT}))
+    assert set(same_level) == {Action.LEFT, Action.RIGHT, Action.FRONT, Action.BACK, Action.HOVER}
+    for part in (some, same_level):
+        assert all(part[k] == full[k] for k in part)
+        assert list(part) == [k for k in full if k in part]  # choose_best's order
 
 
 def test_a_sensor_with_a_perfect_level_is_not_screened():
