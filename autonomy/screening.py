@@ -5,9 +5,9 @@ The planner's cost is two logarithms a cell over every candidate footprint, and
 float32 logarithms take a third of the time of float64 ones. A float32 gain is
 within ``CELL_ERROR_NATS`` a cell of the float64 one, so each candidate's float32 sum
 comes with a bound on its distance from the float64 sum. When the best candidate's
-lower bound clears every other candidate's upper bound (by more than the planner's
-1e-12 tie tolerance), the float64 gains would choose the same action and find no tie
-to break, so the planner takes it without computing them. Otherwise (ties, near-ties,
+lower bound clears every other candidate's upper bound (by more than twice the
+planner's 1e-12 tie tolerance), the float64 gains would choose the same action and
+find no tie to break, so the planner takes it without computing them. Otherwise (ties, near-ties,
 uniform maps at the start of a mission) it computes the float64 gains of the target
 levels that hold a candidate able to win or tie (:func:`contenders`) and chooses
 from them as before: the others provably can neither win nor tie. Decisions, and the
@@ -39,6 +39,9 @@ values at most ln 2 (≈ 14 × 2⁻²⁴ ≈ 8e-7); the largest error seen over 
 the bound)."""
 
 _TIE_RTOL = 1e-12  # choose_best's tie tolerance, relative
+# Twice it, for the margins below: the other half covers the float64 roundings that
+# the bounds leave out (IGd's discount products, a few ulps of a gain).
+_MARGIN_RTOL = 2 * _TIE_RTOL
 
 
 def negative_gain(belief: np.ndarray, fp: float, fn: float, scratch: Scratch) -> np.ndarray:
@@ -108,7 +111,7 @@ def clear_winner(approx: dict[Action, float], bound: dict[Action, float]) -> Act
     rival = max(v + bound[a] for a, v in approx.items() if a is not best)
     # Exact gains: best ≥ low > rival ≥ every other, and the margin exceeds the tie
     # tolerance of the largest value the best could have.
-    return best if low - rival > _TIE_RTOL * abs(high) else None
+    return best if low - rival > _MARGIN_RTOL * abs(high) else None
 
 
 def contenders(approx: dict[Action, float], bound: dict[Action, float]) -> frozenset[Action]:
@@ -120,7 +123,7 @@ def contenders(approx: dict[Action, float], bound: dict[Action, float]) -> froze
     best = max(approx, key=approx.__getitem__)
     low = approx[best] - bound[best]
     # x − tol·|x| grows with x, and the largest exact gain is at least ``low``.
-    floor = low - _TIE_RTOL * abs(low)
+    floor = low - _MARGIN_RTOL * abs(low)
     return frozenset(a for a, v in approx.items() if v + bound[a] >= floor)
 
 

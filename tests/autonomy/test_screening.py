@@ -53,6 +53,7 @@ def test_clear_winner_only_when_the_bounds_separate_the_best():
     assert clear_winner({a: 5.0, b: 5.0}, {a: 0.0, b: 0.0}) is None  # a tie: rng decides
     # Within choose_best's 1e-12 relative tie tolerance of the best: undecided.
     assert clear_winner({a: 1.0, b: 1.0 - 5e-13}, {a: 0.0, b: 0.0}) is None
+    assert clear_winner({a: 1.0, b: 1.0 - 1.5e-12}, {a: 0.0, b: 0.0}) is None  # margin 2e-12
     assert clear_winner({a: 1.0, b: 1.0 - 5e-12}, {a: 0.0, b: 0.0}) is a
     assert clear_winner({c: 0.0}, {c: 1.0}) is c  # one candidate needs no gains
     assert clear_winner({a: float("nan"), b: 1.0}, {a: 0.1, b: 0.1}) is None
@@ -133,7 +134,8 @@ def test_contenders_keep_every_action_that_can_win_or_tie():
     assert contenders(approx, bound) == {a, b}  # d: 9.3 < 9.7, c far below
     assert contenders({a: 1.0, b: 1.0}, {a: 0.0, b: 0.0}) == {a, b}
     # Within the tie tolerance below the best's lower bound: kept (it may tie).
-    assert contenders({a: 1.0, b: 1.0 - 5e-13}, {a: 0.0, b: 0.0}) == {a, b}
+    assert contenders({a: 1.0, b: 1.0 - 1.5e-12}, {a: 0.0, b: 0.0}) == {a, b}
+    assert contenders({a: 1.0, b: 1.0 - 5e-12}, {a: 0.0, b: 0.0}) == {a}
     assert contenders({a: float("nan"), b: 1.0}, {a: 0.0, b: 0.0}) == {a, b}
 
 
