@@ -224,6 +224,8 @@ class IGPlanner:
                 return verdict
             needed = verdict
         gains = self.gains(belief, pose, needed=needed)
+        # One factor at a time, not times _discount()'s product: the float64 gains
+        # are rounded as they always were, and the choice stays the same to the bit.
         for a in gains if others else ():
             mine = self.footprint(pose.moved(a))
             for fp in others:

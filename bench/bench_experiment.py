@@ -22,16 +22,16 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from autonomy.fusion import IDENTITY_AT_HALF
 from missions.experiments import load_experiment, plan_runs, run_spec
-
-_BAYES = ("bayes", "log_odds", "dempster_shafer")
 
 
 def _part(experiment: str, condition: str) -> str:
     if experiment != "table2" or "fusion-" not in condition:
-        return experiment or "runs"
+        return experiment
     rule = condition.rsplit("fusion-", 1)[1]
-    return "table2, Bayes family" if rule in _BAYES else "table2, averaging rules"
+    # The Bayes family leaves a cell unchanged under news of 0.5; the others average.
+    return "table2, Bayes family" if rule in IDENTITY_AT_HALF else "table2, averaging rules"
 
 
 def _breakdown(name: str, out: Path, wall_s: float | None, workers: int) -> None:
@@ -44,7 +44,8 @@ def _breakdown(name: str, out: Path, wall_s: float | None, workers: int) -> None
         if not path.is_file():
             continue
         summary = json.loads(path.read_text())
-        part = _part(task.experiment, task.condition)
+        # A single experiment's tasks carry no experiment name: it is ``name``.
+        part = _part(task.experiment or name, task.condition)
         loop[part] += summary["loop_s"]
         runs[part] += 1
         outside += summary["wall_s"] - summary["loop_s"]

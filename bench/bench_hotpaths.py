@@ -20,8 +20,8 @@ import argparse
 import os
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +50,6 @@ class Tally:
     cells: int = 0
     bytes: int = 0
     seconds: float = 0.0
-    extra: dict[str, int] = field(default_factory=dict)
 
 
 def bandwidth_gbs(nbytes: int, repeat: int) -> float:
@@ -172,7 +171,7 @@ HOT_PATHS: tuple[tuple[str, Any, str, Callable[[tuple, dict, Any], tuple[int, in
 )
 
 
-def run_mission(label: str, make: Callable[[], Any], steps: int) -> tuple[float, dict[str, Tally]]:
+def run_mission(make: Callable[[], Any], steps: int) -> tuple[float, dict[str, Tally]]:
     world = make()
     simulate(world.team, world.camera, world.lattice, 3, camera_rngs=world.streams.cameras)
     world = make()
@@ -186,14 +185,10 @@ def run_mission(label: str, make: Callable[[], Any], steps: int) -> tuple[float,
 
 @contextmanager
 def _all_timed(tallies: dict[str, Tally]) -> Iterator[None]:
-    stack = [timed(owner, attr, tallies[name], cost) for name, owner, attr, cost in HOT_PATHS]
-    for c in stack:
-        c.__enter__()
-    try:
+    with ExitStack() as stack:
+        for name, owner, attr, cost in HOT_PATHS:
+            stack.enter_context(timed(owner, attr, tallies[name], cost))
         yield
-    finally:
-        for c in reversed(stack):
-            c.__exit__(None, None, None)
 
 
 def single(steps: int, fov_deg: float, lbp: str) -> Callable[[], Any]:
@@ -252,7 +247,7 @@ def main() -> None:
         f"{'MB':>8s} {'GB/s':>6s} {'bound ms':>9s} {'×bound':>7s}"
     )
     for label, make in missions:
-        loop_s, tallies = run_mission(label, make, args.steps)
+        loop_s, tallies = run_mission(make, args.steps)
         print(f"\n{label}, {args.steps} steps: decision loop {1e3 * loop_s:.1f} ms")
         print(head)
         for name, t in tallies.items():

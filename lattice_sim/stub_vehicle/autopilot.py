@@ -23,7 +23,12 @@ from dataclasses import replace
 import numpy as np
 
 from lattice_sim.stub_vehicle.config import StubConfig
-from lattice_sim.stub_vehicle.failsafes import AutoDisarm, Failsafes, heartbeats_to_lose
+from lattice_sim.stub_vehicle.failsafes import (
+    AutoDisarm,
+    Failsafes,
+    heartbeats_to_lose,
+    idle_on_ground,
+)
 from lattice_sim.stub_vehicle.fence import Geofence
 from lattice_sim.stub_vehicle.firmware import flavour_for
 from lattice_sim.stub_vehicle.flavours import Behaviour, Setting
@@ -42,8 +47,6 @@ Outbox = Callable[[Message], None]
 _ACCEPTED, _DENIED = mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_DENIED
 _ARRIVED_M = 0.2  # a position target is reached within this distance
 _MIN_TAKEOFF_M = 1.0
-# Behaviours in which a vehicle whose target is on the ground is idle there.
-_IDLE_ON_GROUND = (Behaviour.HOLD, Behaviour.GUIDED)
 
 
 class Autopilot:
@@ -334,14 +337,7 @@ class Autopilot:
 
     def _disarm_when_idle(self) -> None:
         k, behaviour = self.kin, self._modes.behaviour
-        idle = k.on_ground and (
-            behaviour is Behaviour.LAND
-            or (
-                behaviour in _IDLE_ON_GROUND
-                and k.target_position is not None
-                and k.target_position[2] >= 0
-            )
-        )
+        idle = idle_on_ground(k.on_ground, behaviour, k.target_position)
         landed = behaviour is Behaviour.LAND
         if self._auto_disarm.due(self._time_s, self._armed and idle, landed, self._land_delay_s):
             self._armed = False

@@ -15,6 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
+import numpy as np
+
 from lattice_sim.stub_vehicle.flavours import Behaviour
 
 __all__ = [
@@ -24,6 +26,7 @@ __all__ = [
     "FailsafeAction",
     "Failsafes",
     "heartbeats_to_lose",
+    "idle_on_ground",
 ]
 
 PREFLIGHT_DISARM_S = 10.0
@@ -135,6 +138,24 @@ class Failsafes:
             self._since_s = time_s
         self.active = failsafe
         return _ACTIONS[failsafe]
+
+
+# Behaviours in which a vehicle whose target is on the ground is idle there.
+_IDLE_ON_GROUND = (Behaviour.HOLD, Behaviour.GUIDED)
+
+
+def idle_on_ground(
+    on_ground: bool, behaviour: Behaviour, target_position: np.ndarray | None
+) -> bool:
+    """Whether a vehicle is idle on the ground, as :class:`AutoDisarm` needs it: on
+    the ground and landing, or holding or guided to a target on the ground (NED,
+    ``target_position[2] >= 0``), so not about to take off."""
+    return on_ground and (
+        behaviour is Behaviour.LAND
+        or (
+            behaviour in _IDLE_ON_GROUND and target_position is not None and target_position[2] >= 0
+        )
+    )
 
 
 class AutoDisarm:

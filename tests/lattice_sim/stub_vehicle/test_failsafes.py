@@ -1,6 +1,14 @@
 """Failsafe precedence and timing, and the auto-disarm timer, on their own."""
 
-from lattice_sim.stub_vehicle.failsafes import PREFLIGHT_DISARM_S, AutoDisarm, Failsafe, Failsafes
+import numpy as np
+
+from lattice_sim.stub_vehicle.failsafes import (
+    PREFLIGHT_DISARM_S,
+    AutoDisarm,
+    Failsafe,
+    Failsafes,
+    idle_on_ground,
+)
 from lattice_sim.stub_vehicle.flavours import Behaviour
 
 
@@ -55,3 +63,14 @@ def test_auto_disarm_after_landing_or_a_take_off_that_never_came():
     assert not timer.due(4.0, True, False, lambda: 2.0)
     assert not timer.due(4.0 + PREFLIGHT_DISARM_S, True, False, lambda: 2.0)
     assert timer.due(4.01 + PREFLIGHT_DISARM_S, True, False, lambda: 2.0)
+
+
+def test_idle_on_ground_only_when_down_and_not_about_to_climb():
+    down, up = np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, -5.0])  # NED
+    assert idle_on_ground(True, Behaviour.LAND, None)
+    assert idle_on_ground(True, Behaviour.HOLD, down)
+    assert idle_on_ground(True, Behaviour.GUIDED, down)
+    assert not idle_on_ground(True, Behaviour.GUIDED, up)  # about to take off
+    assert not idle_on_ground(True, Behaviour.HOLD, None)
+    assert not idle_on_ground(True, Behaviour.MISSION, down)
+    assert not idle_on_ground(False, Behaviour.LAND, down)  # still in the air
