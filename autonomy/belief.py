@@ -135,6 +135,21 @@ def misalignment(beliefs: Sequence[np.ndarray]) -> float:
     return total / (n * (n - 1) / 2) / beliefs[0].size
 
 
+_MAX_CHANGED = 64
+
+
+def _merged(boxes: list[tuple[slice, slice]]) -> list[tuple[slice, slice]]:
+    """The boxes as one bounding box when it is no larger than their sum, else the
+    distinct boxes (a cell covered twice is harmless, the same box twice is waste)."""
+    if len(boxes) <= 1:
+        return boxes
+    merged = bounding_box(boxes)
+    if area(merged) <= sum(area(b) for b in boxes):
+        return [merged]
+    unique = {(r.start, r.stop, c.start, c.stop): (r, c) for r, c in boxes}
+    return list(unique.values())
+
+
 class RunningMetrics:
     """Entropy, MSE and coverage of one belief map, kept up to date region by region.
 
@@ -180,6 +195,7 @@ class RunningMetrics:
         self._sq_sum = np.nan if self._sq is None else float(self._sq.sum())
         self._observed_count = int(np.count_nonzero(observed))
         self._dirty: list[tuple[slice, slice]] = []
+        self._changed: list[tuple[slice, slice]] = []
         self._recount = False
 
     def refresh(self, rows: slice, cols: slice, *, newly_observed: int | None = None) -> None:
@@ -191,25 +207,27 @@ class RunningMetrics:
         news beliefs a round, often over the same cells.
         """
         self._dirty.append((rows, cols))
+        self._changed.append((rows, cols))
+        if len(self._changed) > _MAX_CHANGED:  # nobody is taking them: stay bounded
+            self._changed = [bounding_box(self._changed)]
         if newly_observed is None:
             self._recount = True
         else:
             self._observed_count += newly_observed
+
+    def take_changed(self) -> list[tuple[slice, slice]]:
+        """The regions of the map changed since the last call (or since the start),
+        merged like a refresh merges them; the list is then cleared. A run folder
+        records them to replay the map's evolution."""
+        boxes, self._changed = _merged(self._changed), []
+        return boxes
 
     def _flush(self) -> None:
         boxes = self._dirty
         if not boxes:
             return
         self._dirty = []
-        if len(boxes) > 1:
-            merged = bounding_box(boxes)
-            if area(merged) <= sum(area(b) for b in boxes):
-                boxes = [merged]
-            else:
-                # Refreshing a cell twice is harmless; the same box twice is waste.
-                unique = {(r.start, r.stop, c.start, c.stop): (r, c) for r, c in boxes}
-                boxes = list(unique.values())
-        for rows, cols in boxes:
+        for rows, cols in _merged(boxes):
             self._refresh_box(rows, cols)
         if self._recount:
             self._observed_count = int(np.count_nonzero(self._observed))

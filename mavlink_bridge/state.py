@@ -80,6 +80,9 @@ class VehicleState:
         Mode name (``"UNKNOWN"`` until heard; ``"UNKNOWN(n)"`` for a number the family
         does not have).
     armed : bool
+    battery_percent : int or None
+        SYS_STATUS's battery remaining (None until heard, or when the vehicle does
+        not know).
     last_heard_s : float
         Clock time the vehicle (its component 1) last sent anything; -inf before.
     heartbeat_s : float
@@ -94,6 +97,7 @@ class VehicleState:
         self.flavour: Flavour = "px4"
         self.mode = "UNKNOWN"
         self.armed = False
+        self.battery_percent: int | None = None
         self.last_heard_s = -math.inf
         self.heartbeat_s = -math.inf
         self.texts = StatusTexts(clock=clock)
@@ -120,6 +124,9 @@ class VehicleState:
             self.heartbeat_s = self.last_heard_s
             self.mode = mode_name(self.flavour, msg.custom_mode)
             self.armed = bool(msg.base_mode & _SAFETY_ARMED)
+        elif kind == "SYS_STATUS":
+            remaining = int(msg.battery_remaining)
+            self.battery_percent = remaining if remaining >= 0 else None
         elif kind == "STATUSTEXT":
             line = self._joined(msg)
             if line is not None:

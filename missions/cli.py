@@ -14,6 +14,8 @@ from missions import commands
 from missions.config import MissionError
 from missions.export.command import add_parser as _add_export
 from missions.signals import StopSignals
+from missions.view.command import add_parser as _add_view
+from missions.view.command import add_view_arguments
 
 __all__ = ["main"]
 
@@ -34,6 +36,9 @@ examples:
   uavsense experiment all --seeds 10                            the whole paper, REPORT.md
   uavsense experiment table2 --dask local                       on a Dask LocalCluster
   uavsense export runs/RUN --geotiff --plan                     for QGIS and QGroundControl
+  uavsense sim mission.toml --view --pace 20                    watch it live in a browser
+  uavsense view runs/RUN                                        a finished run, step by step
+  uavsense view runs/RUN --export run.mp4                       the same as an animation
   uavsense doctor udpin://127.0.0.1:14540                       what a vehicle reports
   uavsense replay flight.tlog --terrain field.tif               a log's belief map
   uavsense replay runs/FLY-RUN --set mapping.lbp=evidence       a flight re-processed
@@ -72,6 +77,13 @@ def _add_sim_and_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
         "lattice pose the planner chose.",
     )
     _add_run_arguments(sim)
+    add_view_arguments(sim, live=True)
+    sim.add_argument(
+        "--pace",
+        type=float,
+        metavar="STEPS_PER_S",
+        help="at most this many steps a second (to watch a run with --view)",
+    )
     sim.set_defaults(func=commands.sim, stops_at_safe_points=True)
 
     fly = sub.add_parser(
@@ -92,6 +104,7 @@ def _add_sim_and_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
     )
     fly.add_argument("--backend", choices=("mavsdk", "pymavlink"), help="vehicle.backend")
     fly.add_argument("--speedup", type=float, help="stubs' clock / wall clock (vehicle.speedup)")
+    add_view_arguments(fly, live=True)
     fly.set_defaults(func=commands.fly, stops_at_safe_points=True)
 
 
@@ -176,6 +189,7 @@ def _add_replay(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     live.add_argument("--to", metavar="URL", help="where to (default udpout:127.0.0.1:14550)")
     live.add_argument("--start-s", type=float, default=0.0, help="skip this much of the log")
     live.add_argument("--duration-s", type=float, help="send only this much of the log")
+    add_view_arguments(rep, live=True)
     rep.set_defaults(func=commands.replay, stops_at_safe_points=True)
 
 
@@ -274,6 +288,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_sim_and_fly(sub)
     _add_experiment(sub)
     _add_export(sub)
+    _add_view(sub)
     _add_replay(sub)
     _add_stub(sub)
     _add_tools(sub)

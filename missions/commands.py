@@ -9,12 +9,14 @@ line prints them as one line).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+from urllib.parse import urlsplit
 
 from missions import atomic
 from missions.config import MissionConfig, MissionError, Override, load_mission, parse_override
@@ -58,25 +60,37 @@ def _progress(cfg: MissionConfig) -> Iterator[StepProgress]:
 
 def sim(args: argparse.Namespace, stop: StopSignals) -> int:
     from missions.sim import run_sim
+    from missions.view.command import live_view, view_options
 
     cfg, out = _mission_and_out(args)
-    with _progress(cfg) as bar:
-        summary = run_sim(
-            cfg, out, overwrite=args.overwrite, plots=not args.no_plots, progress=bar, stop=stop
+    if args.pace is not None and args.pace <= 0:
+        raise MissionError(f"--pace {args.pace:g}: give steps per second > 0")
+    with live_view(view_options(args), stop) as started:
+        with _progress(cfg) as bar:
+            summary = run_sim(
+                cfg,
+                out,
+                overwrite=args.overwrite,
+                plots=not args.no_plots,
+                progress=bar,
+                stop=stop,
+                started=started,
+                pace_steps_per_s=args.pace,
+            )
+        f = summary["final"]
+        print(
+            f"{cfg.mission.name}: {summary['steps']} steps, entropy {f['entropy']:.1f} nats, "
+            f"MSE {f['mse']:.4f}, coverage {f['coverage']:.3f}, "
+            f"mean altitude {summary['mean_altitude_m']:.2f} m, "
+            f"{summary['ms_per_step']:.2f} ms/step"
         )
-    f = summary["final"]
-    print(
-        f"{cfg.mission.name}: {summary['steps']} steps, entropy {f['entropy']:.1f} nats, "
-        f"MSE {f['mse']:.4f}, coverage {f['coverage']:.3f}, "
-        f"mean altitude {summary['mean_altitude_m']:.2f} m, "
-        f"{summary['ms_per_step']:.2f} ms/step"
-    )
-    print(f"run folder: {out}")
+        print(f"run folder: {out}", flush=True)
     return 0
 
 
 def fly(args: argparse.Namespace, stop: StopSignals) -> int:
     from missions.fly import run_fly
+    from missions.view.command import linger, view_options
 
     extra: list[Override] = []
     if args.backend:
@@ -86,6 +100,7 @@ def fly(args: argparse.Namespace, stop: StopSignals) -> int:
     if args.vehicle:
         extra.append(("vehicle.connect", ",".join(args.vehicle)))
     cfg, out = _mission_and_out(args, extra)
+    view = view_options(args)
     v = cfg.vehicle
     urls = v.urls()
     where = (
@@ -103,6 +118,7 @@ def fly(args: argparse.Namespace, stop: StopSignals) -> int:
             progress=bar,
             stop=stop,
             say=bar.write,
+            view=view,
         )
     f, fl = summary["final"], summary["flight"]
     over = fl["bridge_overhead_ms"] or {}
@@ -113,7 +129,11 @@ def fly(args: argparse.Namespace, stop: StopSignals) -> int:
         f"{over.get('p95', float('nan')):.2f} ms p95 per decision"
     )
     print("vehicles: " + "; ".join(fl["vehicles"]))
-    print(f"run folder: {out}")
+    print(f"run folder: {out}", flush=True)
+    if view is not None and not stop.requested:
+        # The flight's loop has ended: a thread serves on, at the same address.
+        port = urlsplit(fl.get("view_url", "")).port
+        linger(out, view if port is None else dataclasses.replace(view, port=port), stop)
     return 0
 
 

@@ -20,6 +20,7 @@ import contextlib
 import logging
 import time
 from collections.abc import Callable, Iterator
+from contextlib import AbstractAsyncContextManager
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,7 @@ from missions.preflight import check_flight
 from missions.progress import Progress
 from missions.run_folder import RunFolder
 from missions.signals import StopSignals
+from missions.view.options import ViewOptions
 
 __all__ = ["fly_mission", "run_fly"]
 
@@ -163,12 +165,14 @@ async def fly_mission(
     progress: Progress | None = None,
     stop: StopSignals | None = None,
     say: Callable[[str], None] | None = None,
+    view: ViewOptions | None = None,
 ) -> dict[str, Any]:
     """Fly the team of ``run``'s world; rows go to the run folder as they come. Returns
     flight facts (``aborted``, ``abort_reason``, ``vehicles`` after the abort or
     finish, ``protocols`` and ``warnings`` of the vehicles, statistics). A stop
     requested through ``stop`` aborts like Ctrl-C; ``say`` is told the vehicles'
-    protocol fallbacks and warnings as they happen."""
+    protocol fallbacks and warnings as they happen. With ``view``, the live web view
+    is served from this loop while the vehicles fly (``say`` is told its URL)."""
     fleet = Fleet(run.world, run.out_dir, urls, say)
     flight = _Flight(run, fleet, progress)
     facts: dict[str, Any] = {"backend": run.world.config.vehicle.backend}
@@ -176,7 +180,13 @@ async def fly_mission(
     try:
         fleet.start()
         facts["urls"] = fleet.urls
-        await _supervise(fleet, flight.mission(), facts, stop)
+        async with contextlib.AsyncExitStack() as serving_view:
+            if view is not None:
+                url = await serving_view.enter_async_context(_serve(run, fleet, view))
+                facts["view_url"] = url
+                if say is not None:
+                    say(f"view: {url}  (open it in a browser)")
+            await _supervise(fleet, flight.mission(), facts, stop)
     finally:
         facts["protocols"] = fleet.protocols()
         facts["warnings"] = fleet.warnings
@@ -185,6 +195,15 @@ async def fly_mission(
         facts["flight_wall_s"] = time.monotonic() - t0
         facts.update(flight.log.stats())
     return facts
+
+
+def _serve(run: RunFolder, fleet: Fleet, view: ViewOptions) -> AbstractAsyncContextManager[str]:
+    """The live view in this loop, with the fleet's vehicle panel (aiohttp is
+    imported only for a flight that serves it)."""
+    from missions.view.live import serving
+    from missions.view.vehicles import fleet_source
+
+    return serving(run.out_dir, view, vehicles=fleet_source(fleet))
 
 
 class _Interrupter:
@@ -282,11 +301,13 @@ def run_fly(
     progress: Progress | None = None,
     stop: StopSignals | None = None,
     say: Callable[[str], None] | None = None,
+    view: ViewOptions | None = None,
 ) -> dict[str, Any]:
     """Fly one mission into ``out_dir`` on the vehicles of ``vehicle.connect`` (stubs
     started here by default); returns the summary (``sim``'s, plus ``flight``).
     A stop requested through ``stop`` (Ctrl-C, SIGTERM) aborts the flight; ``say`` is
     told what the user should know as it happens (a vehicle flying without a fence).
+    With ``view``, the live web view is served while the vehicles fly.
 
     Raises
     ------
@@ -304,7 +325,7 @@ def run_fly(
     try:
         with _bridge_log(run.path("bridge.log")):
             flight = fly_mission(
-                run, urls=cfg.vehicle.urls(), progress=progress, stop=stop, say=say
+                run, urls=cfg.vehicle.urls(), progress=progress, stop=stop, say=say, view=view
             )
             facts = asyncio.run(flight)
     except asyncio.CancelledError as cancelled:  # where no abort path could catch it

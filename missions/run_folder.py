@@ -3,11 +3,12 @@
 :meth:`RunFolder.create` builds the mission's world first (every input error before
 any file exists), then makes the folder with ``config.resolved.toml`` and
 ``ground_truth.png``. :meth:`RunFolder.step` appends one flushed row per UAV (and a
-team row) to ``metrics.csv`` and ``trajectory.csv`` after every step, so a crash or
-Ctrl-C keeps every step done. :meth:`RunFolder.finish` writes ``belief_final.npz``, the
-plots and ``summary.json`` — also when the run was interrupted (``"interrupted":
-true``), and shielded from a second Ctrl-C or SIGTERM while it writes. Other tables of
-a run (``flight.csv``) are opened with :meth:`RunFolder.table`.
+team row) to ``metrics.csv`` and ``trajectory.csv``, and the maps' changed boxes to
+``belief_steps.bin``, after every step, so a crash or Ctrl-C keeps every step done.
+:meth:`RunFolder.finish` writes ``belief_final.npz``, the plots and ``summary.json`` —
+also when the run was interrupted (``"interrupted": true``), and shielded from a second
+Ctrl-C or SIGTERM while it writes. Other tables of a run (``flight.csv``) are opened
+with :meth:`RunFolder.table`.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ import numpy as np
 from autonomy.loop import StepDone
 from autonomy.team import AgentState
 from missions import atomic
+from missions.belief_steps import FILE_NAME as BELIEF_STEPS
+from missions.belief_steps import BeliefStepsWriter
 from missions.build import World, build_world
 from missions.config import MissionConfig, MissionError, dumps_toml
 from missions.signals import shielded
@@ -122,7 +125,7 @@ class RunFolder:
     ``steps`` (one ``(step, states, misalignment)`` per completed step).
     """
 
-    def __init__(self, world: World, out_dir: Path) -> None:
+    def __init__(self, world: World, out_dir: Path, *, beliefs: bool = True) -> None:
         self.world = world
         self.out_dir = out_dir
         self.steps: list[tuple[int, tuple[AgentState, ...], float | None]] = []
@@ -130,13 +133,26 @@ class RunFolder:
         self._tables: list[Table] = []
         self._metrics = self.table("metrics.csv", METRICS_COLUMNS)
         self._trajectory = self.table("trajectory.csv", TRAJECTORY_COLUMNS)
+        self._beliefs = (
+            BeliefStepsWriter(out_dir / BELIEF_STEPS, world.terrain, len(world.team.agents))
+            if beliefs
+            else None
+        )
 
     @classmethod
     def create(
-        cls, cfg: MissionConfig, out_dir: Path, *, overwrite: bool, tool: str, plots: bool = True
+        cls,
+        cfg: MissionConfig,
+        out_dir: Path,
+        *,
+        overwrite: bool,
+        tool: str,
+        plots: bool = True,
+        beliefs: bool = True,
     ) -> RunFolder:
         """Build the world (every input error before any file), then create the run
-        folder with the resolved config and (with ``plots``) the ground-truth picture."""
+        folder with the resolved config and (with ``plots``) the ground-truth picture.
+        ``beliefs``: record every step's maps in ``belief_steps.bin``."""
         world = build_world(cfg)
         prepare_out_dir(out_dir, overwrite=overwrite)
         atomic.write_text(
@@ -145,7 +161,7 @@ class RunFolder:
         )
         if plots:
             cls._plot_ground_truth(world, out_dir)
-        return cls(world, out_dir)
+        return cls(world, out_dir, beliefs=beliefs)
 
     @staticmethod
     def _plot_ground_truth(world: World, out_dir: Path) -> None:
@@ -212,6 +228,8 @@ class RunFolder:
             metrics.append((done.step, -1, *means, "", "", _num(misalignment)))
         self._metrics.write(metrics)
         self._trajectory.write(trajectory)
+        if self._beliefs is not None:
+            self._beliefs.step(done.step, self.world.team.agents)
         self.steps.append((done.step, done.states, misalignment))
 
     def finish(
@@ -229,10 +247,13 @@ class RunFolder:
         with shielded():
             for table in self._tables:
                 table.close()
+            recording_error = None if self._beliefs is None else self._beliefs.close()
             self._write_beliefs()
             if plots and self.steps:
                 self._plot()
             summary = self._summary(loop_s, wall_s, interrupted) | (extra or {})
+            if recording_error is not None:
+                summary["belief_steps_error"] = recording_error
             self.write_json("summary.json", summary)
         return summary
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +17,19 @@ from missions.signals import StopSignals
 __all__ = ["run_sim"]
 
 
+class _Pace:
+    """Holds a run to a number of steps a second (None: as fast as it goes)."""
+
+    def __init__(self, steps_per_s: float | None) -> None:
+        self.period_s = 0.0 if steps_per_s is None else 1.0 / steps_per_s
+        self.next_s = time.monotonic()
+
+    def wait(self) -> None:
+        if self.period_s:
+            self.next_s = max(self.next_s + self.period_s, time.monotonic() - self.period_s)
+            time.sleep(max(self.next_s - time.monotonic(), 0.0))
+
+
 def run_sim(
     cfg: MissionConfig,
     out_dir: Path,
@@ -24,6 +38,9 @@ def run_sim(
     plots: bool = True,
     progress: Progress | None = None,
     stop: StopSignals | None = None,
+    started: Callable[[Path], None] | None = None,
+    pace_steps_per_s: float | None = None,
+    record_beliefs: bool = True,
 ) -> dict[str, Any]:
     """Run one offline mission into ``out_dir``; returns the summary.
 
@@ -32,14 +49,21 @@ def run_sim(
     created. On KeyboardInterrupt the folder still gets its summary (``"interrupted":
     true``), final belief and plots of the steps done, and the interrupt propagates.
     A stop requested through ``stop`` (Ctrl-C, SIGTERM) ends the run the same way after
-    the step in progress.
+    the step in progress. ``started(out_dir)`` is called once the folder exists, before
+    step 0 (the live view starts there); ``pace_steps_per_s`` slows the run down to
+    that many steps a second, for a person watching it. ``record_beliefs``: write
+    every step's maps to ``belief_steps.bin`` (an experiment's runs skip it).
     """
     t_start = time.perf_counter()
-    run = RunFolder.create(cfg, out_dir, overwrite=overwrite, tool="uavsense sim", plots=plots)
+    run = RunFolder.create(
+        cfg, out_dir, overwrite=overwrite, tool="uavsense sim", plots=plots, beliefs=record_beliefs
+    )
     world = run.world
+    pace = _Pace(pace_steps_per_s)
 
     def on_step(done: StepDone) -> None:
         run.step(done)
+        pace.wait()
         if progress is not None:
             progress(done.step, cfg.mission.steps)
         if stop is not None:
@@ -47,6 +71,8 @@ def run_sim(
 
     interrupted, loop_s = True, 0.0
     try:
+        if started is not None:
+            started(out_dir)
         result = simulate(
             world.team,
             world.camera,

@@ -29,6 +29,7 @@ RUN_FILES = frozenset(
         "trajectory.csv",
         "summary.json",
         "belief_final.npz",
+        "belief_steps.bin",
         "belief_final.png",
         "ground_truth.png",
         "entropy.png",

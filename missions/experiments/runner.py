@@ -42,7 +42,9 @@ Progress = Callable[[RunResult, int, int], None]
 
 def _run_one(config: MissionConfig, run_dir: str, plots: bool) -> dict[str, Any]:
     """One run in a worker; its metrics (the folder holds the rest)."""
-    summary = run_sim(config, Path(run_dir), overwrite=True, plots=plots)
+    # Each step's maps only with --plots: an averaging rule's 300-round team run
+    # records 36 MB of them, and a sweep has hundreds of runs.
+    summary = run_sim(config, Path(run_dir), overwrite=True, plots=plots, record_beliefs=plots)
     return row_from_summary(summary)
 
 

@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +14,7 @@ from mavlink_bridge.errors import BridgeError
 from missions.config import MissionError, Override, parse_override
 from missions.progress import StepProgress
 from missions.signals import StopSignals
+from missions.view.command import live_view, view_options
 
 __all__ = ["replay"]
 
@@ -73,7 +75,19 @@ def _live(args: argparse.Namespace, stop: StopSignals) -> int:
 
 def replay(args: argparse.Namespace, stop: StopSignals) -> int:
     if args.live:
+        if args.view:
+            raise MissionError(
+                "--live --view: --live sends the log as a vehicle (watch it in a ground "
+                "station); drop --live to watch the replayed maps with --view"
+            )
         return _live(args, stop)
+    with live_view(view_options(args), stop) as started:
+        return _replay(args, stop, started)
+
+
+def _replay(
+    args: argparse.Namespace, stop: StopSignals, started: Callable[[Path], None] | None
+) -> int:
     from missions.replay.photos import parse_observe
     from missions.replay.plan import plan_replay
     from missions.replay.run import run_replay
@@ -95,7 +109,7 @@ def replay(args: argparse.Namespace, stop: StopSignals) -> int:
     bar = StepProgress(cfg.mission.name)
     try:
         summary = run_replay(plan, out, overwrite=args.overwrite, plots=not args.no_plots,
-                             progress=bar, stop=stop)  # fmt: skip
+                             progress=bar, stop=stop, started=started)  # fmt: skip
     finally:
         bar.close()
     f, r = summary["final"], summary["replay"]
@@ -111,5 +125,5 @@ def replay(args: argparse.Namespace, stop: StopSignals) -> int:
     if "missing" in r:
         m = r["missing"]
         print(f"stopped at step {m['step']}: the logs have no photo of UAV {m['uav']} there")
-    print(f"run folder: {out}")
+    print(f"run folder: {out}", flush=True)
     return 0 if r["complete"] else 1

@@ -10,6 +10,7 @@ often it chose what the flight did: every time, for an unchanged ``fly`` run.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -40,8 +41,10 @@ def run_replay(
     plots: bool = True,
     progress: Progress | None = None,
     stop: StopSignals | None = None,
+    started: Callable[[Path], None] | None = None,
 ) -> dict[str, Any]:
-    """Replay ``plan`` into the run folder ``out_dir``.
+    """Replay ``plan`` into the run folder ``out_dir``; ``started(out_dir)`` is called
+    once the folder exists (the live view starts there).
 
     Returns
     -------
@@ -59,6 +62,8 @@ def run_replay(
     mission = Mission(world.team, plan.config.mission.steps)
     t_loop = time.perf_counter()
     try:
+        if started is not None:
+            started(out_dir)
         for item in mission:
             if not isinstance(item, PhotoRequest):
                 run.step(item)

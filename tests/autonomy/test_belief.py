@@ -128,3 +128,20 @@ def test_running_metrics_merge_changes_made_between_reads():
     h, _, c = rm.exact()
     assert rm.entropy == pytest.approx(h, rel=1e-6)
     assert rm.coverage == c == 0.0  # newly_observed=None recounts the (empty) mask
+
+
+def test_changed_regions_are_handed_out_once_merged_and_stay_bounded():
+    b = np.full((20, 20), 0.5)
+    m = RunningMetrics(b, np.zeros((20, 20), bool))
+    assert m.take_changed() == []
+    m.refresh(slice(0, 4), slice(0, 4))
+    m.refresh(slice(1, 5), slice(0, 4))  # overlapping: one bounding box is smaller
+    _ = m.entropy  # a metric read does not consume the changes
+    assert m.take_changed() == [(slice(0, 5), slice(0, 4))]
+    assert m.take_changed() == []
+    m.refresh(slice(0, 2), slice(0, 2))
+    m.refresh(slice(18, 20), slice(18, 20))  # far apart: kept apart
+    assert m.take_changed() == [(slice(0, 2), slice(0, 2)), (slice(18, 20), slice(18, 20))]
+    for i in range(200):  # nobody takes them: they collapse into one box
+        m.refresh(slice(i % 19, i % 19 + 1), slice(3, 4))
+    assert m.take_changed() == [(slice(0, 19), slice(3, 4))]
