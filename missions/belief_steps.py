@@ -24,6 +24,7 @@ import json
 import struct
 import subprocess
 import sys
+import time
 import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -56,6 +57,12 @@ MAGIC = b"UAVSBEL1"
 RECORD = struct.Struct("<iiHHHHHHHHI")
 TRUTH, STEP_END = -1, -2
 _KEYFRAME_EVERY = 16  # steps between the whole-map copies a reader keeps
+
+# Steps are handed to the writer process at least this often, or once this much waits.
+_BATCH_S = 0.01
+_BATCH_BYTES = 1 << 19
+_NOTHING = np.zeros(0, np.uint8)
+Buffer = bytes | memoryview
 
 Footprint = tuple[int, int, int, int]  # row start, row stop, col start, col stop
 _NO_FOOTPRINT: Footprint = (0, 0, 0, 0)
@@ -94,8 +101,9 @@ class BeliefStepsWriter:
     :meth:`step` quantises the changed boxes and takes each byte's change (about a
     nanosecond a cell); a process of its own (:mod:`missions._belief_sink`)
     compresses and writes them, on another core — a thread would hold up the
-    decision loop on the GIL. Its pipe holds a few steps; a mission that crashes
-    keeps every step sent. :meth:`close` waits until everything is written.
+    decision loop on the GIL. Steps are handed over every :data:`_BATCH_S` seconds
+    (or :data:`_BATCH_BYTES`); a mission that crashes keeps every step handed over.
+    :meth:`close` hands over the rest and waits until everything is written.
 
     Parameters
     ----------
@@ -132,25 +140,35 @@ class BeliefStepsWriter:
             start_new_session=True,
         )
         _widen_pipe(self._sink.stdin)
-        truth_record = self._record(-1, TRUTH, whole(self._shape), _NO_FOOTPRINT, truth)
-        self._write(b"".join([*truth_record, _end(-1)]))
+        # Steps are handed over in batches: a write a step would wake the writer, which
+        # then takes the decision loop's core for a moment, every step.
+        self._batch: list[Buffer] = []
+        self._batch_bytes = 0
+        self._sent_s = time.monotonic()
+        head, change = self._record(-1, TRUTH, whole(self._shape), _NO_FOOTPRINT, truth)
+        self._batch += (head, change.data, _end(-1))
+        self._send()
 
     def step(self, step: int, agents: Sequence[Agent]) -> None:
         """Record every agent's map after ``step``: whole at step 0, else the boxes
         changed since the step before (an empty box when none changed)."""
         empty: Box = (slice(0, 0), slice(0, 0))
-        parts: list[bytes] = []
+        batch = self._batch
         for agent in agents:
             changed = agent.metrics.take_changed()
             fp = _footprint(agent)
             for box in ([whole(self._shape)] if step == 0 else changed) or [empty]:
-                parts += self._record(step, agent.uav_id, box, fp, agent.mapper.belief[box])
-        parts.append(_end(step))
-        self._write(b"".join(parts))  # one system call a step
+                head, change = self._record(step, agent.uav_id, box, fp, agent.mapper.belief[box])
+                batch += (head, change.data)
+                self._batch_bytes += len(head) + change.nbytes
+        batch.append(_end(step))
+        if self._batch_bytes >= _BATCH_BYTES or time.monotonic() - self._sent_s >= _BATCH_S:
+            self._send()
 
     def close(self) -> str | None:
         """Wait until everything sent is written; returns what went wrong (None if
         nothing did: every step is in the file)."""
+        self._send()
         stdin = self._sink.stdin
         if stdin is not None and not stdin.closed:
             with contextlib.suppress(OSError):
@@ -161,26 +179,30 @@ class BeliefStepsWriter:
 
     def _record(
         self, step: int, uav: int, box: Box, fp: Footprint, data: np.ndarray
-    ) -> tuple[bytes, bytes]:
+    ) -> tuple[bytes, np.ndarray]:
         """The head and raw payload of one box (the sink compresses the payload)."""
-        change = b""
+        change = _NOTHING
         if data.size:
             q = quantise(data)
             held = self._previous[uav][box]
-            change = np.subtract(q, held).tobytes()  # uint8 arithmetic: modulo 256
+            change = np.subtract(q, held)  # uint8 arithmetic: modulo 256
             held[...] = q
         rows, cols = box
         head = RECORD.pack(
-            step, uav, rows.start, rows.stop, cols.start, cols.stop, *fp, len(change)
+            step, uav, rows.start, rows.stop, cols.start, cols.stop, *fp, change.nbytes
         )
         return head, change
 
-    def _write(self, data: bytes) -> None:
-        if self._error is not None or self._sink.stdin is None:
+    def _send(self) -> None:
+        """Hand the batch to the writer process (in the pipe, a crash of ours loses
+        none of it)."""
+        data, self._batch, self._batch_bytes = b"".join(self._batch), [], 0
+        self._sent_s = time.monotonic()
+        if self._error is not None or self._sink.stdin is None or not data:
             return
         try:
             self._sink.stdin.write(data)
-            self._sink.stdin.flush()  # in the pipe, a crash of ours loses nothing
+            self._sink.stdin.flush()
         except OSError as exc:  # the writer died (a full disk): the mission goes on
             self._error = str(exc)
 

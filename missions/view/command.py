@@ -20,7 +20,7 @@ from missions.signals import StopSignals
 from missions.view.options import DEFAULT_PORT, ViewOptions
 
 if TYPE_CHECKING:
-    from missions.view.live import ViewThread
+    from missions.view.live import ViewProcess
 
 __all__ = ["add_parser", "add_view_arguments", "linger", "live_view", "view", "view_options"]
 
@@ -67,10 +67,9 @@ def _say(url: str) -> None:
     print(f"view: {url}  (open it in a browser)", flush=True)
 
 
-def _linger(thread: ViewThread, stop: StopSignals) -> None:
+def _linger(server: ViewProcess, stop: StopSignals) -> None:
     """Serve the finished run until Ctrl-C or SIGTERM."""
-    thread.finished()
-    print(f"run done; the view stays at {thread.url} until Ctrl-C", flush=True)
+    print(f"run done; the view stays at {server.url} until Ctrl-C", flush=True)
     try:
         stop.wait()
     except KeyboardInterrupt:
@@ -80,14 +79,14 @@ def _linger(thread: ViewThread, stop: StopSignals) -> None:
 def linger(run_dir: Path, options: ViewOptions, stop: StopSignals) -> None:
     """After a flight (whose loop served the live view): serve its finished run folder
     on the same address until Ctrl-C or SIGTERM."""
-    from missions.view.live import ViewThread
+    from missions.view.live import ViewProcess
 
-    thread = ViewThread(options, live=False)
+    server = ViewProcess(options)
     try:
-        thread.start(run_dir)
-        _linger(thread, stop)
+        server.start(run_dir)
+        _linger(server, stop)
     finally:
-        thread.stop()
+        server.stop()
 
 
 @contextmanager
@@ -100,19 +99,19 @@ def live_view(
     if options is None:
         yield None
         return
-    from missions.view.live import ViewThread
+    from missions.view.live import ViewProcess
 
-    thread = ViewThread(options, live=True)
+    server = ViewProcess(options)
 
     def start(run_dir: Path) -> None:
-        _say(thread.start(run_dir))
+        _say(server.start(run_dir))
 
     try:
         yield start
-        if thread.url and not stop.requested:
-            _linger(thread, stop)
+        if server.url and not stop.requested:
+            _linger(server, stop)
     finally:
-        thread.stop()
+        server.stop()
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -163,7 +162,7 @@ def view(args: argparse.Namespace, stop: StopSignals) -> int:
     options.check()
     from missions.view.live import ViewThread
 
-    thread = ViewThread(options, live=False)
+    thread = ViewThread(options)
     try:
         _say(thread.start(run_dir))
         print("Ctrl-C stops", file=sys.stderr, flush=True)

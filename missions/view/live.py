@@ -1,10 +1,13 @@
-"""Where the view's server runs: in ``fly``'s asyncio loop, or in a thread of its own
-beside ``sim``, ``replay`` and ``view``.
+"""Where the view's server runs: in ``fly``'s asyncio loop, in a process of its own
+beside ``sim`` and ``replay``, or in a thread (``uavsense view``).
 
 ``fly`` awaits its vehicles in an asyncio loop, so the server joins that loop
-(:func:`serving`); ``sim`` and ``replay`` compute without awaiting anything, so the
-server gets a thread and a loop of its own (:class:`ViewThread`). Either way it only
-reads the run folder the mission writes.
+(:func:`serving`). ``sim`` and ``replay`` compute without awaiting anything, and a
+thread beside them would take the GIL from the decision loop (+10 % on a 4-UAV
+mission with a page following it): their server is ``uavsense view`` in a process of
+its own (:class:`ViewProcess`), which needs nothing of theirs but the run folder.
+``uavsense view`` itself serves from a thread (:class:`ViewThread`), while its main
+thread waits for Ctrl-C.
 """
 
 from __future__ import annotations
@@ -12,18 +15,23 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import contextlib
+import re
+import signal
+import subprocess
+import sys
 import threading
 from collections.abc import AsyncIterator
 from pathlib import Path
 
+from missions.config import MissionError
 from missions.view.options import ViewOptions
 from missions.view.server import VehicleSource, ViewServer
 
-__all__ = ["ViewThread", "make_server", "serving"]
+__all__ = ["ViewProcess", "ViewThread", "make_server", "serving"]
 
 
 def make_server(
-    run_dir: Path, options: ViewOptions, *, live: bool, vehicles: VehicleSource | None = None
+    run_dir: Path, options: ViewOptions, *, vehicles: VehicleSource | None = None
 ) -> ViewServer:
     """A :class:`ViewServer` of ``run_dir`` where ``options`` say."""
     return ViewServer(
@@ -32,7 +40,6 @@ def make_server(
         port=options.port,
         allow_remote=options.allow_remote,
         vehicles=vehicles,
-        live=live,
     )
 
 
@@ -41,12 +48,11 @@ async def serving(
     run_dir: Path, options: ViewOptions, *, vehicles: VehicleSource | None = None
 ) -> AsyncIterator[str]:
     """Serve ``run_dir`` live from the running loop; yields the page's URL."""
-    server = make_server(run_dir, options, live=True, vehicles=vehicles)
+    server = make_server(run_dir, options, vehicles=vehicles)
     url = await server.start()
     try:
         yield url
     finally:
-        server.live = False
         await server.stop()
 
 
@@ -56,13 +62,10 @@ class ViewThread:
     Parameters
     ----------
     options : ViewOptions
-    live : bool
-        The run folder is being written (the page follows it).
     """
 
-    def __init__(self, options: ViewOptions, *, live: bool = True) -> None:
+    def __init__(self, options: ViewOptions) -> None:
         self.options = options
-        self.live = live
         self.url = ""
         self._loop = asyncio.new_event_loop()
         self._server: ViewServer | None = None
@@ -77,7 +80,7 @@ class ViewThread:
             The folder is no run folder, or the port or host cannot be had.
         """
         self._thread.start()
-        self._server = make_server(run_dir, self.options, live=self.live)
+        self._server = make_server(run_dir, self.options)
         started = asyncio.run_coroutine_threadsafe(self._server.start(), self._loop)
         try:
             self.url = started.result()
@@ -85,11 +88,6 @@ class ViewThread:
             self._stop_loop()
             raise
         return self.url
-
-    def finished(self) -> None:
-        """The run has ended: the page stops following it (the server goes on)."""
-        if self._server is not None:
-            self._server.live = False
 
     def stop(self) -> None:
         """Close the pages' sockets and stop serving."""
@@ -105,3 +103,53 @@ class ViewThread:
             self._thread.join(timeout=5.0)
         if not self._loop.is_running():
             self._loop.close()
+
+
+class ViewProcess:
+    """The view's server in a process of its own: ``uavsense view RUN_DIR``.
+
+    Parameters
+    ----------
+    options : ViewOptions
+    """
+
+    def __init__(self, options: ViewOptions) -> None:
+        self.options = options
+        self.url = ""
+        self._process: subprocess.Popen[str] | None = None
+
+    def start(self, run_dir: Path) -> str:
+        """Serve ``run_dir``; returns the page's URL once listening.
+
+        Raises
+        ------
+        MissionError
+            What the server said when it could not start (the port is taken).
+        """
+        o = self.options
+        cmd = [sys.executable, "-m", "missions.cli", "view", str(run_dir)]
+        cmd += ["--host", o.host, "--port", str(o.port)]
+        cmd += ["--allow-remote"] if o.allow_remote else []
+        process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self._process = process
+        assert process.stdout is not None
+        found = re.match(r"view: (\S+)", process.stdout.readline())
+        if found is None:
+            _, err = process.communicate(timeout=30)
+            lines = [line for line in err.splitlines() if line.strip()]
+            reason = lines[-1].removeprefix("uavsense: error: ") if lines else "it exited"
+            raise MissionError(f"the view's server did not start: {reason}")
+        self.url = found.group(1)
+        return self.url
+
+    def stop(self) -> None:
+        """Stop serving (as Ctrl-C would)."""
+        process = self._process
+        if process is None or process.poll() is not None:
+            return
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.communicate()

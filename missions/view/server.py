@@ -13,8 +13,8 @@
   (``{"type": "vehicles", …}``), at most 5 and :data:`PUSH_HZ` times a second.
 
 The server only reads the run folder, which the mission writes anyway: the decision
-loop never waits for a page. The same server runs in ``fly``'s asyncio loop, or in a
-thread of its own beside ``sim`` and ``replay`` (:mod:`missions.view.live`).
+loop never waits for a page. It runs in ``fly``'s asyncio loop, or in a process of
+its own beside ``sim`` and ``replay`` (:mod:`missions.view.live`).
 """
 
 from __future__ import annotations
@@ -68,8 +68,6 @@ class ViewServer:
         Allow a non-loopback ``host``.
     vehicles : VehicleSource, optional
         The vehicles' state, pushed to the page (``fly``).
-    live : bool
-        The run is in progress (the page follows it).
 
     Raises
     ------
@@ -86,12 +84,10 @@ class ViewServer:
         port: int = 0,
         allow_remote: bool = False,
         vehicles: VehicleSource | None = None,
-        live: bool = False,
     ) -> None:
         check_host(host, allow_remote=allow_remote)
         self.data = RunData(run_dir)
         self.host, self.port = host, port
-        self.live = live
         self._vehicles = vehicles
         self._sockets: weakref.WeakSet[web.WebSocketResponse] = weakref.WeakSet()
         self._runner: web.AppRunner | None = None
@@ -221,7 +217,7 @@ class ViewServer:
                 "size_m": f.size_m,
                 "fov_deg": f.fov_deg,
                 "steps_planned": f.steps_planned,
-                "live": self.live,
+                "live": not self.data.complete,
                 "vehicles": self._vehicles is not None,
                 "recorded": history is not None,
                 "colormap": palette.COLORMAP,

@@ -88,11 +88,13 @@ def test_a_growing_file_is_followed_step_by_step(recorded, tmp_path):
 
 
 def test_a_mission_that_dies_keeps_every_step_it_sent(tmp_path):
-    """The writer's process outlives a mission killed without any clean-up."""
+    """The writer's process outlives a mission killed without any clean-up, and writes
+    every step handed over to it (steps are handed over at least every 50 ms)."""
     out = tmp_path / "crashed"
     script = textwrap.dedent(
         f"""
         import os
+        import time
         from lattice_sim.simulator import simulate
         from missions.config import parse_mission
         from missions.run_folder import RunFolder
@@ -100,6 +102,8 @@ def test_a_mission_that_dies_keeps_every_step_it_sent(tmp_path):
             {str(out)!r}), overwrite=False, tool="test", plots=False)
         w = run.world
         def on_step(done):
+            if done.step == 3:
+                time.sleep(0.1)  # step 3 is then handed over with the steps before it
             run.step(done)
             if done.step == 3:
                 os._exit(9)  # no finish, no close: as a crash

@@ -60,7 +60,7 @@ def page(browser):
 
 def test_a_finished_run_scrubs_step_by_step(page, team_run, artifacts):
     out, maps, _ = team_run
-    thread = ViewThread(ViewOptions(port=0), live=False)
+    thread = ViewThread(ViewOptions(port=0))
     url = thread.start(out)
     try:
         page.goto(url)
