@@ -80,9 +80,9 @@ class ViewThread:
             The folder is no run folder, or the port or host cannot be had.
         """
         self._thread.start()
-        self._server = make_server(run_dir, self.options)
-        started = asyncio.run_coroutine_threadsafe(self._server.start(), self._loop)
         try:
+            self._server = make_server(run_dir, self.options)
+            started = asyncio.run_coroutine_threadsafe(self._server.start(), self._loop)
             self.url = started.result()
         except BaseException:
             self._stop_loop()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import ipaddress
+import socket
 from dataclasses import dataclass
 
 from missions.config import MissionError
@@ -63,7 +64,24 @@ class ViewOptions:
     allow_remote: bool = False
 
     def check(self) -> None:
-        """Raise :class:`~missions.config.MissionError` for a host not allowed, or
-        without the web server's library."""
+        """Raise :class:`~missions.config.MissionError` for a host not allowed, a port
+        taken, or without the web server's library: before a run writes anything."""
         check_host(self.host, allow_remote=self.allow_remote)
         require_server()
+        if self.port:
+            _check_port(self.host, self.port)
+
+
+def _check_port(host: str, port: int) -> None:
+    """Refuse a port someone listens on now (the server binds it again later: a
+    clear error before the run beats one after its folder exists)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            raise MissionError(
+                f"--port {port}: cannot listen on {host} ({exc.strerror}); choose another "
+                "port, or --port 0 for a free one"
+            ) from None

@@ -126,7 +126,15 @@ function drawOverlays(step) {
   }
 }
 
+function shownWithout(step) {  // no maps recorded: the tracks and curves still are
+  view.want = view.shown = step;
+  drawOverlays(step);
+  $("step").textContent = String(step);
+  drawCharts();
+}
+
 async function loadMaps(step) {
+  if (!view.meta.recorded) { shownWithout(step); return; }
   view.want = step;
   if (view.loading) return;  // the newest wish is fetched when this one lands
   view.loading = true;
@@ -353,7 +361,10 @@ async function main() {
   buildCharts();
   bindControls();
   await fetchSteps();
-  if (view.stepsDone >= 0) show(m.live && !view.complete ? view.stepsDone : view.stepsDone);
+  if (!m.recorded) $("maps").insertAdjacentHTML("beforebegin",
+    "<p>This run folder has no belief_steps.bin (an experiment's run without --plots, " +
+    "or an older run): its curves and tracks only.</p>");
+  if (view.stepsDone >= 0) show(view.stepsDone);
   connect();
 }
 

@@ -20,6 +20,8 @@ import numpy as np
 import pytest
 
 from missions.belief_steps import BeliefHistory
+from missions.config import parse_mission
+from missions.sim import run_sim
 from missions.view import palette
 from missions.view.live import ViewThread
 from missions.view.options import ViewOptions
@@ -105,6 +107,21 @@ def test_a_finished_run_scrubs_step_by_step(page, team_run, artifacts):
         coloured = (rgb.max(axis=-1) - rgb.min(axis=-1) > 60) & (chart[..., 3] > 0)
         assert coloured.sum() > 500  # the UAVs' lines (over the team's black one) are drawn
         page.screenshot(path=str(artifacts / "view-finished-run.png"), full_page=True)
+    finally:
+        thread.stop()
+
+
+def test_a_run_without_recorded_maps_still_shows_its_curves(page, tmp_path):
+    out = tmp_path / "unrecorded"
+    cfg = parse_mission({"mission": {"steps": 5}, "field": {"cells": 60}})
+    run_sim(cfg, out, plots=False, record_beliefs=False)
+    thread = ViewThread(ViewOptions(port=0))
+    url = thread.start(out)
+    try:
+        page.goto(url)
+        shown(page, 5)
+        assert "no belief_steps.bin" in page.text_content("body")
+        assert len(page.evaluate("series('entropy')")[0]["values"]) == 6
     finally:
         thread.stop()
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -90,3 +91,15 @@ def test_a_replay_is_served_live_and_lingers(tmp_path, team_run):
     assert meta["complete"] and meta["steps_done"] == 4 and meta["tool"] == "uavsense replay"
     rest = _stop(proc)
     assert "steps replayed" in rest and "run done; the view stays at" in rest
+
+
+def test_a_taken_port_is_refused_before_the_run_starts(tmp_path, uavsense):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        out = tmp_path / "never"
+        res = uavsense("sim", QUICKSTART, "--view", "--port", str(port), "--out", str(out))
+    assert res.returncode == 2, res.stderr
+    assert f"--port {port}: cannot listen on 127.0.0.1" in res.stderr and "--port 0" in res.stderr
+    assert not out.exists()
