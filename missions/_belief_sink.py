@@ -13,6 +13,7 @@ The file's header is written by the mission before this process starts.
 
 from __future__ import annotations
 
+import os
 import struct
 import sys
 import zlib
@@ -46,3 +47,6 @@ def sink(path: str) -> None:
 
 if __name__ == "__main__":
     sink(sys.argv[1])
+    # The file is closed: skip the interpreter's clean-up, which the mission's last
+    # step (closing the run folder) would otherwise wait for.
+    os._exit(0)

@@ -3,7 +3,8 @@
 
 A mission changes only a box of each map per step (the footprint, the LBP window, the
 news fused), so the file holds, per step and UAV, the boxes changed since the step
-before, quantised to one byte a cell (``q = rint(255 p)``), as the change of each
+before, quantised to one byte a cell (``q = ⌊256 p⌋``: its level among 256 equal
+intervals, 255 for p = 1), as the change of each
 byte (modulo 256: most are 0, even in a box fused whole) and zlib-compressed; step 0
 holds whole maps, and the ground truth comes first. A step ends with a marker record:
 a reader following a live run sees only whole steps. :class:`BeliefStepsWriter` is
@@ -61,18 +62,34 @@ _KEYFRAME_EVERY = 16  # steps between the whole-map copies a reader keeps
 # Steps are handed to the writer process at least this often, or once this much waits.
 _BATCH_S = 0.01
 _BATCH_BYTES = 1 << 19
-_NOTHING = np.zeros(0, np.uint8)
 Buffer = bytes | memoryview
 
 Footprint = tuple[int, int, int, int]  # row start, row stop, col start, col stop
 _NO_FOOTPRINT: Footprint = (0, 0, 0, 0)
 
 
-def quantise(belief: np.ndarray) -> np.ndarray:
-    """The recorded byte of each cell: ``rint(255 p)``, uint8 of ``belief``'s shape."""
-    q = np.multiply(belief, 255.0)
-    np.rint(q, out=q)
-    return q.astype(np.uint8)
+# ⌊256 p⌋ as one multiply whose float result is truncated into bytes (one pass over
+# the cells, not three with a rounding): just under 256, so that p = 1 gives 255.
+_LEVELS = 256.0 - 2.0**-30
+
+
+def quantise(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The recorded byte of each cell, ``q = ⌊256 p⌋`` (255 for p = 1; p is then
+    about ``(q + 0.5) / 256``).
+
+    Parameters
+    ----------
+    belief : ndarray of float, values in [0, 1]
+    out : ndarray of uint8, optional
+        Where to write (``belief``'s shape).
+
+    Returns
+    -------
+    ndarray of uint8, ``belief``'s shape
+    """
+    if out is None:
+        out = np.empty(belief.shape, np.uint8)
+    return np.multiply(belief, _LEVELS, out=out, casting="unsafe")
 
 
 def _footprint(agent: Agent) -> Footprint:
@@ -102,7 +119,8 @@ class BeliefStepsWriter:
     nanosecond a cell); a process of its own (:mod:`missions._belief_sink`)
     compresses and writes them, on another core — a thread would hold up the
     decision loop on the GIL. Steps are handed over every :data:`_BATCH_S` seconds
-    (or :data:`_BATCH_BYTES`); a mission that crashes keeps every step handed over.
+    (or every :data:`_BATCH_BYTES`); a mission that crashes keeps every step handed
+    over.
     :meth:`close` hands over the rest and waits until everything is written.
 
     Parameters
@@ -122,7 +140,8 @@ class BeliefStepsWriter:
                 "version": 1,
                 "cells": [rows, cols],
                 "uavs": uavs,
-                "encoding": "uint8 q = rint(255 p); payload: zlib of q - previous q (mod 256)",
+                "encoding": "uint8 q = floor(256 p), 255 for p = 1; payload: zlib of "
+                "q - previous q (mod 256)",
             }
         ).encode()
         path.write_bytes(MAGIC + struct.pack("<I", len(header)) + header)
@@ -131,44 +150,43 @@ class BeliefStepsWriter:
         # What a reader holds (the truth in the last slot, uav -1): each record is the
         # change from it.
         self._previous = np.zeros((uavs + 1, rows, cols), np.uint8)
+        # Work arrays the size of a map: fresh ones of a whole map would be new pages
+        # from the kernel at every call.
+        self._q = np.empty(rows * cols, np.uint8)
+        self._change = np.empty(rows * cols, np.uint8)
         self._error: str | None = None
         # A session of its own: the Ctrl-C that stops the mission must not stop the
-        # recording of its last steps.
+        # recording of its last steps. The pipe's buffer of ours gathers the steps
+        # between hand-overs (a write a step would wake the writer, which then takes
+        # the decision loop's core for a moment, every step).
         self._sink = subprocess.Popen(
             [sys.executable, "-I", str(Path(__file__).with_name("_belief_sink.py")), str(path)],
             stdin=subprocess.PIPE,
+            bufsize=_BATCH_BYTES,
             start_new_session=True,
         )
         _widen_pipe(self._sink.stdin)
-        # Steps are handed over in batches: a write a step would wake the writer, which
-        # then takes the decision loop's core for a moment, every step.
-        self._batch: list[Buffer] = []
-        self._batch_bytes = 0
-        self._sent_s = time.monotonic()
-        head, change = self._record(-1, TRUTH, whole(self._shape), _NO_FOOTPRINT, truth)
-        self._batch += (head, change.data, _end(-1))
-        self._send()
+        self._record(-1, TRUTH, whole(self._shape), _NO_FOOTPRINT, truth)
+        self._write(_end(-1))
+        self._hand_over()
 
     def step(self, step: int, agents: Sequence[Agent]) -> None:
         """Record every agent's map after ``step``: whole at step 0, else the boxes
         changed since the step before (an empty box when none changed)."""
         empty: Box = (slice(0, 0), slice(0, 0))
-        batch = self._batch
         for agent in agents:
             changed = agent.metrics.take_changed()
             fp = _footprint(agent)
             for box in ([whole(self._shape)] if step == 0 else changed) or [empty]:
-                head, change = self._record(step, agent.uav_id, box, fp, agent.mapper.belief[box])
-                batch += (head, change.data)
-                self._batch_bytes += len(head) + change.nbytes
-        batch.append(_end(step))
-        if self._batch_bytes >= _BATCH_BYTES or time.monotonic() - self._sent_s >= _BATCH_S:
-            self._send()
+                self._record(step, agent.uav_id, box, fp, agent.mapper.belief[box])
+        self._write(_end(step))
+        if time.monotonic() - self._sent_s >= _BATCH_S:
+            self._hand_over()
 
     def close(self) -> str | None:
         """Wait until everything sent is written; returns what went wrong (None if
         nothing did: every step is in the file)."""
-        self._send()
+        self._hand_over()
         stdin = self._sink.stdin
         if stdin is not None and not stdin.closed:
             with contextlib.suppress(OSError):
@@ -177,33 +195,35 @@ class BeliefStepsWriter:
             self._error = f"its writer process exited with code {self._sink.returncode}"
         return None if self._error is None else f"{self.path}: incomplete: {self._error}"
 
-    def _record(
-        self, step: int, uav: int, box: Box, fp: Footprint, data: np.ndarray
-    ) -> tuple[bytes, np.ndarray]:
-        """The head and raw payload of one box (the sink compresses the payload)."""
-        change = _NOTHING
-        if data.size:
-            q = quantise(data)
-            held = self._previous[uav][box]
-            change = np.subtract(q, held)  # uint8 arithmetic: modulo 256
-            held[...] = q
+    def _record(self, step: int, uav: int, box: Box, fp: Footprint, data: np.ndarray) -> None:
+        """One box: its head, then its raw payload (the sink compresses the payload)."""
+        n = data.size
         rows, cols = box
-        head = RECORD.pack(
-            step, uav, rows.start, rows.stop, cols.start, cols.stop, *fp, change.nbytes
-        )
-        return head, change
+        self._write(RECORD.pack(step, uav, rows.start, rows.stop, cols.start, cols.stop, *fp, n))
+        if n:
+            q = quantise(data, out=self._q[:n].reshape(data.shape))
+            held = self._previous[uav][box]
+            change = self._change[:n].reshape(data.shape)
+            np.subtract(q, held, out=change)  # uint8 arithmetic: modulo 256
+            held[...] = q
+            self._write(change.data)
 
-    def _send(self) -> None:
-        """Hand the batch to the writer process (in the pipe, a crash of ours loses
-        none of it)."""
-        data, self._batch, self._batch_bytes = b"".join(self._batch), [], 0
-        self._sent_s = time.monotonic()
-        if self._error is not None or self._sink.stdin is None or not data:
+    def _write(self, data: Buffer) -> None:
+        if self._error is not None or self._sink.stdin is None:
             return
         try:
             self._sink.stdin.write(data)
-            self._sink.stdin.flush()
         except OSError as exc:  # the writer died (a full disk): the mission goes on
+            self._error = str(exc)
+
+    def _hand_over(self) -> None:
+        """Everything gathered into the pipe (a crash of ours then loses none of it)."""
+        self._sent_s = time.monotonic()
+        if self._error is not None or self._sink.stdin is None:
+            return
+        try:
+            self._sink.stdin.flush()
+        except OSError as exc:
             self._error = str(exc)
 
 

@@ -1,4 +1,4 @@
-"""The colours of a belief map: one RGB colour per recorded byte ``q = rint(255 p)``.
+"""The colours of a belief map: one RGB colour per recorded byte ``q = ⌊256 p⌋``.
 
 Brown for bare ground (p = 0), white for "unknown" (p = 0.5), green for vegetation
 (p = 1): matplotlib's diverging ``BrBG`` map, sampled at the 256 bytes. The page and
@@ -34,7 +34,7 @@ UAV_COLOURS: tuple[tuple[int, int, int], ...] = (
 def _table() -> np.ndarray:
     from matplotlib import colormaps  # imported on first use: matplotlib is slow to load
 
-    rgba = colormaps[COLORMAP](np.arange(256) / 255.0)
+    rgba = colormaps[COLORMAP]((np.arange(256) + 0.5) / 256.0)  # each level's middle
     table = np.rint(rgba[:, :3] * 255.0).astype(np.uint8)
     table.flags.writeable = False
     return table

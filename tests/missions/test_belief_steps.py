@@ -46,9 +46,11 @@ def test_truth_is_recorded_and_boxes_keep_the_file_small(recorded):
     history.close()
 
 
-def test_quantise_rounds_to_the_nearest_of_256_levels():
-    p = np.array([[0.0, 0.5 / 255, 0.499, 0.5, 1 - 1e-12, 1.0]])
-    np.testing.assert_array_equal(quantise(p), [[0, 0, 127, 128, 255, 255]])
+def test_quantise_gives_the_level_among_256_equal_intervals():
+    p = np.array([[0.0, 1e-12, 0.999 / 256, 1.001 / 256, 0.4999, 0.5001, 1 - 1e-12, 1.0]])
+    np.testing.assert_array_equal(quantise(p), [[0, 0, 0, 1, 127, 128, 255, 255]])
+    levels = np.random.default_rng(0).random((50, 40))
+    np.testing.assert_array_equal(quantise(levels), np.floor(256 * levels))
 
 
 def test_a_file_cut_anywhere_shows_only_whole_steps(recorded, tmp_path):
