@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -129,7 +130,26 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     anim.add_argument("--fps", type=float, default=10.0, help="frames per second (10)")
     anim.add_argument("--every", type=int, default=1, help="one frame every N steps (1)")
+    # For ViewProcess: stop when the mission that started us is gone (our stdin ends).
+    p.add_argument("--exit-with-parent", action="store_true", help=argparse.SUPPRESS)
     p.set_defaults(func=view, stops_at_safe_points=True)
+
+
+def _until_stopped(stop: StopSignals, *, or_stdin_ends: bool) -> None:
+    """Wait for Ctrl-C or SIGTERM (or, with ``or_stdin_ends``, the end of stdin: the
+    parent that holds our stdin exited, even killed)."""
+    if not or_stdin_ends:
+        stop.wait()
+        return
+    ended = threading.Event()
+
+    def read_to_end() -> None:
+        sys.stdin.buffer.read()
+        ended.set()
+
+    threading.Thread(target=read_to_end, name="parent-watch", daemon=True).start()
+    while not stop.wait(0.2) and not ended.is_set():
+        pass
 
 
 def _export(args: argparse.Namespace, run_dir: Path) -> int:
@@ -167,7 +187,7 @@ def view(args: argparse.Namespace, stop: StopSignals) -> int:
         _say(thread.start(run_dir))
         print("Ctrl-C stops", file=sys.stderr, flush=True)
         try:
-            stop.wait()
+            _until_stopped(stop, or_stdin_ends=args.exit_with_parent)
         except KeyboardInterrupt:
             pass
     finally:

@@ -130,7 +130,14 @@ class ViewProcess:
         cmd = [sys.executable, "-m", "missions.cli", "view", str(run_dir)]
         cmd += ["--host", o.host, "--port", str(o.port)]
         cmd += ["--allow-remote"] if o.allow_remote else []
-        process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # Its stdin is ours: when we end, even killed, it ends too (--exit-with-parent).
+        process = subprocess.Popen(
+            [*cmd, "--exit-with-parent"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         self._process = process
         assert process.stdout is not None
         found = re.match(r"view: (\S+)", process.stdout.readline())

@@ -103,3 +103,22 @@ def test_a_taken_port_is_refused_before_the_run_starts(tmp_path, uavsense):
     assert res.returncode == 2, res.stderr
     assert f"--port {port}: cannot listen on 127.0.0.1" in res.stderr and "--port 0" in res.stderr
     assert not out.exists()
+
+
+def test_the_view_ends_with_a_mission_that_is_killed(tmp_path):
+    """No server is left behind by a mission killed without any clean-up."""
+    proc, url = _start("sim", QUICKSTART, "--set", "field.cells=80", "--pace", "5",
+                       out=tmp_path / "killed")  # fmt: skip
+    with urllib.request.urlopen(url + "api/meta", timeout=10) as r:
+        assert r.status == 200
+    proc.kill()
+    proc.communicate(timeout=30)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            urllib.request.urlopen(url + "api/meta", timeout=1).close()
+        except OSError:
+            break  # refused: the server is gone
+        time.sleep(0.2)
+    else:
+        raise AssertionError(f"the view at {url} outlived its mission")
