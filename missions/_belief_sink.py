@@ -46,7 +46,11 @@ def sink(path: str) -> None:
 
 
 if __name__ == "__main__":
-    sink(sys.argv[1])
+    try:
+        sink(sys.argv[1])
+    except OSError as exc:  # a full disk: the mission reports it (its summary says)
+        print(f"belief_steps: {exc}", file=sys.stderr)
+        sys.exit(1)
     # The file is closed: skip the interpreter's clean-up, which the mission's last
     # step (closing the run folder) would otherwise wait for.
     os._exit(0)

@@ -68,12 +68,9 @@ Footprint = tuple[int, int, int, int]  # row start, row stop, col start, col sto
 _NO_FOOTPRINT: Footprint = (0, 0, 0, 0)
 
 
-# ⌊256 p⌋ as one multiply whose float result is truncated into bytes (one pass over
-# the cells, not three with a rounding): just under 256, so that p = 1 gives 255.
-_LEVELS = 256.0 - 2.0**-30
-
-
-def quantise(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+def quantise(
+    belief: np.ndarray, out: np.ndarray | None = None, work: np.ndarray | None = None
+) -> np.ndarray:
     """The recorded byte of each cell, ``q = ⌊256 p⌋`` (255 for p = 1; p is then
     about ``(q + 0.5) / 256``).
 
@@ -82,6 +79,8 @@ def quantise(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     belief : ndarray of float, values in [0, 1]
     out : ndarray of uint8, optional
         Where to write (``belief``'s shape).
+    work : ndarray of float64, optional
+        A work array of ``belief``'s shape.
 
     Returns
     -------
@@ -89,7 +88,9 @@ def quantise(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """
     if out is None:
         out = np.empty(belief.shape, np.uint8)
-    return np.multiply(belief, _LEVELS, out=out, casting="unsafe")
+    scaled = np.multiply(belief, 256.0, out=work)
+    # The cast into bytes truncates: ⌊256 p⌋, and 255 for p = 1.
+    return np.minimum(scaled, 255.0, out=out, casting="unsafe")
 
 
 def _footprint(agent: Agent) -> Footprint:
@@ -152,6 +153,7 @@ class BeliefStepsWriter:
         self._previous = np.zeros((uavs + 1, rows, cols), np.uint8)
         # Work arrays the size of a map: fresh ones of a whole map would be new pages
         # from the kernel at every call.
+        self._scaled = np.empty(rows * cols)
         self._q = np.empty(rows * cols, np.uint8)
         self._change = np.empty(rows * cols, np.uint8)
         self._error: str | None = None
@@ -201,7 +203,8 @@ class BeliefStepsWriter:
         rows, cols = box
         self._write(RECORD.pack(step, uav, rows.start, rows.stop, cols.start, cols.stop, *fp, n))
         if n:
-            q = quantise(data, out=self._q[:n].reshape(data.shape))
+            shape = data.shape
+            q = quantise(data, self._q[:n].reshape(shape), self._scaled[:n].reshape(shape))
             held = self._previous[uav][box]
             change = self._change[:n].reshape(data.shape)
             np.subtract(q, held, out=change)  # uint8 arithmetic: modulo 256

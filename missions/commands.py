@@ -85,7 +85,16 @@ def sim(args: argparse.Namespace, stop: StopSignals) -> int:
             f"{summary['ms_per_step']:.2f} ms/step"
         )
         print(f"run folder: {out}", flush=True)
+        _warn_recording(summary)
     return 0
+
+
+def _warn_recording(summary: dict[str, Any]) -> None:
+    """A run whose belief_steps.bin could not be written whole says so (the run's
+    other outputs are complete)."""
+    error = summary.get("belief_steps_error")
+    if error:
+        print(f"uavsense: warning: {error}", file=sys.stderr)
 
 
 def fly(args: argparse.Namespace, stop: StopSignals) -> int:
@@ -130,8 +139,9 @@ def fly(args: argparse.Namespace, stop: StopSignals) -> int:
     )
     print("vehicles: " + "; ".join(fl["vehicles"]))
     print(f"run folder: {out}", flush=True)
+    _warn_recording(summary)
     if view is not None and not stop.requested:
-        # The flight's loop has ended: a thread serves on, at the same address.
+        # The flight's loop has ended: a process of its own serves on, at the same address.
         port = urlsplit(fl.get("view_url", "")).port
         linger(out, view if port is None else dataclasses.replace(view, port=port), stop)
     return 0

@@ -126,4 +126,6 @@ def _replay(
         m = r["missing"]
         print(f"stopped at step {m['step']}: the logs have no photo of UAV {m['uav']} there")
     print(f"run folder: {out}", flush=True)
+    if summary.get("belief_steps_error"):
+        print(f"uavsense: warning: {summary['belief_steps_error']}", file=sys.stderr)
     return 0 if r["complete"] else 1

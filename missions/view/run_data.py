@@ -139,6 +139,9 @@ class RunData:
     def __init__(self, run_dir: Path) -> None:
         self.run_dir = run_dir
         self.facts = MissionFacts.read(run_dir)
+        # Which run this is: a page that reconnects to another one reloads.
+        config = run_dir / "config.resolved.toml"
+        self.run_id = f"{run_dir.resolve()}@{config.stat().st_mtime_ns}"
         self.history: BeliefHistory | None = None
         self.steps: list[StepRow] = []
         self.complete = False
@@ -175,7 +178,10 @@ class RunData:
             rows = self._pending_metrics.get(step, [])
             uav_rows = [r for r in rows if r["uav"] != "-1"]
             team_ready = n == 1 or len(rows) > len(uav_rows)
-            if step > recorded or len(poses) < n or len(uav_rows) < n or not team_ready:
+            # While the run goes, a step shows once its maps are recorded too; a run
+            # that ended shows every row, even past a recording that failed.
+            unrecorded = step > recorded and not complete
+            if unrecorded or len(poses) < n or len(uav_rows) < n or not team_ready:
                 break
             self.steps.append(self._step_row(step, uav_rows, rows, poses))
             del self._pending_poses[step], self._pending_metrics[step]

@@ -24,7 +24,7 @@ import contextlib
 import json
 import logging
 import weakref
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -43,6 +43,7 @@ _STEPS_EVERY = 2  # pushes: new steps are looked for at half that rate
 _STATIC = ("index.html", "view.js", "view.css")
 _CONTENT_TYPES = {".html": "text/html", ".js": "text/javascript", ".css": "text/css"}
 
+Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
 VehicleSource = Callable[[], list[dict[str, Any]]]
 """Each vehicle's state now (``fly``): a list of JSON-ready dicts, one per UAV."""
 
@@ -86,16 +87,21 @@ class ViewServer:
         vehicles: VehicleSource | None = None,
     ) -> None:
         check_host(host, allow_remote=allow_remote)
+        self.allow_remote = allow_remote
         self.data = RunData(run_dir)
         self.host, self.port = host, port
         self._vehicles = vehicles
         self._sockets: weakref.WeakSet[web.WebSocketResponse] = weakref.WeakSet()
         self._runner: web.AppRunner | None = None
         self._pusher: asyncio.Task[None] | None = None
+        # Reading the run folder and rebuilding a step's maps run off the loop (in
+        # fly, the loop flies the vehicles); one at a time, on one file handle.
+        self._reading = asyncio.Lock()
+        self._hosts: set[str] = set()
         self.url = ""
 
     def _app(self) -> web.Application:
-        app = web.Application()
+        app = web.Application(middlewares=[self._same_host])
         app.router.add_get("/", self._page)
         app.router.add_get("/static/{name}", self._static)
         app.router.add_get("/api/meta", self._meta)
@@ -129,6 +135,9 @@ class ViewServer:
         port = sockets[0].getsockname()[1] if sockets else self.port
         shown = f"[{self.host}]" if ":" in self.host else self.host
         self.url = f"http://{shown}:{port}/"
+        if not self.allow_remote:
+            names = {shown, "localhost", "127.0.0.1", "[::1]"}
+            self._hosts = {f"{n}:{port}" for n in names}
         self._pusher = asyncio.create_task(self._push())
         return self.url
 
@@ -138,7 +147,7 @@ class ViewServer:
             self._pusher.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await self._pusher
-        self._poll()
+        await self._poll()
         for ws in list(self._sockets):
             with contextlib.suppress(Exception):
                 await ws.send_json(self._progress())
@@ -149,11 +158,12 @@ class ViewServer:
 
     # ---- updates ---------------------------------------------------------------------
 
-    def _poll(self) -> None:
-        try:
-            self.data.poll()
-        except (OSError, ValueError) as exc:  # a half-written file: next time
-            log.debug("view: reading the run folder failed: %s", exc)
+    async def _poll(self) -> None:
+        async with self._reading:
+            try:
+                await asyncio.to_thread(self.data.poll)
+            except (OSError, ValueError) as exc:  # a half-written file: next time
+                log.debug("view: reading the run folder failed: %s", exc)
 
     def _progress(self) -> dict[str, Any]:
         return {
@@ -163,24 +173,31 @@ class ViewServer:
         }
 
     async def _push(self) -> None:
-        """Poll the run folder and the vehicles, and tell the pages what changed."""
-        sent: tuple[int, bool] | None = None
+        """Poll the run folder and the vehicles, and tell the pages what changed; a
+        tick that fails is logged, and the next one tries again."""
+        sent: list[tuple[int, bool] | None] = [None]
         tick = 0
         while True:
             await asyncio.sleep(1.0 / PUSH_HZ)
             tick += 1
-            messages = []
-            if tick % _STEPS_EVERY == 0:
-                self._poll()
-                now = (self.data.steps_done, self.data.complete)
-                if now != sent:
-                    messages.append(self._progress())
-                    sent = now
-            if self._vehicles is not None:
-                messages.append({"type": "vehicles", "vehicles": self._vehicles()})
-            for ws in list(self._sockets):
-                for message in messages:
-                    await self._send(ws, message)
+            try:
+                await self._tick(tick, sent)
+            except Exception:
+                log.exception("view: an update failed")
+
+    async def _tick(self, tick: int, sent: list[tuple[int, bool] | None]) -> None:
+        messages = []
+        if tick % _STEPS_EVERY == 0:
+            await self._poll()
+            now = (self.data.steps_done, self.data.complete)
+            if now != sent[0]:
+                messages.append(self._progress())
+                sent[0] = now
+        if self._vehicles is not None:
+            messages.append({"type": "vehicles", "vehicles": self._vehicles()})
+        for ws in list(self._sockets):
+            for message in messages:
+                await self._send(ws, message)
 
     async def _send(self, ws: web.WebSocketResponse, message: dict[str, Any]) -> None:
         if ws.closed:
@@ -192,6 +209,19 @@ class ViewServer:
             self._sockets.discard(ws)
 
     # ---- handlers --------------------------------------------------------------------
+
+    @web.middleware
+    async def _same_host(self, request: web.Request, handler: Handler) -> web.StreamResponse:
+        """On loopback, answer only requests addressed to it, and WebSockets opened by
+        our page: another site open in the browser (or one that rebinds its name to
+        127.0.0.1) must not read the mission."""
+        if self._hosts:
+            origin = request.headers.get("Origin")
+            if request.host not in self._hosts or (
+                origin is not None and origin.split("//", 1)[-1] not in self._hosts
+            ):
+                raise web.HTTPForbidden(text="the view answers its own page only")
+        return await handler(request)
 
     async def _page(self, request: web.Request) -> web.Response:
         return web.Response(body=_static("index.html"), content_type="text/html")
@@ -218,6 +248,7 @@ class ViewServer:
                 "fov_deg": f.fov_deg,
                 "steps_planned": f.steps_planned,
                 "live": not self.data.complete,
+                "run": self.data.run_id,
                 "vehicles": self._vehicles is not None,
                 "recorded": history is not None,
                 "colormap": palette.COLORMAP,
@@ -243,7 +274,8 @@ class ViewServer:
             raise web.HTTPBadRequest(text="step: give a step number") from None
         if history is None or not 0 <= step <= min(self.data.steps_done, history.steps_done):
             raise web.HTTPNotFound(text=f"step {step} is not recorded (yet)")
-        maps = history.beliefs_at(step)
+        async with self._reading:
+            maps = await asyncio.to_thread(history.beliefs_at, step)
         body = history.truth.tobytes() + maps.tobytes()
         return web.Response(
             body=body,

@@ -23,6 +23,11 @@ def _link(fleet: Fleet, uav: int) -> str:
     return status.value
 
 
+def _finite(value: float | None) -> float | None:
+    """JSON has no NaN: a position not known yet is null."""
+    return value if value is not None and math.isfinite(value) else None
+
+
 def fleet_source(fleet: Fleet) -> VehicleSource:
     """The vehicles' state now, one JSON-ready dict per UAV (mode, armed state,
     battery, link, field-frame position and altitude above home)."""
@@ -38,10 +43,10 @@ def fleet_source(fleet: Fleet) -> VehicleSource:
                     "armed": vehicle.armed,
                     "battery_percent": vehicle.state.battery_percent,
                     "link": _link(fleet, uav),
-                    "north_m": None if pose is None else pose.north_m,
-                    "east_m": None if pose is None else pose.east_m,
-                    "up_m": None if pose is None else pose.up_m,
-                    "alt_rel_m": None if pose is None else pose.alt_rel_m,
+                    "north_m": None if pose is None else _finite(pose.north_m),
+                    "east_m": None if pose is None else _finite(pose.east_m),
+                    "up_m": None if pose is None else _finite(pose.up_m),
+                    "alt_rel_m": None if pose is None else _finite(pose.alt_rel_m),
                 }
             )
         return out

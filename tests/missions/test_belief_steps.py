@@ -47,8 +47,10 @@ def test_truth_is_recorded_and_boxes_keep_the_file_small(recorded):
 
 
 def test_quantise_gives_the_level_among_256_equal_intervals():
-    p = np.array([[0.0, 1e-12, 0.999 / 256, 1.001 / 256, 0.4999, 0.5001, 1 - 1e-12, 1.0]])
+    p = np.array([[0.0, 1e-12, 0.999 / 256, 1.001 / 256, 0.4999, 0.5, 1 - 1e-12, 1.0]])
     np.testing.assert_array_equal(quantise(p), [[0, 0, 0, 1, 127, 128, 255, 255]])
+    edges = np.arange(256) / 256  # every level's lower edge is in that level
+    np.testing.assert_array_equal(quantise(edges), np.arange(256))
     levels = np.random.default_rng(0).random((50, 40))
     np.testing.assert_array_equal(quantise(levels), np.floor(256 * levels))
 
@@ -91,7 +93,7 @@ def test_a_growing_file_is_followed_step_by_step(recorded, tmp_path):
 
 def test_a_mission_that_dies_keeps_every_step_it_sent(tmp_path):
     """The writer's process outlives a mission killed without any clean-up, and writes
-    every step handed over to it (steps are handed over at least every 50 ms)."""
+    every step handed over to it (steps are handed over at least every 10 ms)."""
     out = tmp_path / "crashed"
     script = textwrap.dedent(
         f"""

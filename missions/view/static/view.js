@@ -128,6 +128,9 @@ function drawOverlays(step) {
 
 function shownWithout(step) {  // no maps recorded: the tracks and curves still are
   view.want = view.shown = step;
+  for (const c of document.querySelectorAll("canvas.cells")) {
+    c.getContext("2d").clearRect(0, 0, c.width, c.height);  // no other step's maps
+  }
   drawOverlays(step);
   $("step").textContent = String(step);
   drawCharts();
@@ -142,7 +145,7 @@ async function loadMaps(step) {
     while (view.want !== view.shown) {
       const k = view.want;
       const r = await fetch(`/api/maps/${k}`, { cache: "no-store" });
-      if (!r.ok) break;
+      if (!r.ok) { shownWithout(k); break; }  // not recorded: tracks and curves only
       const bytes = new Uint8Array(await r.arrayBuffer());
       const n = view.meta.rows * view.meta.cols;
       drawCells($("map-truth"), bytes, 0);
@@ -160,6 +163,7 @@ async function loadMaps(step) {
 }
 
 function show(step) {
+  if (view.stepsDone < 0) return;  // nothing recorded yet
   step = Math.max(0, Math.min(step, view.stepsDone));
   $("slider").value = String(step);
   loadMaps(step);
@@ -260,13 +264,29 @@ async function fetchSteps() {
 }
 
 let fetching = null;
+let latest = null;  // the newest progress message heard
 async function onProgress(msg) {
-  if (msg.steps_done > view.stepsDone || msg.complete !== view.complete) {
-    if (!fetching) fetching = fetchSteps().finally(() => { fetching = null; });
+  latest = msg;
+  if (fetching) return;  // the fetch in flight looks at `latest` again when it lands
+  if (msg.steps_done <= view.stepsDone && msg.complete === view.complete) return;
+  fetching = (async () => {
+    // Until we hold what the newest message announced (messages come only on change).
+    while (latest.steps_done > view.stepsDone || latest.complete !== view.complete) {
+      const before = [view.stepsDone, view.complete];
+      await fetchSteps();
+      if (view.stepsDone === before[0] && view.complete === before[1]) break;
+    }
+  })();
+  try {
     await fetching;
-    if ($("follow").checked && !view.playing) show(view.stepsDone);
-    else drawCharts();
+  } catch (e) {
+    console.warn("steps:", e);  // the server went away: the next message tries again
+    return;
+  } finally {
+    fetching = null;
   }
+  if ($("follow").checked && !view.playing) show(view.stepsDone);
+  else drawCharts();
 }
 
 function onVehicles(msg) {
@@ -292,7 +312,15 @@ function onVehicles(msg) {
 
 function connect() {
   const ws = new WebSocket(`ws://${location.host}/ws`);
-  ws.onopen = () => {
+  ws.onopen = async () => {
+    if (view.connects > 0) {  // back after a break: the same run, or another one?
+      try {
+        const meta = await getJSON("/api/meta");
+        if (meta.run !== view.meta.run) { location.reload(); return; }
+      } catch (e) {
+        console.warn("meta:", e);
+      }
+    }
     view.socketOpen = true;
     view.connects += 1;
     $("conn").textContent = "connected";
@@ -314,12 +342,12 @@ function connect() {
 // ---- controls -----------------------------------------------------------------------
 
 let timer = null;
-function setPlaying(on) {
+function setPlaying(on, fromStart = true) {
   view.playing = on;
   $("play").textContent = on ? "❚❚ pause" : "▶ play";
   if (timer) { clearInterval(timer); timer = null; }
   if (!on) return;
-  if (view.shown >= view.stepsDone) show(0);
+  if (fromStart && view.shown >= view.stepsDone) show(0);  // play again from the start
   timer = setInterval(() => {
     if (view.want >= view.stepsDone) { if (view.complete) setPlaying(false); return; }
     show(view.want + 1);
@@ -332,7 +360,7 @@ function bindControls() {
     show(Number($("slider").value));
   });
   $("play").addEventListener("click", () => setPlaying(!view.playing));
-  $("speed").addEventListener("change", () => { if (view.playing) setPlaying(true); });
+  $("speed").addEventListener("change", () => { if (view.playing) setPlaying(true, false); });
   $("follow").addEventListener("change", () => { if ($("follow").checked) show(view.stepsDone); });
   document.addEventListener("keydown", (e) => {
     if (e.target.tagName === "INPUT" || e.target.tagName === "SELECT") return;

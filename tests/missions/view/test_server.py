@@ -10,6 +10,7 @@ import threading
 import aiohttp
 import numpy as np
 import pytest
+import yarl
 
 from missions.belief_steps import BeliefHistory
 from missions.config import MissionError, parse_mission
@@ -66,7 +67,9 @@ def test_a_finished_run_is_served_whole(team_run):
                 js = await _get(s, url + "static/view.js", "bytes")
                 async with s.get(url + "api/maps/13") as r:
                     missing = r.status
-                async with s.get(url + "static/../server.py") as r:
+                # Sent as is (a client would resolve a plain ".."): the server sees it.
+                sneaky = yarl.URL(url + "static/..%2Fserver.py", encoded=True)
+                async with s.get(sneaky) as r:
                     escape = r.status
         finally:
             await server.stop()
@@ -162,3 +165,66 @@ def test_a_port_in_use_is_reported(team_run):
             await first.stop()
 
     asyncio.run(main())
+
+
+def test_a_failing_vehicle_source_does_not_stop_the_updates(team_run):
+    """A tick that fails (here a position that JSON cannot carry) is logged; the next
+    ones go on, and the pages keep hearing of the vehicles."""
+    calls = []
+
+    def vehicles():
+        calls.append(1)
+        return [{"uav": 0, "north_m": float("nan") if len(calls) < 3 else 1.5}]
+
+    async def main():
+        server = ViewServer(team_run[0], vehicles=vehicles)
+        url = await server.start()
+        heard = []
+        try:
+            async with aiohttp.ClientSession() as s, s.ws_connect(url + "ws") as ws:
+                async for msg in ws:
+                    data = msg.json()
+                    if data["type"] == "vehicles":
+                        heard.append(data["vehicles"])
+                        break
+        finally:
+            await server.stop()  # no error left behind for it either
+        return heard
+
+    async def bounded():
+        return await asyncio.wait_for(main(), timeout=10)  # a dead pusher: never heard
+
+    assert asyncio.run(bounded()) == [[{"uav": 0, "north_m": 1.5}]]
+
+
+def test_other_hosts_and_other_sites_get_nothing(team_run):
+    """DNS rebinding (a foreign Host) and a foreign page's WebSocket (Origin) are
+    refused on loopback; our own page is served."""
+
+    async def main():
+        server = ViewServer(team_run[0])
+        url = await server.start()
+        port = url.rsplit(":", 1)[1].strip("/")
+        try:
+            async with aiohttp.ClientSession() as s:
+                statuses = {}
+                for name, headers in {
+                    "own": {},
+                    "localhost": {"Host": f"localhost:{port}"},
+                    "rebound": {"Host": f"evil.example:{port}"},
+                    "foreign page": {"Origin": "http://evil.example"},
+                    "own page": {"Origin": f"http://127.0.0.1:{port}"},
+                }.items():
+                    async with s.get(url + "api/meta", headers=headers) as r:
+                        statuses[name] = r.status
+        finally:
+            await server.stop()
+        return statuses
+
+    assert asyncio.run(main()) == {
+        "own": 200,
+        "localhost": 200,
+        "rebound": 403,
+        "foreign page": 403,
+        "own page": 200,
+    }
