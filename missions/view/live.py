@@ -19,9 +19,11 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 from collections.abc import AsyncIterator
 from pathlib import Path
+from typing import IO
 
 from missions.config import MissionError
 from missions.view.options import ViewOptions
@@ -117,6 +119,7 @@ class ViewProcess:
         self.options = options
         self.url = ""
         self._process: subprocess.Popen[str] | None = None
+        self._errors: IO[str] | None = None
 
     def start(self, run_dir: Path) -> str:
         """Serve ``run_dir``; returns the page's URL once listening.
@@ -131,19 +134,23 @@ class ViewProcess:
         cmd += ["--host", o.host, "--port", str(o.port)]
         cmd += ["--allow-remote"] if o.allow_remote else []
         # Its stdin is ours: when we end, even killed, it ends too (--exit-with-parent).
+        # What it says after its address goes to a file nobody has to read: a pipe
+        # left unread would stop it once full.
+        self._errors = tempfile.TemporaryFile("w+", encoding="utf-8")
         process = subprocess.Popen(
             [*cmd, "--exit-with-parent"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stderr=self._errors,
             text=True,
         )
         self._process = process
         assert process.stdout is not None
         found = re.match(r"view: (\S+)", process.stdout.readline())
         if found is None:
-            _, err = process.communicate(timeout=30)
-            lines = [line for line in err.splitlines() if line.strip()]
+            process.communicate(timeout=30)
+            self._errors.seek(0)
+            lines = [line for line in self._errors.read().splitlines() if line.strip()]
             reason = lines[-1].removeprefix("uavsense: error: ") if lines else "it exited"
             raise MissionError(f"the view's server did not start: {reason}")
         self.url = found.group(1)
@@ -152,6 +159,8 @@ class ViewProcess:
     def stop(self) -> None:
         """Stop serving (as Ctrl-C would)."""
         process = self._process
+        if self._errors is not None:
+            self._errors.close()
         if process is None or process.poll() is not None:
             return
         process.send_signal(signal.SIGTERM)

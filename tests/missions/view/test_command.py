@@ -11,8 +11,12 @@ import sys
 import time
 import urllib.request
 
+import pytest
 from PIL import Image
 
+from missions.config import MissionError
+from missions.view.live import ViewProcess
+from missions.view.options import ViewOptions
 from tests.missions.view.test_browser import QUICKSTART, _start, _stop
 
 
@@ -122,3 +126,8 @@ def test_the_view_ends_with_a_mission_that_is_killed(tmp_path):
         time.sleep(0.2)
     else:
         raise AssertionError(f"the view at {url} outlived its mission")
+
+
+def test_a_view_process_that_cannot_start_says_why(tmp_path):
+    with pytest.raises(MissionError, match="the view's server did not start: .*not a run folder"):
+        ViewProcess(ViewOptions(port=0)).start(tmp_path)
