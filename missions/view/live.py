@@ -151,6 +151,7 @@ class ViewProcess:
             process.communicate(timeout=30)
             self._errors.seek(0)
             lines = [line for line in self._errors.read().splitlines() if line.strip()]
+            self._errors.close()
             reason = lines[-1].removeprefix("uavsense: error: ") if lines else "it exited"
             raise MissionError(f"the view's server did not start: {reason}")
         self.url = found.group(1)

@@ -129,5 +129,5 @@ def test_the_view_ends_with_a_mission_that_is_killed(tmp_path):
 
 
 def test_a_view_process_that_cannot_start_says_why(tmp_path):
-    with pytest.raises(MissionError, match="the view's server did not start: .*not a run folder"):
+    with pytest.raises(MissionError, match=r"the view's server did not start: .*not a run folder"):
         ViewProcess(ViewOptions(port=0)).start(tmp_path)
