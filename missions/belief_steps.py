@@ -68,9 +68,7 @@ Footprint = tuple[int, int, int, int]  # row start, row stop, col start, col sto
 _NO_FOOTPRINT: Footprint = (0, 0, 0, 0)
 
 
-def quantise(
-    belief: np.ndarray, out: np.ndarray | None = None, work: np.ndarray | None = None
-) -> np.ndarray:
+def quantise(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """The recorded byte of each cell, ``q = ⌊256 p⌋`` (255 for p = 1; p is then
     about ``(q + 0.5) / 256``).
 
@@ -79,8 +77,6 @@ def quantise(
     belief : ndarray of float, values in [0, 1]
     out : ndarray of uint8, optional
         Where to write (``belief``'s shape).
-    work : ndarray of float64, optional
-        A work array of ``belief``'s shape.
 
     Returns
     -------
@@ -88,9 +84,13 @@ def quantise(
     """
     if out is None:
         out = np.empty(belief.shape, np.uint8)
-    scaled = np.multiply(belief, 256.0, out=work)
-    # The cast into bytes truncates: ⌊256 p⌋, and 255 for p = 1.
-    return np.minimum(scaled, 255.0, out=out, casting="unsafe")
+    # One pass: the product is truncated into bytes as it is written. Beliefs stay
+    # below 1 (BELIEF_EPS); a 1 (the ground truth) would come out as 256 -> 0, so
+    # those cells are set apart.
+    np.multiply(belief, 256.0, out=out, casting="unsafe")
+    if belief.size and belief.max() >= 1.0:
+        out[belief >= 1.0] = 255
+    return out
 
 
 def _footprint(agent: Agent) -> Footprint:
@@ -153,7 +153,6 @@ class BeliefStepsWriter:
         self._previous = np.zeros((uavs + 1, rows, cols), np.uint8)
         # Work arrays the size of a map: fresh ones of a whole map would be new pages
         # from the kernel at every call.
-        self._scaled = np.empty(rows * cols)
         self._q = np.empty(rows * cols, np.uint8)
         self._change = np.empty(rows * cols, np.uint8)
         self._error: str | None = None
@@ -203,8 +202,7 @@ class BeliefStepsWriter:
         rows, cols = box
         self._write(RECORD.pack(step, uav, rows.start, rows.stop, cols.start, cols.stop, *fp, n))
         if n:
-            shape = data.shape
-            q = quantise(data, self._q[:n].reshape(shape), self._scaled[:n].reshape(shape))
+            q = quantise(data, self._q[:n].reshape(data.shape))
             held = self._previous[uav][box]
             change = self._change[:n].reshape(data.shape)
             np.subtract(q, held, out=change)  # uint8 arithmetic: modulo 256
