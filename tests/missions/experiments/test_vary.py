@@ -71,6 +71,8 @@ def test_a_stop_ends_the_sweep_soon_and_the_running_runs_keep_what_they_did(tmp_
     def stop_once_both_run() -> None:
         # SIGTERM once both workers have stepped (on a loaded machine their start-up
         # alone can take seconds: a fixed delay would stop them before they began).
+        # Step 2's row, not step 1's: a worker paused between step 1's row and its
+        # record of the step (seen once in CI) would stop with 0 steps done.
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline and not done.is_set():
             metrics = list(out.glob("base/seed*/metrics.csv"))
@@ -98,7 +100,9 @@ def test_a_stop_ends_the_sweep_soon_and_the_running_runs_keep_what_they_did(tmp_
     assert stop.signum == signal.SIGTERM and took < 30
     summaries = [json.loads(p.read_text()) for p in out.glob("base/seed*/summary.json")]
     assert len(summaries) == 2  # the two runs in flight; the others never started
-    assert all(s["interrupted"] and 0 < s["steps"] < 100000 for s in summaries)
+    assert all(s["interrupted"] and 0 < s["steps"] < 100000 for s in summaries), [
+        (s["interrupted"], s["steps"]) for s in summaries
+    ]
 
 
 def test_the_experiment_file_spells_its_overrides_as_set_does(tmp_path):
