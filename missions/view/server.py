@@ -27,7 +27,7 @@ import weakref
 from collections.abc import Awaitable, Callable
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from aiohttp import WSMsgType, web
 
@@ -44,6 +44,7 @@ _STATIC = ("index.html", "view.js", "view.css")
 _CONTENT_TYPES = {".html": "text/html", ".js": "text/javascript", ".css": "text/css"}
 
 Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
+T = TypeVar("T")
 VehicleSource = Callable[[], list[dict[str, Any]]]
 """Each vehicle's state now (``fly``): a list of JSON-ready dicts, one per UAV."""
 
@@ -158,12 +159,22 @@ class ViewServer:
 
     # ---- updates ---------------------------------------------------------------------
 
-    async def _poll(self) -> None:
+    async def _off_loop(self, fn: Callable[..., T], *args: Any) -> T:
+        """``fn(*args)`` in a worker thread, one at a time; a cancelled caller still
+        waits for the thread (two must never read the files at once)."""
         async with self._reading:
+            work = asyncio.ensure_future(asyncio.to_thread(fn, *args))
             try:
-                await asyncio.to_thread(self.data.poll)
-            except (OSError, ValueError) as exc:  # a half-written file: next time
-                log.debug("view: reading the run folder failed: %s", exc)
+                return await asyncio.shield(work)
+            except asyncio.CancelledError:
+                await asyncio.wait([work])
+                raise
+
+    async def _poll(self) -> None:
+        try:
+            await self._off_loop(self.data.poll)
+        except (OSError, ValueError) as exc:  # a half-written file: next time
+            log.debug("view: reading the run folder failed: %s", exc)
 
     def _progress(self) -> dict[str, Any]:
         return {
@@ -274,8 +285,7 @@ class ViewServer:
             raise web.HTTPBadRequest(text="step: give a step number") from None
         if history is None or not 0 <= step <= min(self.data.steps_done, history.steps_done):
             raise web.HTTPNotFound(text=f"step {step} is not recorded (yet)")
-        async with self._reading:
-            maps = await asyncio.to_thread(history.beliefs_at, step)
+        maps = await self._off_loop(history.beliefs_at, step)
         body = history.truth.tobytes() + maps.tobytes()
         return web.Response(
             body=body,
