@@ -49,10 +49,11 @@ def run_sim(
     created. On KeyboardInterrupt the folder still gets its summary (``"interrupted":
     true``), final belief and plots of the steps done, and the interrupt propagates.
     A stop requested through ``stop`` (Ctrl-C, SIGTERM) ends the run the same way after
-    the step in progress. ``started(out_dir)`` is called once the folder exists, before
-    step 0 (the live view starts there); ``pace_steps_per_s`` slows the run down to
-    that many steps a second, for a person watching it. ``record_beliefs``: write
-    every step's maps to ``belief_steps.bin`` (an experiment's runs skip it).
+    the step in progress (one during the last step leaves the run complete).
+    ``started(out_dir)`` is called once the folder exists, before step 0 (the live
+    view starts there); ``pace_steps_per_s`` slows the run down to that many steps a
+    second, for a person watching it. ``record_beliefs``: write every step's maps to
+    ``belief_steps.bin`` (an experiment's runs skip it).
     """
     t_start = time.perf_counter()
     run = RunFolder.create(
@@ -66,8 +67,10 @@ def run_sim(
         pace.wait()
         if progress is not None:
             progress(done.step, cfg.mission.steps)
-        if stop is not None:
-            stop.check()  # after the step's rows: a stop keeps every step done
+        # After the step's rows, so a stop keeps every step done; not after the last
+        # one, where nothing is left to stop: that run is complete, not interrupted.
+        if stop is not None and done.step < cfg.mission.steps:
+            stop.check()
 
     interrupted, loop_s = True, 0.0
     try:

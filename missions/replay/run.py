@@ -69,8 +69,8 @@ def run_replay(
                 run.step(item)
                 if progress is not None:
                     progress(item.step, mission.steps)
-                if stop is not None:
-                    stop.check()
+                if stop is not None and item.step < mission.steps:
+                    stop.check()  # not after the last step: that replay is complete
                 continue
             found = plan.photo(item, world.lattice)
             if found is None:

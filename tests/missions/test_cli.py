@@ -3,6 +3,7 @@
 import csv
 import json
 import shutil
+import signal
 import subprocess
 import sys
 import tomllib
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 from missions.config import parse_mission
+from missions.signals import StopSignals
 from missions.sim import run_sim
 
 ROOT = Path(__file__).parents[2]
@@ -151,6 +153,30 @@ def test_interrupted_run_keeps_what_was_done(tmp_path):
     rows = list(csv.DictReader((tmp_path / "cut" / "metrics.csv").read_text().splitlines()))
     assert len(rows) == 13
     assert (tmp_path / "cut" / "belief_final.npz").is_file()
+
+
+@pytest.mark.parametrize(("stop_at", "interrupted", "steps"), [(20, True, 20), (30, False, 30)])
+def test_a_stop_ends_the_run_after_its_step_unless_it_was_the_last(
+    tmp_path, stop_at, interrupted, steps
+):
+    # A signal landing during the last step used to mark a complete run interrupted.
+    cfg = parse_mission({"field": {"cells": 60}, "mission": {"steps": 30}})
+    stop = StopSignals()
+
+    def progress(step, total):
+        if step == stop_at:
+            signal.raise_signal(signal.SIGTERM)
+
+    out = tmp_path / "run"
+    with stop.installed():
+        if interrupted:
+            with pytest.raises(KeyboardInterrupt):
+                run_sim(cfg, out, progress=progress, stop=stop, plots=False)
+        else:
+            run_sim(cfg, out, progress=progress, stop=stop, plots=False)
+    assert stop.signum == signal.SIGTERM
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is interrupted and summary["steps"] == steps
 
 
 def test_real_terrain_mission_on_the_shipped_image(tmp_path, uavsense):

@@ -154,6 +154,22 @@ def test_ctrl_c_mid_replay_keeps_the_steps_done(shipped_log, tmp_path):
     assert replay["complete"] is False and replay["decisions"]["total"] == 4
 
 
+def test_ctrl_c_during_the_last_step_leaves_the_replay_complete(shipped_log, tmp_path):
+    plan = plan_replay(shipped_log("arducopter-sitl-survey.BIN"))
+    stop = StopSignals()
+
+    def progress(step, total):
+        if step == total:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    out = tmp_path / "run"
+    with stop.installed():
+        summary = run_replay(plan, out, plots=False, progress=progress, stop=stop)
+    assert stop.requested
+    assert summary["interrupted"] is False and summary["steps"] == plan.config.mission.steps
+    assert json.loads((out / "replay.json").read_text())["complete"] is True
+
+
 def test_a_run_folder_with_a_uav_that_has_no_first_photo_is_refused(flown, copy_of, tmp_path,
                                                                    capsys):  # fmt: skip
     folder = copy_of(flown("pymavlink", 2, "bm"), tmp_path / "cut")
