@@ -10,7 +10,8 @@ installs :class:`StopSignals` for both signals instead: the first one is only
   KeyboardInterrupt there; the run folder then gets its final files;
 - ``fly`` registers :meth:`StopSignals.on_stop` to cancel its mission task, whose abort
   path sends every vehicle to ``vehicle.on_abort`` (RTL) before the interrupt goes on;
-- ``experiment`` checks while it waits for runs, and interrupts its workers;
+- ``experiment`` checks while it waits for runs, and interrupts its workers, each of
+  which has a :class:`StopSignals` of its own that its run checks after every step;
 - ``stub`` waits on :meth:`StopSignals.wait`.
 
 A second signal raises KeyboardInterrupt at once (the user insists), except inside
@@ -94,6 +95,14 @@ class StopSignals:
         self._event.set()
         for callback in list(self._callbacks):
             callback()
+
+    def install(self) -> None:
+        """Handle Ctrl-C and SIGTERM with this object from now on, for a process that
+        is one piece of work to the end (an experiment's worker). Off the main thread
+        it installs nothing."""
+        if _main_thread():
+            for s in STOP_SIGNALS:
+                signal.signal(s, self._handle)
 
     @contextlib.contextmanager
     def installed(self) -> Iterator[StopSignals]:

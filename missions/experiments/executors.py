@@ -22,16 +22,30 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from missions.config import MissionError
+from missions.signals import StopSignals
 
-__all__ = ["Pool", "open_pool"]
+__all__ = ["Pool", "open_pool", "worker_stop"]
+
+
+_worker_stop: StopSignals | None = None
+
+
+def worker_stop() -> StopSignals | None:
+    """The stop request of this local worker (None outside one: a Dask worker's runs
+    are cancelled, not signalled)."""
+    return _worker_stop
 
 
 def _worker_init() -> None:
-    """A local worker runs with Python's own signal handling, not the parent's stop
-    request: Ctrl-C interrupts its run, which still writes its summary. Numerical
-    libraries get one thread (one run per core)."""
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    """A local worker has a stop request of its own, not its parent's: the SIGINT the
+    parent sends it (:meth:`Pool.interrupt`) is honoured after the step in progress,
+    and the run still writes its summary. A KeyboardInterrupt raised wherever the
+    worker happens to be would be lost when it lands in a garbage collector's
+    callback (seen: a weak set's, in a worker forked from a process full of Dask's
+    objects). Numerical libraries get one thread (one run per core)."""
+    global _worker_stop
+    _worker_stop = StopSignals()
+    _worker_stop.install()
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
 

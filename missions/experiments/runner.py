@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from missions.config import MissionConfig
-from missions.experiments.executors import Pool
+from missions.experiments.executors import Pool, worker_stop
 from missions.experiments.tables import row_from_summary, write_tables
 from missions.experiments.tasks import Task, condition_order
 from missions.signals import StopSignals
@@ -44,7 +44,9 @@ def _run_one(config: MissionConfig, run_dir: str, plots: bool) -> dict[str, Any]
     """One run in a worker; its metrics (the folder holds the rest)."""
     # Each step's maps only with --plots: an averaging rule's 300-round team run
     # records 36 MB of them, and a sweep has hundreds of runs.
-    summary = run_sim(config, Path(run_dir), overwrite=True, plots=plots, record_beliefs=plots)
+    summary = run_sim(
+        config, Path(run_dir), overwrite=True, plots=plots, record_beliefs=plots, stop=worker_stop()
+    )
     return row_from_summary(summary)
 
 
