@@ -278,6 +278,10 @@ class MavsdkVehicle(Vehicle):
                 if not self._offboard or self.state.mode != self.guided_mode:
                     await self._off.start()  # PX4 OFFBOARD
                     self._offboard = True
+                    # Its ACK comes before a heartbeat shows the mode: a watchdog that
+                    # looked in between would see the old one (HOLD, after a dropout)
+                    # and take it for a pilot's or a failsafe's doing.
+                    await self._shows(lambda: self.state.mode == self.guided_mode)
                 return
             except OffboardError as exc:
                 # On a lossy link the first setpoints may not have arrived yet (PX4

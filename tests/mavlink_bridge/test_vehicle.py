@@ -273,3 +273,22 @@ def test_px4_takes_off_to_the_altitude_above_its_own_home(run):
     pose, param = run(scenario, flavour="px4", backend="pymavlink")
     assert param == pytest.approx(7.5)
     assert pose.alt_rel_m == pytest.approx(7.5, abs=0.4)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_goto_from_hold_returns_once_the_heartbeat_shows_offboard(backend, run):
+    # The fleet's watchdog reads the heartbeat's mode right after a UAV is taken back
+    # from HOLD: the old mode then would look like a pilot's or a failsafe's doing.
+    async def scenario(v, stub):
+        await v.wait_ready(10)
+        await v.arm()
+        await v.takeoff(4.0)
+        modes = []
+        for _ in range(3):
+            await v.hold()
+            assert v.mode in ("HOLD", "LOITER")
+            await v.goto(1.0, 1.0, 5.0)
+            modes.append(v.mode)
+        return modes
+
+    assert run(scenario, backend=backend) == ["OFFBOARD"] * 3
