@@ -1,12 +1,19 @@
 """Benchmark: what recording ``belief_steps.bin`` costs a ``sim`` run, and its size.
 
 For each mission, runs ``run_sim`` into a fresh folder, alternately with the recording
-and with a writer that does nothing, and prints the median run and loop times of
-both, the time spent in the writer's ``step`` (timed around each call: the copies;
-the writer's thread does the rest), and the file's size.
+and without it (``record_beliefs=False``, as an experiment's runs), and prints the
+median run and loop times of both, the time spent in the writer's ``step`` (timed
+around each call: the quantising; the recording process does the rest), and the
+file's size.
 
     python bench/bench_recording.py            # on every core, as `uavsense sim` runs
     python bench/bench_recording.py --repeat 5 --pin
+    python bench/bench_recording.py --command  # the whole `uavsense sim` command
+
+``--command`` times the command as a user runs it, process start to exit (plots
+included; ``--no-plots`` adds that flag), each run in a fresh process, alternately
+with the recording and without it, and prints the medians and the spread (the
+difference between the quartiles) of both.
 
 Targets (issue 14): ``sim`` without ``--view`` pays nothing measurable for the
 recording; a 300-round 4-UAV mission's file is tens of MB at most.
@@ -17,11 +24,15 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from missions import belief_steps, run_folder
+import tomli_w
+
+from missions import belief_steps, belief_writer
 from missions.config import parse_mission
 from missions.sim import run_sim
 
@@ -37,25 +48,12 @@ MISSIONS: dict[str, dict] = {
 }
 
 
-class _Nothing:
-    """A writer that records nothing: the baseline."""
-
-    def __init__(self, *args: object) -> None:
-        pass
-
-    def step(self, step: int, agents: object) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
 class _Timed:
     """Wraps BeliefStepsWriter.step with a timer."""
 
     def __init__(self) -> None:
         self.spent_s = 0.0
-        self.original = belief_steps.BeliefStepsWriter.step
+        self.original = belief_writer.BeliefStepsWriter.step
 
     def __enter__(self) -> _Timed:
         original = self.original
@@ -65,40 +63,78 @@ class _Timed:
             original(writer, step, agents)
             self.spent_s += time.perf_counter() - t0
 
-        belief_steps.BeliefStepsWriter.step = step  # type: ignore[method-assign]
+        belief_writer.BeliefStepsWriter.step = step  # type: ignore[method-assign]
         return self
 
     def __exit__(self, *exc: object) -> None:
-        belief_steps.BeliefStepsWriter.step = self.original  # type: ignore[method-assign]
+        belief_writer.BeliefStepsWriter.step = self.original  # type: ignore[method-assign]
 
 
 def run_once(mission: dict, record: bool) -> tuple[float, float, float, int]:
     cfg = parse_mission(mission)
-    real = run_folder.BeliefStepsWriter
-    if not record:
-        run_folder.BeliefStepsWriter = _Nothing  # type: ignore[assignment,misc]
-    try:
-        with tempfile.TemporaryDirectory() as tmp, _Timed() as timed:
-            out = Path(tmp) / "run"
-            t0 = time.perf_counter()
-            summary = run_sim(cfg, out, plots=False)
-            wall = time.perf_counter() - t0
-            path = out / belief_steps.FILE_NAME
-            size = path.stat().st_size if record else 0
-    finally:
-        run_folder.BeliefStepsWriter = real  # type: ignore[misc]
+    with tempfile.TemporaryDirectory() as tmp, _Timed() as timed:
+        out = Path(tmp) / "run"
+        t0 = time.perf_counter()
+        summary = run_sim(cfg, out, plots=False, record_beliefs=record)
+        wall = time.perf_counter() - t0
+        path = out / belief_steps.FILE_NAME
+        size = path.stat().st_size if record else 0
     return wall, summary["loop_s"], timed.spent_s, size
+
+
+# `uavsense sim` itself, its run_sim told to record or not (the same start-up for both).
+_LAUNCH = """import sys, missions.sim as s
+run, record = s.run_sim, sys.argv.pop(1) == "record"
+s.run_sim = lambda *a, **k: run(*a, **{**k, "record_beliefs": record})
+from missions.cli import main
+sys.exit(main(sys.argv[1:]))"""
+
+
+def command_once(mission_file: Path, record: bool, extra: list[str]) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        argv = [sys.executable, "-c", _LAUNCH, "record" if record else "no",
+                "sim", str(mission_file), "--out", str(Path(tmp) / "run"), *extra]  # fmt: skip
+        t0 = time.perf_counter()
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+
+def commands(repeat: int, extra: list[str]) -> None:
+    print(f"{'uavsense sim ' + ' '.join(extra):32s} {'median s':>17s} {'quartile spread s':>19s}")
+    print(f"{'':32s} {'without    with':>17s} {'without    with':>19s}")
+    for name, mission in MISSIONS.items():
+        with tempfile.TemporaryDirectory() as tmp:
+            mission_file = Path(tmp) / "mission.toml"
+            mission_file.write_text(tomli_w.dumps(mission))
+            with_, without = [], []
+            for _ in range(repeat):  # alternated: the machine's speed drifts
+                without.append(command_once(mission_file, False, extra))
+                with_.append(command_once(mission_file, True, extra))
+
+        def spread(xs: list[float]) -> float:
+            q = statistics.quantiles(xs, n=4)
+            return q[2] - q[0]
+
+        print(
+            f"{name:32s} {statistics.median(without):8.3f} {statistics.median(with_):8.3f} "
+            f"{spread(without):9.3f} {spread(with_):9.3f}"
+        )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument(
-        "--pin", action="store_true", help="pin to one core (the writer's thread then shares it)"
+        "--pin", action="store_true", help="pin to one core (the recording process then shares it)"
     )
+    ap.add_argument("--command", action="store_true", help="time the whole uavsense sim command")
+    ap.add_argument("--no-plots", action="store_true", help="with --command: sim --no-plots")
     args = ap.parse_args()
     if args.pin and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    if args.command:
+        commands(args.repeat, ["--no-plots"] if args.no_plots else [])
+        return
     print(
         f"{'mission':32s} {'run s':>15s} {'loop s':>15s} {'step() s':>9s} {'file MB':>8s}\n"
         f"{'':32s} {'without   with':>15s} {'without   with':>15s}"

@@ -4,12 +4,13 @@
 A mission changes only a box of each map per step (the footprint, the LBP window, the
 news fused), so the file holds, per step and UAV, the boxes changed since the step
 before, quantised to one byte a cell (``q = ⌊256 p⌋``: its level among 256 equal
-intervals, 255 for p = 1), as the change of each
-byte (modulo 256: most are 0, even in a box fused whole) and zlib-compressed; step 0
+intervals, 255 for p = 1), as the change of each byte (modulo 256: most are 0, even
+in a box fused whole) and zlib-compressed; step 0
 holds whole maps, and the ground truth comes first. A step ends with a marker record:
-a reader following a live run sees only whole steps. :class:`BeliefStepsWriter` is
-called by the run folder after every step; :class:`BeliefHistory` reads the file, also
-while it grows, and gives the maps of any step.
+a reader following a live run sees only whole steps.
+:class:`~missions.belief_writer.BeliefStepsWriter` is called by the run folder after
+every step; :class:`BeliefHistory` reads the file, also while it grows, and gives the
+maps of any step.
 
 Layout (little-endian): the magic ``UAVSBEL1``, a ``u32`` length and that many bytes of
 JSON header (``cells``, ``uavs``, ``encoding``), then records of a fixed head
@@ -20,36 +21,26 @@ a step's end marker.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import struct
-import subprocess
-import sys
-import time
 import zlib
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
 import numpy as np
 
-try:
-    import fcntl
-except ImportError:  # not on Windows
-    fcntl = None  # type: ignore[assignment]
-
-from autonomy.agent import Agent
-from autonomy.boxes import Box, whole
-
 __all__ = [
     "FILE_NAME",
     "MAGIC",
+    "NO_FOOTPRINT",
     "RECORD",
+    "STEP_END",
+    "TRUTH",
     "BeliefHistory",
-    "BeliefStepsWriter",
     "Footprint",
     "quantise",
+    "quantise_below_1",
 ]
 
 FILE_NAME = "belief_steps.bin"
@@ -59,13 +50,8 @@ RECORD = struct.Struct("<iiHHHHHHHHI")
 TRUTH, STEP_END = -1, -2
 _KEYFRAME_EVERY = 16  # steps between the whole-map copies a reader keeps
 
-# Steps are handed to the writer process at least this often, or once this much waits.
-_BATCH_S = 0.01
-_BATCH_BYTES = 1 << 19
-Buffer = bytes | memoryview
-
 Footprint = tuple[int, int, int, int]  # row start, row stop, col start, col stop
-_NO_FOOTPRINT: Footprint = (0, 0, 0, 0)
+NO_FOOTPRINT: Footprint = (0, 0, 0, 0)
 
 
 def quantise(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -82,150 +68,21 @@ def quantise(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     -------
     ndarray of uint8, ``belief``'s shape
     """
-    if out is None:
-        out = np.empty(belief.shape, np.uint8)
-    # One pass: the product is truncated into bytes as it is written. Beliefs stay
-    # below 1 (BELIEF_EPS); a 1 (the ground truth) would come out as 256 -> 0, so
-    # those cells are set apart.
-    np.multiply(belief, 256.0, out=out, casting="unsafe")
+    out = quantise_below_1(belief, out)
+    # A 1 (the ground truth) comes out as 256 -> 0: those cells are set apart.
     if belief.size and belief.max() >= 1.0:
         out[belief >= 1.0] = 255
     return out
 
 
-def _footprint(agent: Agent) -> Footprint:
-    obs = agent.last_observation
-    if obs is None:
-        return _NO_FOOTPRINT
-    return obs.rows.start, obs.rows.stop, obs.cols.start, obs.cols.stop
-
-
-def _widen_pipe(stream: IO[bytes] | None) -> None:
-    """A pipe of 1 MiB where Linux allows it (64 KiB by default): a step of a team
-    fusing whole maps then never waits for the writer."""
-    set_size = getattr(fcntl, "F_SETPIPE_SZ", None) if fcntl is not None else None
-    if stream is not None and set_size is not None:
-        with contextlib.suppress(OSError):
-            fcntl.fcntl(stream.fileno(), set_size, 1 << 20)
-
-
-def _end(step: int) -> bytes:
-    return RECORD.pack(step, STEP_END, 0, 0, 0, 0, *_NO_FOOTPRINT, 0)
-
-
-class BeliefStepsWriter:
-    """Writes ``belief_steps.bin`` as a mission goes.
-
-    :meth:`step` quantises the changed boxes and takes each byte's change (about a
-    nanosecond a cell); a process of its own (:mod:`missions._belief_sink`)
-    compresses and writes them, on another core — a thread would hold up the
-    decision loop on the GIL. Steps are handed over every :data:`_BATCH_S` seconds
-    (or every :data:`_BATCH_BYTES`); a mission that crashes keeps every step handed
-    over.
-    :meth:`close` hands over the rest and waits until everything is written.
-
-    Parameters
-    ----------
-    path : Path
-    truth : ndarray, shape (rows, cols)
-        The ground truth (recorded first).
-    uavs : int
-    """
-
-    def __init__(self, path: Path, truth: np.ndarray, uavs: int) -> None:
-        rows, cols = truth.shape
-        if max(rows, cols) > 0xFFFF:
-            raise ValueError(f"maps of {rows}x{cols} cells: at most 65535 a side are recorded")
-        header = json.dumps(
-            {
-                "version": 1,
-                "cells": [rows, cols],
-                "uavs": uavs,
-                "encoding": "uint8 q = floor(256 p), 255 for p = 1; payload: zlib of "
-                "q - previous q (mod 256)",
-            }
-        ).encode()
-        path.write_bytes(MAGIC + struct.pack("<I", len(header)) + header)
-        self.path = path
-        self._shape = (rows, cols)
-        # What a reader holds (the truth in the last slot, uav -1): each record is the
-        # change from it.
-        self._previous = np.zeros((uavs + 1, rows, cols), np.uint8)
-        # Work arrays the size of a map: fresh ones of a whole map would be new pages
-        # from the kernel at every call.
-        self._q = np.empty(rows * cols, np.uint8)
-        self._change = np.empty(rows * cols, np.uint8)
-        self._error: str | None = None
-        # A session of its own: the Ctrl-C that stops the mission must not stop the
-        # recording of its last steps. The pipe's buffer of ours gathers the steps
-        # between hand-overs (a write a step would wake the writer, which then takes
-        # the decision loop's core for a moment, every step).
-        self._sink = subprocess.Popen(
-            [sys.executable, "-I", str(Path(__file__).with_name("_belief_sink.py")), str(path)],
-            stdin=subprocess.PIPE,
-            bufsize=_BATCH_BYTES,
-            start_new_session=True,
-        )
-        _widen_pipe(self._sink.stdin)
-        self._record(-1, TRUTH, whole(self._shape), _NO_FOOTPRINT, truth)
-        self._write(_end(-1))
-        self._hand_over()
-
-    def step(self, step: int, agents: Sequence[Agent]) -> None:
-        """Record every agent's map after ``step``: whole at step 0, else the boxes
-        changed since the step before (an empty box when none changed)."""
-        empty: Box = (slice(0, 0), slice(0, 0))
-        for agent in agents:
-            changed = agent.metrics.take_changed()
-            fp = _footprint(agent)
-            for box in ([whole(self._shape)] if step == 0 else changed) or [empty]:
-                self._record(step, agent.uav_id, box, fp, agent.mapper.belief[box])
-        self._write(_end(step))
-        if time.monotonic() - self._sent_s >= _BATCH_S:
-            self._hand_over()
-
-    def close(self) -> str | None:
-        """Wait until everything sent is written; returns what went wrong (None if
-        nothing did: every step is in the file)."""
-        self._hand_over()
-        stdin = self._sink.stdin
-        if stdin is not None and not stdin.closed:
-            with contextlib.suppress(OSError):
-                stdin.close()
-        if self._sink.wait() != 0 and self._error is None:
-            self._error = f"its writer process exited with code {self._sink.returncode}"
-        return None if self._error is None else f"{self.path}: incomplete: {self._error}"
-
-    def _record(self, step: int, uav: int, box: Box, fp: Footprint, data: np.ndarray) -> None:
-        """One box: its head, then its raw payload (the sink compresses the payload)."""
-        n = data.size
-        rows, cols = box
-        self._write(RECORD.pack(step, uav, rows.start, rows.stop, cols.start, cols.stop, *fp, n))
-        if n:
-            q = quantise(data, self._q[:n].reshape(data.shape))
-            held = self._previous[uav][box]
-            change = self._change[:n].reshape(data.shape)
-            np.subtract(q, held, out=change)  # uint8 arithmetic: modulo 256
-            held[...] = q
-            self._write(change.data)
-
-    def _write(self, data: Buffer) -> None:
-        if self._error is not None or self._sink.stdin is None:
-            return
-        try:
-            self._sink.stdin.write(data)
-        except OSError as exc:  # the writer died (a full disk): the mission goes on
-            self._error = str(exc)
-
-    def _hand_over(self) -> None:
-        """Everything gathered into the pipe (a crash of ours then loses none of it)."""
-        self._sent_s = time.monotonic()
-        if self._error is not None or self._sink.stdin is None:
-            return
-        try:
-            self._sink.stdin.flush()
-        except OSError as exc:
-            self._error = str(exc)
+def quantise_below_1(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """:func:`quantise` of values below 1 (beliefs are, by BELIEF_EPS), in one pass:
+    the product (exact: 256 is a power of two) is truncated into bytes as it is
+    written."""
+    if out is None:
+        out = np.empty(belief.shape, np.uint8)
+    np.multiply(belief, 256.0, out=out, casting="unsafe")
+    return out
 
 
 @dataclass(frozen=True)
@@ -280,7 +137,7 @@ class BeliefHistory:
         self._keyframes: dict[int, np.ndarray] = {}
         self._records: dict[int, list[_Record]] = {}
         self._pending: list[tuple[_Record, bytes]] = []
-        self._pending_fp: list[Footprint] = [_NO_FOOTPRINT] * self.uavs
+        self._pending_fp: list[Footprint] = [NO_FOOTPRINT] * self.uavs
         self.footprints: list[list[Footprint]] = []
         self.steps_done = -1
         self.poll()

@@ -27,7 +27,7 @@ from autonomy.loop import StepDone
 from autonomy.team import AgentState
 from missions import atomic
 from missions.belief_steps import FILE_NAME as BELIEF_STEPS
-from missions.belief_steps import BeliefStepsWriter
+from missions.belief_writer import BeliefStepsWriter
 from missions.build import World, build_world
 from missions.config import MissionConfig, MissionError, dumps_toml
 from missions.signals import shielded

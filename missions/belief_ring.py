@@ -1,0 +1,93 @@
+"""The shared memory through which a mission hands its maps' cells to the process that
+records them (:mod:`missions._belief_sink`): a ring of bytes, one a cell.
+
+The mission writes a box's bytes into the room :meth:`BeliefRing.reserve` gives and
+tells the process where they start; the process marks bytes consumed as it encodes
+them, and the mission writes over consumed bytes only. Positions count bytes from the
+ring's creation and only grow; a box that would run past the ring's end starts again
+at its beginning.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import mmap
+import os
+import tempfile
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from missions._belief_sink import RING_HEAD
+
+__all__ = ["BeliefRing", "shared_file"]
+
+_MIN_BYTES = 16 << 20
+_WAIT_S = 0.0005
+
+
+def shared_file() -> int:
+    """A file descriptor of an anonymous file for a ring: one in memory where the
+    system has them (Linux), else an unlinked temporary file."""
+    if hasattr(os, "memfd_create"):
+        fd = os.memfd_create("uavsense-belief-ring")
+    else:
+        with tempfile.TemporaryFile() as f:
+            fd = os.dup(f.fileno())
+    return fd
+
+
+class BeliefRing:
+    """A ring of at least ``min_bytes`` bytes (16 MiB if more) in the file ``fd``
+    (from :func:`shared_file`; sized here, and not closed by :meth:`close`).
+
+    Parameters
+    ----------
+    fd : int
+    min_bytes : int
+        Twice the largest box that will be reserved at least.
+
+    Attributes
+    ----------
+    size : int
+        Its size in bytes (the head before them not counted).
+    """
+
+    def __init__(self, fd: int, min_bytes: int) -> None:
+        self.size = max(min_bytes, _MIN_BYTES)
+        os.ftruncate(fd, RING_HEAD + self.size)
+        self._map = mmap.mmap(fd, RING_HEAD + self.size)
+        self._consumed = np.frombuffer(self._map, np.uint64, count=1)
+        self._bytes = np.frombuffer(self._map, np.uint8, count=self.size, offset=RING_HEAD)
+        self._next = 0  # where the next box goes
+        self._free_until = self.size  # bytes before this position may be written
+
+    def reserve(self, n: int, wait: Callable[[], bool]) -> tuple[int, np.ndarray]:
+        """Room for ``n`` bytes (at most half the ring): their position and the
+        bytes themselves, to fill before the position is handed over.
+
+        ``wait()`` is called while the ring has no room (the recording process is
+        behind); it returns False when that process is gone, and :meth:`reserve`
+        then raises OSError.
+        """
+        start = self._next
+        at = start % self.size
+        if at + n > self.size:
+            start += self.size - at
+            at = 0
+        while start + n > self._free_until:
+            self._free_until = int(self._consumed[0]) + self.size
+            if start + n <= self._free_until:
+                break
+            if not wait():
+                raise OSError("the recording process is gone")
+            time.sleep(_WAIT_S)
+        self._next = start + n
+        return start, self._bytes[at : at + n]
+
+    def close(self) -> None:
+        """Unmap it (once the last view of it is gone, if some are still held)."""
+        del self._consumed, self._bytes
+        with contextlib.suppress(BufferError):
+            self._map.close()

@@ -1,0 +1,198 @@
+"""Writing ``belief_steps.bin`` as a mission goes (the format: :mod:`missions.belief_steps`).
+
+The mission quantises each changed box and takes each byte's change, straight into
+shared memory (:class:`~missions.belief_ring.BeliefRing`); a process of its own
+(:mod:`missions._belief_sink`, standard library only) compresses and writes the
+records on another core — a thread would hold up the decision loop on the GIL.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import struct
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from autonomy.agent import Agent
+from autonomy.boxes import Box, whole
+from missions._belief_sink import HANDOVER
+from missions.belief_ring import BeliefRing, shared_file
+from missions.belief_steps import (
+    MAGIC,
+    NO_FOOTPRINT,
+    STEP_END,
+    TRUTH,
+    Footprint,
+    quantise,
+    quantise_below_1,
+)
+
+__all__ = ["BeliefStepsWriter"]
+
+# Steps are handed to the writer process at least this often (or once the buffer of
+# our end of the pipe is full: heads only, the cells go through the ring).
+_BATCH_S = 0.01
+_BATCH_BYTES = 1 << 16
+
+
+def _footprint(agent: Agent) -> Footprint:
+    obs = agent.last_observation
+    if obs is None:
+        return NO_FOOTPRINT
+    return obs.rows.start, obs.rows.stop, obs.cols.start, obs.cols.stop
+
+
+def _end(step: int) -> bytes:
+    return HANDOVER.pack(step, STEP_END, 0, 0, 0, 0, *NO_FOOTPRINT, 0, 0)
+
+
+class BeliefStepsWriter:
+    """Writes ``belief_steps.bin`` as a mission goes.
+
+    :meth:`step` quantises the changed boxes and takes each byte's change (about a
+    nanosecond a cell), into shared memory; the recording process compresses and
+    writes them. Steps are handed over every :data:`_BATCH_S` seconds; a mission
+    that crashes keeps every step handed over. :meth:`close` hands over the rest and
+    waits until everything is written. Should that process die (a full disk), the
+    mission goes on unrecorded and :meth:`close` says what happened.
+
+    Parameters
+    ----------
+    path : Path
+    truth : ndarray, shape (rows, cols)
+        The ground truth (recorded first).
+    uavs : int
+    """
+
+    def __init__(self, path: Path, truth: np.ndarray, uavs: int) -> None:
+        rows, cols = truth.shape
+        if max(rows, cols) > 0xFFFF:
+            raise ValueError(f"maps of {rows}x{cols} cells: at most 65535 a side are recorded")
+        path.write_bytes(_file_header(rows, cols, uavs))
+        self.path = path
+        self._shape = (rows, cols)
+        self._error: str | None = None
+        # What a reader holds (the truth in the last slot, uav -1): each record is the
+        # change from it.
+        self._previous = np.zeros((uavs + 1, rows, cols), np.uint8)
+        # A work array the size of a map: fresh ones would be new pages every record.
+        self._q = np.empty(rows * cols, np.uint8)
+        self._ring_fd = shared_file()
+        try:
+            # Room for every map twice: a round of a team fusing whole maps never waits.
+            self._ring = BeliefRing(self._ring_fd, 2 * (uavs + 1) * rows * cols)
+            script = str(Path(__file__).with_name("_belief_sink.py"))
+            args = (path, self._ring_fd, self._ring.size)
+            self._sink = subprocess.Popen(
+                [sys.executable, "-I", "-S", script, *map(str, args)],
+                stdin=subprocess.PIPE,
+                # Our end's buffer gathers the steps between hand-overs (a write a
+                # step would wake the process, which then takes the decision loop's
+                # core for a moment, every step).
+                bufsize=_BATCH_BYTES,
+                # Its own session: the Ctrl-C that stops the mission must not stop
+                # the recording of its last steps.
+                start_new_session=True,
+                pass_fds=(self._ring_fd,),
+            )
+        except BaseException:
+            os.close(self._ring_fd)
+            raise
+        self._record(-1, TRUTH, whole(self._shape), NO_FOOTPRINT, truth)
+        self._write(_end(-1))
+        self._hand_over()
+
+    def step(self, step: int, agents: Sequence[Agent]) -> None:
+        """Record every agent's map after ``step``: whole at step 0, else the boxes
+        changed since the step before (an empty box when none changed)."""
+        empty: Box = (slice(0, 0), slice(0, 0))
+        for agent in agents:
+            changed = agent.metrics.take_changed()
+            fp = _footprint(agent)
+            for box in ([whole(self._shape)] if step == 0 else changed) or [empty]:
+                self._record(step, agent.uav_id, box, fp, agent.mapper.belief[box])
+        self._write(_end(step))
+        if time.monotonic() - self._sent_s >= _BATCH_S:
+            self._hand_over()
+
+    def close(self) -> str | None:
+        """Wait until everything sent is written; returns what went wrong (None if
+        nothing did: every step is in the file)."""
+        self._hand_over()
+        with contextlib.suppress(OSError):
+            if self._sink.stdin is not None:
+                self._sink.stdin.close()
+        self._sink.wait()
+        self._ring.close()
+        os.close(self._ring_fd)
+        if self._sink.returncode != 0 and self._error is None:
+            self._error = f"its writer process exited with code {self._sink.returncode}"
+        return None if self._error is None else f"{self.path}: incomplete: {self._error}"
+
+    def _record(self, step: int, uav: int, box: Box, fp: Footprint, data: np.ndarray) -> None:
+        """One box: the change of its bytes into the ring, its head (with where that
+        is) down the pipe."""
+        if self._error is not None:
+            return
+        n, start = data.size, 0
+        if n:
+            try:
+                start, room = self._ring.reserve(n, self._sink_waits)
+            except OSError as exc:
+                self._error = str(exc)
+                return
+            q = self._q[:n].reshape(data.shape)
+            if uav == TRUTH:
+                quantise(data, q)
+            else:  # beliefs stay below 1 (BELIEF_EPS)
+                quantise_below_1(data, q)
+            held = self._previous[uav][box]
+            np.subtract(q, held, out=room.reshape(data.shape))  # uint8: modulo 256
+            held[...] = q
+        rows, cols = box
+        self._write(HANDOVER.pack(step, uav, rows.start, rows.stop, cols.start, cols.stop,
+                                  *fp, n, start))  # fmt: skip
+
+    def _sink_waits(self) -> bool:
+        """The ring is full: hand over what waits, so that the process gets on;
+        whether it still runs."""
+        self._hand_over()
+        return self._error is None and self._sink.poll() is None
+
+    def _write(self, data: bytes) -> None:
+        if self._error is not None or self._sink.stdin is None:
+            return
+        try:
+            self._sink.stdin.write(data)
+        except OSError as exc:  # the process died (a full disk): the mission goes on
+            self._error = str(exc)
+
+    def _hand_over(self) -> None:
+        """Everything gathered into the pipe (a crash of ours then loses none of it)."""
+        self._sent_s = time.monotonic()
+        if self._error is not None or self._sink.stdin is None:
+            return
+        try:
+            self._sink.stdin.flush()
+        except OSError as exc:
+            self._error = str(exc)
+
+
+def _file_header(rows: int, cols: int, uavs: int) -> bytes:
+    header = json.dumps(
+        {
+            "version": 1,
+            "cells": [rows, cols],
+            "uavs": uavs,
+            "encoding": "uint8 q = floor(256 p), 255 for p = 1; payload: zlib of "
+            "q - previous q (mod 256)",
+        }
+    ).encode()
+    return MAGIC + struct.pack("<I", len(header)) + header

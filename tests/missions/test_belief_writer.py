@@ -1,0 +1,78 @@
+"""Writing belief_steps.bin: through a ring too small for a step (the mission waits
+for the recording process), with that process killed (the mission goes on and says
+so), and no process left behind."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+
+from missions import belief_ring, belief_steps, belief_writer
+from missions.belief_steps import BeliefHistory
+from missions.belief_writer import BeliefStepsWriter
+from missions.build import build_world
+from missions.config import parse_mission
+from tests.missions.view.conftest import SMALL_TEAM, record_run
+
+
+def test_a_ring_smaller_than_a_step_still_records_every_step(tmp_path, monkeypatch):
+    # Two maps per UAV and the truth: fusing whole maps, a round then waits.
+    monkeypatch.setattr(belief_ring, "_MIN_BYTES", 0)
+    waits = []
+    real = belief_writer.BeliefStepsWriter._sink_waits
+
+    def counted(self):
+        waits.append(1)
+        return real(self)
+
+    monkeypatch.setattr(belief_writer.BeliefStepsWriter, "_sink_waits", counted)
+    mission = SMALL_TEAM | {"mission": {"steps": 30, "seed": 4}}
+    mission["team"] = SMALL_TEAM["team"] | {"fusion": "weighted"}  # whole maps a round
+    maps, _ = record_run(tmp_path / "run", mission)
+    assert waits, "the ring never filled: the test did not test waiting"
+    history = BeliefHistory(tmp_path / "run" / belief_steps.FILE_NAME)
+    assert history.steps_done == 30
+    for k in range(31):
+        np.testing.assert_array_equal(history.beliefs_at(k), maps[k], err_msg=f"step {k}")
+    history.close()
+
+
+def _sink_children() -> list[int]:
+    """Our child processes that are recording processes (Linux's /proc)."""
+    me, found = os.getpid(), []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(fields[1]) == me and b"_belief_sink.py" in cmdline:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def test_a_dead_recording_process_leaves_the_mission_going(tmp_path):
+    world = build_world(parse_mission(SMALL_TEAM))
+    agents = world.team.agents
+    path = tmp_path / belief_steps.FILE_NAME
+    before = set(_sink_children())
+    writer = BeliefStepsWriter(path, world.terrain, len(agents))
+    writer.step(0, agents)
+    (pid,) = set(_sink_children()) - before
+    os.kill(pid, signal.SIGKILL)
+    for step in range(1, 40):  # far more than a pipe's buffer: writes fail, quietly
+        writer.step(step, agents)
+    error = writer.close()
+    assert error is not None and str(path) in error and "incomplete" in error
+
+
+def test_a_run_leaves_no_recording_process_behind(tmp_path):
+    before = _sink_children()
+    record_run(tmp_path / "run", SMALL_TEAM)
+    assert _sink_children() == before
+    history = BeliefHistory(tmp_path / "run" / belief_steps.FILE_NAME)
+    assert history.steps_done == 12
+    history.close()
