@@ -2,7 +2,7 @@
 records them (:mod:`missions._belief_sink`): a ring of bytes, one a cell.
 
 The mission writes a box's bytes into the room :meth:`BeliefRing.reserve` gives and
-tells the process where they start; the process marks bytes consumed as it encodes
+tells the process where they start; the process marks bytes consumed as it compresses
 them, and the mission writes over consumed bytes only. Positions count bytes from the
 ring's creation and only grow; a box that would run past the ring's end starts again
 at its beginning.
@@ -70,7 +70,14 @@ class BeliefRing:
         ``wait()`` is called while the ring has no room (the recording process is
         behind); it returns False when that process is gone, and :meth:`reserve`
         then raises OSError.
+
+        Raises
+        ------
+        ValueError
+            For more than half the ring (it could wait for ever).
         """
+        if 2 * n > self.size:
+            raise ValueError(f"{n} bytes: at most half the ring's {self.size} at a time")
         start = self._next
         at = start % self.size
         if at + n > self.size:

@@ -60,3 +60,9 @@ def test_a_full_ring_waits_for_the_process_and_gives_up_when_it_is_gone(small_ri
     assert start == 100 and len(calls) == 3
     with pytest.raises(OSError, match="gone"):
         ring.reserve(50, lambda: False)
+
+
+def test_a_box_of_more_than_half_the_ring_is_refused(small_ring):
+    ring, _, _ = small_ring
+    with pytest.raises(ValueError, match="at most half"):
+        ring.reserve(51, lambda: True)
