@@ -26,7 +26,7 @@ from missions.signals import StopSignals
 if TYPE_CHECKING:
     from lattice_sim.stub_vehicle.vehicle import StubVehicle
 
-__all__ = ["doctor", "experiment", "fly", "replay", "sim", "stub", "terrain"]
+__all__ = ["doctor", "experiment", "fly", "replay", "sim", "stub", "terrain", "warn_recording"]
 
 
 def _default_out(name: str, seed: int) -> Path:
@@ -85,11 +85,11 @@ def sim(args: argparse.Namespace, stop: StopSignals) -> int:
             f"{summary['ms_per_step']:.2f} ms/step"
         )
         print(f"run folder: {out}", flush=True)
-        _warn_recording(summary)
+        warn_recording(summary)
     return 0
 
 
-def _warn_recording(summary: dict[str, Any]) -> None:
+def warn_recording(summary: dict[str, Any]) -> None:
     """A run whose belief_steps.bin could not be written whole says so (the run's
     other outputs are complete)."""
     error = summary.get("belief_steps_error")
@@ -139,7 +139,7 @@ def fly(args: argparse.Namespace, stop: StopSignals) -> int:
     )
     print("vehicles: " + "; ".join(fl["vehicles"]))
     print(f"run folder: {out}", flush=True)
-    _warn_recording(summary)
+    warn_recording(summary)
     if view is not None and not stop.requested:
         # The flight's loop has ended: a process of its own serves on, at the same address.
         port = urlsplit(fl.get("view_url", "")).port

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from mavlink_bridge.errors import BridgeError
+from missions.commands import warn_recording
 from missions.config import MissionError, Override, parse_override
 from missions.progress import StepProgress
 from missions.signals import StopSignals
@@ -126,6 +127,5 @@ def _replay(
         m = r["missing"]
         print(f"stopped at step {m['step']}: the logs have no photo of UAV {m['uav']} there")
     print(f"run folder: {out}", flush=True)
-    if summary.get("belief_steps_error"):
-        print(f"uavsense: warning: {summary['belief_steps_error']}", file=sys.stderr)
+    warn_recording(summary)
     return 0 if r["complete"] else 1
