@@ -19,8 +19,10 @@ from tests.missions.view.conftest import SMALL_TEAM, record_run
 
 
 def test_a_ring_smaller_than_a_step_still_records_every_step(tmp_path, monkeypatch):
-    # Two maps per UAV and the truth: fusing whole maps, a round then waits.
+    # Two maps per UAV and the truth, handed over only when the ring is full: the
+    # mission then waits for the process, again and again.
     monkeypatch.setattr(belief_ring, "_MIN_BYTES", 0)
+    monkeypatch.setattr(belief_writer, "_BATCH_S", 3600.0)
     waits = []
     real = belief_writer.BeliefStepsWriter._sink_waits
 
