@@ -272,16 +272,15 @@ class MavsdkVehicle(Vehicle):
             self._yaw_deg = self._heading_deg  # keep the heading it has
         north_m, east_m, down_m = ned_m
         target = PositionNedYaw(float(north_m), float(east_m), float(down_m), self._yaw_deg)
+        guided = lambda: self.state.mode == self.guided_mode  # noqa: E731
         for attempt in range(_START_TRIES):
             try:
                 await self._off.set_position_ned(target)  # MAVSDK streams it from now on
-                if not self._offboard or self.state.mode != self.guided_mode:
+                if not (self._offboard and guided()):
                     await self._off.start()  # PX4 OFFBOARD
                     self._offboard = True
-                    # Its ACK comes before a heartbeat shows the mode: a watchdog that
-                    # looked in between would see the old one (HOLD, after a dropout)
-                    # and take it for a pilot's or a failsafe's doing.
-                    await self._shows(lambda: self.state.mode == self.guided_mode)
+                    # Its ACK precedes the heartbeat: a watchdog would see HOLD between.
+                    await self._shows(guided)
                 return
             except OffboardError as exc:
                 # On a lossy link the first setpoints may not have arrived yet (PX4
@@ -289,7 +288,7 @@ class MavsdkVehicle(Vehicle):
                 # lost although it happened: look, wait for the stream, ask again.
                 if exc.result not in _OFFBOARD_AGAIN or attempt == _START_TRIES - 1:
                     raise CommandRejected("offboard position", exc.result.name) from None
-            if await self._shows(lambda: self.state.mode == self.guided_mode):
+            if await self._shows(guided):
                 self._offboard = True
                 return
 
