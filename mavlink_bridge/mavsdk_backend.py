@@ -7,10 +7,10 @@ telemetry are MAVSDK's own. MAVSDK's log lines go to the ``mavlink_bridge.mavsdk
 logger, from the first vehicle opened on.
 
 MAVSDK already maps its actions to the two autopilot families (its Hold is BRAKE on
-ArduPilot; ``set_takeoff_altitude`` is PX4's MIS_TAKEOFF_ALT parameter and ArduPilot's
-take-off altitude above home). Where MAVSDK does not fit the firmware, the backend
-does the job in plain MAVLink on the same link
-(:class:`~mavlink_bridge.vehicle_raw.RawVehicle`, as the pymavlink backend):
+ArduPilot; ``set_takeoff_altitude`` is ArduPilot's take-off altitude above home).
+Where MAVSDK does not fit the firmware, the backend does the job in plain MAVLink on
+the same link (:class:`~mavlink_bridge.vehicle_raw.RawVehicle`, as the pymavlink
+backend):
 
 - the first requests (version, streams, home): MAVSDK knows SET_MESSAGE_INTERVAL and
   REQUEST_MESSAGE only, which ArduCopter 3.5 refuses;
@@ -20,7 +20,10 @@ does the job in plain MAVLink on the same link
   restarts ArduCopter's path, so a 3 m move took several times as long; one target
   per decision in GUIDED, re-sent only when the approach stalls, flies as pymavlink
   does;
-- the geofence where the firmware has no mission-protocol fence.
+- the geofence where the firmware has no mission-protocol fence;
+- PX4's take-off: MAVSDK's climbs ``MIS_TAKEOFF_ALT`` above PX4's home, which PX4
+  SITL moves by up to ±1.5 m every second or so; the bridge sends an altitude above
+  sea level, from the ground the vehicle stood on.
 
 The link sends as MAVSDK's ground-station system (245) from a component of its own,
 :data:`RAW_COMPONENT`, so the ACKs of our commands and MAVSDK's are told apart.
@@ -252,15 +255,19 @@ class MavsdkVehicle(Vehicle):
             raise CommandRejected("ARM", exc.result.name) from None
 
     async def _prepare_takeoff(self, alt_rel_m: float) -> None:
+        if self.state.flavour == "px4":
+            return  # PX4 gets the altitude in the command itself
         try:
             await self._act.set_takeoff_altitude(alt_rel_m)
         except ActionError as exc:
             raise CommandRejected("set_takeoff_altitude", exc.result.name) from None
 
-    async def _takeoff(self, alt_rel_m: float) -> None:
+    async def _takeoff(self, alt_rel_m: float, alt_amsl_m: float) -> None:
+        if self.state.flavour == "px4":
+            await self._px4_takeoff(alt_amsl_m)
+            return
         # MAVSDK takes off to the altitude _prepare_takeoff set; Copter only in GUIDED.
-        guided = "GUIDED" if self.state.flavour == "ardupilot" else None
-        await self._action("TAKEOFF", self._act.takeoff, fallback_mode=guided, retry=True)
+        await self._action("TAKEOFF", self._act.takeoff, fallback_mode="GUIDED", retry=True)
 
     async def _goto_local(self, ned_m: NedM, yaw_deg: float | None) -> None:
         if self.state.flavour == "ardupilot":

@@ -23,7 +23,6 @@ from mavlink_bridge.errors import CommandRejected
 from mavlink_bridge.field_frame import NedM, Sample
 from mavlink_bridge.frames import Anchor
 from mavlink_bridge.modes import HOLD_MODE, Flavour
-from mavlink_bridge.params import ParamError
 from mavlink_bridge.pymavlink_commands import result_name
 from mavlink_bridge.pymavlink_fence import FENCE_MESSAGES, FenceUpload
 from mavlink_bridge.vehicle import Vehicle
@@ -35,24 +34,10 @@ _NO_HEADING = 65535  # GLOBAL_POSITION_INT.hdg when unknown
 
 
 class _Px4:
-    """PX4: a take-off without an altitude climbs ``MIS_TAKEOFF_ALT`` above PX4's own
-    home, as MAVSDK takes off.
+    """PX4: take-off to an altitude above sea level, from the ground it stood on."""
 
-    PX4 sets home anew when it arms. An altitude above sea level (``param7``) made
-    from the home heard before was off by the estimator's drift since: a second SITL
-    flight stopped 1.7 m short. It is the fallback for a vehicle that keeps no
-    ``MIS_TAKEOFF_ALT``.
-    """
-
-    async def takeoff(self, v: PymavlinkVehicle, alt_rel_m: float) -> None:
-        nan = math.nan
-        try:
-            await v.params.set("MIS_TAKEOFF_ALT", alt_rel_m)
-            amsl = nan
-        except ParamError:
-            assert v.home is not None
-            amsl = v.home.alt_amsl_m + alt_rel_m
-        await v.commands.run(mav.MAV_CMD_NAV_TAKEOFF, nan, 0, 0, nan, nan, nan, amsl)
+    async def takeoff(self, v: PymavlinkVehicle, alt_rel_m: float, alt_amsl_m: float) -> None:
+        await v._px4_takeoff(alt_amsl_m)
 
     async def land(self, v: PymavlinkVehicle) -> None:
         nan = math.nan
@@ -66,7 +51,7 @@ class _Px4:
 class _ArduPilot:
     """ArduCopter: arms and takes off in GUIDED; take-off ``param7`` is above home."""
 
-    async def takeoff(self, v: PymavlinkVehicle, alt_rel_m: float) -> None:
+    async def takeoff(self, v: PymavlinkVehicle, alt_rel_m: float, alt_amsl_m: float) -> None:
         await v.set_mode("GUIDED")  # ArduCopter takes off in GUIDED only
         await v.commands.run(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt_rel_m)
 
@@ -184,8 +169,8 @@ class PymavlinkVehicle(Vehicle):
 
         await self.commands.run(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0, 0, 0, 0, 0, 0, effect=armed)
 
-    async def _takeoff(self, alt_rel_m: float) -> None:
-        await self._fl.takeoff(self, alt_rel_m)
+    async def _takeoff(self, alt_rel_m: float, alt_amsl_m: float) -> None:
+        await self._fl.takeoff(self, alt_rel_m, alt_amsl_m)
 
     async def _goto_local(self, ned_m: NedM, yaw_deg: float | None) -> None:
         await self._fly_target(ned_m, yaw_deg)

@@ -87,6 +87,8 @@ class VehicleState:
         Clock time the vehicle (its component 1) last sent anything; -inf before.
     heartbeat_s : float
         Clock time of its last heartbeat (so of ``mode`` and ``armed``); -inf before.
+    armed_s : float
+        Clock time of the first heartbeat of the current arming; -inf while disarmed.
     texts : StatusTexts
     """
 
@@ -100,6 +102,7 @@ class VehicleState:
         self.battery_percent: int | None = None
         self.last_heard_s = -math.inf
         self.heartbeat_s = -math.inf
+        self.armed_s = -math.inf
         self.texts = StatusTexts(clock=clock)
         self._clock = clock
         self._chunks: dict[int, list[str]] = {}
@@ -123,7 +126,10 @@ class VehicleState:
         if kind == "HEARTBEAT":
             self.heartbeat_s = self.last_heard_s
             self.mode = mode_name(self.flavour, msg.custom_mode)
-            self.armed = bool(msg.base_mode & _SAFETY_ARMED)
+            armed = bool(msg.base_mode & _SAFETY_ARMED)
+            if armed != self.armed:
+                self.armed_s = self.last_heard_s if armed else -math.inf
+            self.armed = armed
         elif kind == "SYS_STATUS":
             remaining = int(msg.battery_remaining)
             self.battery_percent = remaining if remaining >= 0 else None

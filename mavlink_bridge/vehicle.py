@@ -54,6 +54,9 @@ class Vehicle(RawVehicle):
     Parameters and attributes: see :class:`~mavlink_bridge.vehicle_base.VehicleBase`.
     """
 
+    # (altitude AMSL, clock time) of the vehicle when this bridge last asked it to arm
+    _ground: tuple[float, float] | None = None
+
     # ---- what a backend provides ----------------------------------------------------
 
     @abc.abstractmethod
@@ -64,8 +67,9 @@ class Vehicle(RawVehicle):
         """Backends that must set the altitude beforehand (a parameter) do it here."""
 
     @abc.abstractmethod
-    async def _takeoff(self, alt_rel_m: float) -> None:
-        """Start a climb to ``alt_rel_m`` above home."""
+    async def _takeoff(self, alt_rel_m: float, alt_amsl_m: float) -> None:
+        """Start a climb to ``alt_rel_m`` above the ground it stands on, which is
+        ``alt_amsl_m`` above mean sea level."""
 
     @abc.abstractmethod
     async def _goto_local(self, ned_m: NedM, yaw_deg: float | None) -> None:
@@ -124,6 +128,9 @@ class Vehicle(RawVehicle):
         """
         deadline = time.monotonic() + timeout_s
         started = time.monotonic()
+        pose = self.pose()
+        if pose is not None and not self.state.armed:
+            self._ground = (pose.alt_amsl_m, time.monotonic())
         while True:
             try:
                 await self._arm_once()
@@ -146,11 +153,18 @@ class Vehicle(RawVehicle):
     async def takeoff(
         self, alt_rel_m: float, *, timeout_s: float = 60.0, arm_timeout_s: float = 30.0
     ) -> VehiclePose:
-        """Take off to ``alt_rel_m`` above home.
+        """Take off to ``alt_rel_m`` above home: above the ground it stood on when this
+        bridge armed it.
 
         Arms first if the vehicle is not armed (an autopilot disarms by itself a few
         seconds after arming without a take-off: PX4 after 10 s, a stub's 10 s at
         speed-up 40 being a quarter of a second).
+
+        The climb is commanded and judged against that ground's altitude above sea
+        level, not against the home the vehicle reports: PX4 1.16 SITL moves its
+        HOME_POSITION by up to ±1.5 m every second or so, in flight too, so a climb
+        judged by the latest home could fall short of an altitude it had reached. A
+        vehicle armed by someone else climbs above its reported home.
 
         Parameters
         ----------
@@ -177,29 +191,41 @@ class Vehicle(RawVehicle):
         for attempt in range(3):
             if not self.state.armed:
                 await self.arm(arm_timeout_s)
+            ground_amsl_m = self._ground_amsl_m()
             try:
-                await self._takeoff(alt_rel_m)
+                await self._takeoff(alt_rel_m, ground_amsl_m + alt_rel_m)
                 break
             except CommandRejected:
                 if self.state.armed or attempt == 2:
                     raise  # refused for another reason than having disarmed meanwhile
-        floor_m = alt_rel_m - max(0.3, 0.05 * alt_rel_m)
+        floor_amsl_m = ground_amsl_m + alt_rel_m - max(0.3, 0.05 * alt_rel_m)
 
         def high_enough() -> bool:
             pose = self.pose()
-            return pose is not None and pose.alt_rel_m >= floor_m
+            return pose is not None and pose.alt_amsl_m >= floor_amsl_m
 
         if not await self._until(high_enough, timeout_s, check_link=True):
             pose = self.pose()
             raise ArrivalTimeout(
                 self.url,
                 f"take-off altitude {alt_rel_m:g} m above home",
-                alt_rel_m - (pose.alt_rel_m if pose else 0.0),
+                ground_amsl_m + alt_rel_m - (pose.alt_amsl_m if pose else ground_amsl_m),
                 timeout_s,
             )
         pose = self.pose()
         assert pose is not None  # high_enough() saw one
         return pose
+
+    def _ground_amsl_m(self) -> float:
+        """Where a take-off climbs from, above sea level: the vehicle's altitude when
+        this bridge armed it (if that arming is the current one), else home's."""
+        if self._ground is not None:
+            amsl_m, seen_s = self._ground
+            if self.state.armed and self.state.armed_s >= seen_s:
+                return amsl_m
+        if self.home is None:
+            raise NotReady(self.url, self.missing(), 0.0)
+        return self.home.alt_amsl_m
 
     # ---- modes -----------------------------------------------------------------------
 

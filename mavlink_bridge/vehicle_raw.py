@@ -180,6 +180,14 @@ class RawVehicle(VehicleBase):
         elif state.flavour == "px4" and state.mode in ("OFFBOARD", "RTL", "LAND"):
             await self.set_mode("HOLD")
 
+    async def _px4_takeoff(self, alt_amsl_m: float) -> None:
+        """PX4's take-off to an altitude above sea level (NAV_TAKEOFF p7), for both
+        backends: MAVSDK's ``takeoff()`` climbs ``MIS_TAKEOFF_ALT`` above PX4's home,
+        which PX4 1.16 SITL moves by up to ±1.5 m every second or so. PX4 raises an
+        altitude below its position + ``MIS_TAKEOFF_ALT`` to that."""
+        nan = math.nan
+        await self.commands.run(mav.MAV_CMD_NAV_TAKEOFF, nan, 0, 0, nan, nan, nan, alt_amsl_m)
+
     # ---- position targets through the link ---------------------------------------------
 
     async def _fly_target(self, ned_m: NedM, yaw_deg: float | None) -> None:

@@ -7,10 +7,11 @@ import time
 
 import pytest
 
+from lattice_sim.stub_vehicle import telemetry
 from lattice_sim.stub_vehicle.config import StubConfig
 from lattice_sim.stub_vehicle.vehicle import StubVehicle
 from mavlink_bridge.connect import BACKENDS, connect, make_vehicle
-from mavlink_bridge.dialect import mavlink2_connection
+from mavlink_bridge.dialect import mav, mavlink2_connection
 from mavlink_bridge.errors import (
     BridgeError,
     CommandRejected,
@@ -260,19 +261,43 @@ def test_goto_takeoff_arrival_and_fence_check_their_arguments_before_any_link():
     assert v.target_field is None
 
 
-def test_px4_takes_off_to_the_altitude_above_its_own_home(run):
-    """pymavlink on PX4 sets MIS_TAKEOFF_ALT and sends NAV_TAKEOFF without an altitude
-    (as MAVSDK does): PX4 climbs above the home it set when it armed, whatever home
-    the bridge heard before (an AMSL altitude from that drifted between flights)."""
+@pytest.fixture
+def home_moves_when_armed(monkeypatch):
+    """The stub's HOME_POSITION reports home 1.7 m higher while it is armed, as PX4 1.16
+    SITL moves its home by up to ±1.5 m every second or so, in flight too (the stub
+    itself still climbs from its true home, as PX4 does from the ground)."""
+    original = telemetry.ENCODERS[mav.MAVLINK_MSG_ID_HOME_POSITION]
+
+    def moved(t):
+        msg = original(t)
+        if t.autopilot.armed:
+            msg.altitude += 1700
+        return msg
+
+    monkeypatch.setitem(telemetry.ENCODERS, mav.MAVLINK_MSG_ID_HOME_POSITION, moved)
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_takeoff_climbs_above_the_ground_it_armed_on_whatever_home_says_since(
+    backend, flavour, run, home_moves_when_armed
+):
+    """Judged by the latest home, this take-off to 7.5 m would time out at 5.8 m."""
 
     async def scenario(v, stub):
         await v.wait_ready(10)
+        ground_m = v.pose().alt_amsl_m
+        await v.arm()
         pose = await v.takeoff(7.5, timeout_s=30)
-        return pose, stub.autopilot.params["MIS_TAKEOFF_ALT"]
+        await asyncio.sleep(0.5)  # the climb's end: where the autopilot was sent
+        return ground_m, pose, v.home, -float(stub.kin.position_ned_m[2])
 
-    pose, param = run(scenario, flavour="px4", backend="pymavlink")
-    assert param == pytest.approx(7.5)
-    assert pose.alt_rel_m == pytest.approx(7.5, abs=0.4)
+    ground_m, pose, home, up_m = run(scenario, flavour=flavour, backend=backend)
+    assert home.alt_amsl_m == pytest.approx(HOME[2] + 1.7, abs=0.01)  # the moved one
+    assert ground_m == pytest.approx(HOME[2], abs=0.05)
+    assert pose.alt_amsl_m >= ground_m + 7.5 - 0.4
+    assert pose.alt_rel_m < 7.5 - 1.0  # by the moved home
+    assert up_m == pytest.approx(7.5, abs=0.3)  # the stub was sent 7.5 m up
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
