@@ -14,15 +14,23 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 
 from autonomy.belief import logistic, logit
 from autonomy.params import check_settings, setting
 
-__all__ = ["FUSION_RULES", "IDENTITY_AT_HALF", "FusionParams", "fuse"]
+__all__ = ["FUSION_RULES", "IDENTITY_AT_HALF", "ErrorRates", "FusionParams", "fuse"]
 
 _EPS = 1e-6
+
+
+class ErrorRates(TypedDict, total=False):
+    """The error-rate keywords of :func:`fuse` (confidence-weighted fusion only)."""
+
+    local_error_rate: float
+    sender_error_rate: float
 
 
 @dataclass(frozen=True)
@@ -105,6 +113,45 @@ def _dempster_shafer(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:
     return b * n / agreement
 
 
+# The linear rules again, writing over ``b`` (the clipped local belief, which is then
+# the output buffer): the same operations in the same order, so the same numbers, with
+# no map-sized temporaries (an averaging rule fuses whole maps).
+def _weighted_into(b: np.ndarray, n: np.ndarray, *, alpha: float, **_: float) -> np.ndarray:
+    b *= alpha
+    b += (1.0 - alpha) * n
+    return b
+
+
+def _consensus_into(
+    b: np.ndarray, n: np.ndarray, *, consensus_rate: float, **_: float
+) -> np.ndarray:
+    step = n - b
+    step *= consensus_rate
+    b += step
+    return b
+
+
+def _confidence_weighted_into(
+    b: np.ndarray,
+    n: np.ndarray,
+    *,
+    local_error_rate: float,
+    sender_error_rate: float,
+    **_: float,
+) -> np.ndarray:
+    w_l, w_s = 1.0 - local_error_rate, 1.0 - sender_error_rate
+    b *= w_l
+    b += w_s * n
+    b /= w_l + w_s
+    return b
+
+
+_IN_PLACE_RULES: dict[str, Callable[..., np.ndarray]] = {
+    "weighted": _weighted_into,
+    "consensus": _consensus_into,
+    "confidence_weighted": _confidence_weighted_into,
+}
+
 FUSION_RULES: dict[str, Callable[..., np.ndarray]] = {
     "bayes": _bayes,
     "weighted": _weighted,
@@ -128,6 +175,7 @@ def fuse(
     params: FusionParams | None = None,
     local_error_rate: float = 0.0,
     sender_error_rate: float = 0.0,
+    out: np.ndarray | None = None,
     **overrides: float,
 ) -> np.ndarray:
     """Fuse a news belief into a local belief, elementwise.
@@ -144,11 +192,15 @@ def fuse(
         α, ε_c, ω, ε; single ones can be given as keywords (``alpha=0.3``).
     local_error_rate, sender_error_rate : float
         ``σ(h)`` at the receiver's and the sender's altitudes (confidence-weighted).
+    out : ndarray of float64, optional
+        Where to write the result, shape of the result; may be ``local`` itself (it
+        is read first). The numbers are the same as without it.
 
     Returns
     -------
     ndarray
-        Fused belief in ``[ε, 1 − ε]``, shape of ``local`` and ``news`` broadcast.
+        Fused belief in ``[ε, 1 − ε]``, shape of ``local`` and ``news`` broadcast
+        (``out`` if given).
     """
     try:
         f = FUSION_RULES[rule]
@@ -161,24 +213,24 @@ def fuse(
             raise ValueError(f"unknown fusion parameter(s): {', '.join(sorted(unknown))}")
         p = FusionParams(**{**p.__dict__, **overrides})
     lo, hi = p.eps, 1.0 - p.eps
-    b = _clipped(np.asarray(local, dtype=np.float64), lo, hi)
+    b = _clipped(np.asarray(local, dtype=np.float64), lo, hi, out=out)
     n = _clipped(np.asarray(news, dtype=np.float64), lo, hi)
-    out = f(
-        b,
-        n,
-        alpha=p.alpha,
-        consensus_rate=p.consensus_rate,
-        omega=p.omega,
-        local_error_rate=local_error_rate,
-        sender_error_rate=sender_error_rate,
-    )
-    return _clipped(out, lo, hi, in_place=True)
+    rates = {"local_error_rate": local_error_rate, "sender_error_rate": sender_error_rate}
+    weights = {"alpha": p.alpha, "consensus_rate": p.consensus_rate, "omega": p.omega}
+    if out is None:
+        fused = f(b, n, **weights, **rates)
+    elif rule in _IN_PLACE_RULES and b.shape == np.broadcast_shapes(b.shape, n.shape):
+        fused = _IN_PLACE_RULES[rule](b, n, **weights, **rates)
+    else:
+        out[...] = f(b, n, **weights, **rates)
+        fused = out
+    return _clipped(fused, lo, hi, out=fused)
 
 
-def _clipped(x: np.ndarray, lo: float, hi: float, *, in_place: bool = False) -> np.ndarray:
+def _clipped(x: np.ndarray, lo: float, hi: float, *, out: np.ndarray | None = None) -> np.ndarray:
     """``np.clip(x, lo, hi)`` as two ufunc calls: the same numbers without np.clip's
     Python-level overhead, which dominates on the few thousand cells of a news box."""
-    if x.ndim == 0:
+    if x.ndim == 0 and out is None:
         return np.clip(x, lo, hi)
-    out = np.maximum(x, lo, out=x if in_place else None)
-    return np.minimum(out, hi, out=out)
+    clipped = np.maximum(x, lo, out=out)
+    return np.minimum(clipped, hi, out=clipped)

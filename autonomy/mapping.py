@@ -27,7 +27,7 @@ import numpy as np
 from autonomy import crf
 from autonomy.belief import bayes_update
 from autonomy.boxes import Box, relative, shape_of, whole
-from autonomy.fusion import IDENTITY_AT_HALF, FusionParams, fuse
+from autonomy.fusion import IDENTITY_AT_HALF, ErrorRates, FusionParams, fuse
 from autonomy.params import check_settings, setting
 from autonomy.sensor import Observation, SensorModel
 
@@ -214,7 +214,7 @@ def summed_llr(
 
 def error_rates(
     sensor: SensorModel, rule: str, local_altitude_m: float | None, sender_altitude_m: float
-) -> dict[str, float]:
+) -> ErrorRates:
     """The ``local_error_rate`` and ``sender_error_rate`` keywords of
     :func:`~autonomy.fusion.fuse`: ``σ(h)`` at the receiver's and the sender's
     altitudes for confidence-weighted fusion (0 for a receiver of unknown altitude),
@@ -233,7 +233,8 @@ def fused_values(
     *,
     masked: bool,
     params: FusionParams | None,
-    rates: dict[str, float],
+    rates: ErrorRates,
+    out: np.ndarray | None = None,
 ) -> tuple[np.ndarray, Box]:
     """What fusing ``news`` makes of a map, and where.
 
@@ -253,13 +254,16 @@ def fused_values(
     rule : str
     masked : bool
     params : FusionParams, optional
-    rates : dict
+    rates : ErrorRates
         ``local_error_rate`` and ``sender_error_rate`` (confidence-weighted fusion).
+    out : ndarray, shape ``shape``, optional
+        Where a whole-map fusion is written: the array ``values`` is a view of, to
+        fuse in place (its values are read first), or a buffer.
 
     Returns
     -------
     fused : ndarray
-        The fused values of ``region``.
+        The fused values of ``region`` (``out`` for a whole-map fusion, if given).
     region : Box
     """
     box = (news.rows, news.cols)
@@ -267,7 +271,7 @@ def fused_values(
         everything = whole(shape)
         target = values(everything)
         inside = fuse(rule, target[box], news.belief, params=params, **rates)
-        fused = fuse(rule, target, 0.5, params=params, **rates)
+        fused = fuse(rule, target, 0.5, params=params, out=out, **rates)
         fused[box] = inside
         return fused, everything
     if masked:

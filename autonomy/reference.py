@@ -151,9 +151,13 @@ class BayesMapper:
             Cells this map had no information on before.
         """
         rates = error_rates(self.sensor, rule, local_altitude_m, news.sender_altitude_m)
+        # A whole-map fusion goes straight into the belief when nothing is left for
+        # _write_fused to do (its clip is within BELIEF_EPS).
+        in_place = (params or FusionParams()).eps >= BELIEF_EPS
         fused, region = fused_values(
-            self._fusable, self.shape, news, rule, masked=masked, params=params, rates=rates
-        )
+            self._fusable, self.shape, news, rule, masked=masked, params=params,
+            rates=rates, out=self.belief if in_place else None,
+        )  # fmt: skip
         box = (news.rows, news.cols)
         newly = int(np.count_nonzero(news.carried & ~self.observed[box]))
         self.observed[box] |= news.carried
@@ -164,9 +168,10 @@ class BayesMapper:
     ) -> Box:
         # fuse() clips to [eps, 1 - eps]; BELIEF_EPS is only needed below a smaller eps.
         eps = (params or FusionParams()).eps
-        self.belief[region] = (
-            fused if eps >= BELIEF_EPS else np.clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
-        )
+        if fused is not self.belief:  # else fused in place already
+            self.belief[region] = (
+                fused if eps >= BELIEF_EPS else np.clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
+            )
         return region
 
 

@@ -126,3 +126,23 @@ def test_unmasked_bayes_touches_only_the_news_box():
     region, _ = m.fuse(_news_far_away(), "bayes", masked=False)
     assert region == (slice(20, 25), slice(20, 25))
     np.testing.assert_array_equal(m.belief[:10, :10], before[:10, :10])
+
+
+@pytest.mark.parametrize("rule", sorted(FUSION_RULES))
+@pytest.mark.parametrize("news_kind", ["map", "half"])
+@pytest.mark.parametrize("into", ["itself", "buffer"])
+def test_fusing_into_an_output_gives_the_same_numbers(rule, news_kind, into):
+    # Bit for bit: a whole-map fusion is written into the belief itself this way.
+    rng = np.random.default_rng(3)
+    local = rng.uniform(0.0, 1.0, (23, 31))
+    local[0, :3] = [0.0, 1.0, 1e-9]  # beyond the clip
+    news = rng.uniform(0.0, 1.0, local.shape) if news_kind == "map" else 0.5
+    kw = {"local_error_rate": 0.1, "sender_error_rate": 0.3, "alpha": 0.3}
+    expected = fuse(rule, local, news, **kw)
+    work = local.copy()
+    out = work if into == "itself" else np.full_like(local, np.nan)
+    got = fuse(rule, work, news, out=out, **kw)
+    assert got is out
+    np.testing.assert_array_equal(got, expected)
+    if into == "buffer":
+        np.testing.assert_array_equal(work, local)  # the input is left alone
