@@ -28,6 +28,9 @@ backend):
 The link sends as MAVSDK's ground-station system (245) from a component of its own,
 :data:`RAW_COMPONENT`, so the ACKs of our commands and MAVSDK's are told apart.
 
+What the backend keeps of MAVSDK's telemetry streams, and makes of them, is
+:class:`~mavlink_bridge.mavsdk_telemetry.MavsdkTelemetry`.
+
 MAVSDK's Python package ships no type information; its classes are named in the
 annotations all the same (mypy sees them as ``Any``).
 """
@@ -66,21 +69,13 @@ from mavsdk.asyncio.plugins.offboard import (
     OffboardResult,
     PositionNedYaw,
 )
-from mavsdk.asyncio.plugins.telemetry import (
-    FixType,
-    GpsInfo,
-    Heading,
-    HomePosition,
-    Position,
-    PositionVelocityNed,
-    TelemetryAsync,
-)
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from mavlink_bridge.dialect import Message, mav
 from mavlink_bridge.errors import CommandRejected, ConnectionTimeout, MissionUploadError
 from mavlink_bridge.field_frame import NedM, Sample
-from mavlink_bridge.frames import Anchor
 from mavlink_bridge.mavsdk_log import route_mavsdk_log
+from mavlink_bridge.mavsdk_telemetry import MavsdkTelemetry
 from mavlink_bridge.modes import HOLD_MODE, HOLD_MODES
 from mavlink_bridge.pymavlink_commands import EFFECT_WAIT_S
 from mavlink_bridge.tasks import use_daemon_threads, wait_for
@@ -99,13 +94,6 @@ _FENCE_UPLOAD_S = 30.0
 _OFFBOARD_AGAIN = (OffboardResult.COMMAND_DENIED, OffboardResult.TIMEOUT)
 
 
-def _anchor(lat_deg: float, lon_deg: float, alt_m: float) -> Anchor | None:
-    """Back to the values on the wire (1e-7 degrees, millimetres): MAVSDK hands
-    altitudes over as float32, 30 µm off at 500 m. None for values that name no
-    point (rounding keeps NaN and infinities for :meth:`Anchor.received` to see)."""
-    return Anchor.received(round(lat_deg, 7), round(lon_deg, 7), round(alt_m, 3))
-
-
 class MavsdkVehicle(Vehicle):
     """A vehicle flown with MAVSDK; see :class:`Vehicle` for the API."""
 
@@ -119,14 +107,9 @@ class MavsdkVehicle(Vehicle):
     def __init__(self, url: str, **options: Unpack[VehicleOptions]) -> None:
         super().__init__(url, **options)
         self._mavsdk: Mavsdk | None = None
-        self._local: tuple[NedM, float, float] | None = None  # position, speed, time_s
-        self._position: Position | None = None
-        self._home: HomePosition | None = None
-        self._gps: GpsInfo | None = None
-        self._heading_deg = math.nan
+        self._latest = MavsdkTelemetry()
         self._offboard = False
         self._yaw_deg = 0.0
-        self._origin: Anchor | None = None
 
     # ---- link -----------------------------------------------------------------------
 
@@ -154,96 +137,52 @@ class MavsdkVehicle(Vehicle):
         await self._negotiate()
         if self.state.flavour == "ardupilot":
             self._background(self._keep_target())
-        tel = self._tel
-        self._background(self._follow(tel.subscribe_position_velocity_ned(), self._take_local))
-        self._background(self._follow(tel.subscribe_position(), self._take_position))
-        self._background(self._follow(tel.subscribe_home(), self._take_home, frames=True))
-        self._background(self._follow(tel.subscribe_gps_info(), self._take_gps))
-        self._background(self._follow(tel.subscribe_heading(), self._take_heading))
+        tel, latest = self._tel, self._latest
+        local, position = tel.subscribe_position_velocity_ned(), tel.subscribe_position()
+        self._background(self._follow(local, latest.take_local, position=True))
+        self._background(self._follow(position, latest.take_position, position=True))
+        self._background(self._follow(tel.subscribe_home(), latest.take_home, frames=True))
+        self._background(self._follow(tel.subscribe_gps_info(), latest.take_gps))
+        self._background(self._follow(tel.subscribe_heading(), latest.take_heading))
 
     def _on_vehicle_message(self, kind: str, msg: Message) -> None:
         # GPS_GLOBAL_ORIGIN as the link heard it: asked for with home by the
         # negotiation (both ways), not once more through MAVSDK's REQUEST_MESSAGE.
         if kind == "GPS_GLOBAL_ORIGIN":
-            origin = Anchor.received(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
-            self._origin = origin or self._origin
+            self._latest.take_origin(msg.latitude, msg.longitude, msg.altitude)
             self._refresh_frames()
 
     async def _follow(
-        self, updates: AsyncIterator[_T], take: Callable[[_T], None], *, frames: bool = False
+        self,
+        updates: AsyncIterator[_T],
+        take: Callable[[_T], None],
+        *,
+        frames: bool = False,
+        position: bool = False,
     ) -> None:
         """Each update into ``take``; the frames refreshed after it if ``frames`` or
-        while home or the origin is unknown."""
+        while home or the origin is unknown. A ``position`` stream starts the wait
+        for home and the origin."""
         async for item in updates:
             take(item)
+            if position:
+                self.frames.position_seen()
             if frames or self.frames.home is None or self.frames.origin is None:
                 self._refresh_frames()
             self._notify()
 
-    def _take_local(self, item: PositionVelocityNed) -> None:
-        p, v = item.position, item.velocity
-        speed = math.sqrt(v.north_m_s**2 + v.east_m_s**2 + v.down_m_s**2)
-        self._local = ((p.north_m, p.east_m, p.down_m), speed, time.monotonic())
-        self.frames.position_seen()
-
-    def _take_position(self, item: Position) -> None:
-        self._position = item
-        self.frames.position_seen()
-
-    def _take_home(self, item: HomePosition) -> None:
-        self._home = item
-
-    def _take_gps(self, item: GpsInfo) -> None:
-        self._gps = item
-
-    def _take_heading(self, item: Heading) -> None:
-        self._heading_deg = item.heading_deg
-
     # ---- readiness and telemetry -------------------------------------------------------
 
     def _missing(self) -> list[str]:
-        missing = []
-        if self._gps is not None and int(self._gps.fix_type) < FixType.FIX_3D:
-            missing.append(
-                f"a 3-D GPS fix (fix type {int(self._gps.fix_type)}, "
-                f"{self._gps.num_satellites} satellites)"
-            )
-        if self._position is None:
-            missing.append("position (MAVSDK publishes it only with a GPS fix)")
-        if self._local is None:
-            missing.append("local position (LOCAL_POSITION_NED)")
+        missing = self._latest.missing()
         self._refresh_frames()
         return missing + self.frames.missing()
 
     def _refresh_frames(self) -> None:
-        h, p = self._home, self._position
-        self._update_frames(
-            home=None
-            if h is None
-            else _anchor(h.latitude_deg, h.longitude_deg, h.absolute_altitude_m),
-            home_local_ned_m=None
-            if h is None
-            else (h.local_north_m, h.local_east_m, h.local_down_m),
-            origin=self._origin,
-            position=None
-            if p is None
-            else _anchor(p.latitude_deg, p.longitude_deg, p.absolute_altitude_m),
-            local_ned_m=None if self._local is None else self._local[0],
-        )
+        self._update_frames(**self._latest.frame_reports())
 
     def _sample(self) -> Sample | None:
-        if self._local is None and self._position is None:
-            return None
-        p = self._position
-        lat, lon, amsl = (
-            (math.nan,) * 3
-            if p is None
-            else (p.latitude_deg, p.longitude_deg, p.absolute_altitude_m)
-        )
-        if self._local is None:
-            return Sample(time.monotonic(), None, lat, lon, amsl, self._heading_deg, math.nan)
-        ned, speed, t = self._local
-        return Sample(t, ned, lat, lon, amsl, self._heading_deg, speed)
+        return self._latest.sample()
 
     # ---- flying ------------------------------------------------------------------------
 
@@ -275,8 +214,8 @@ class MavsdkVehicle(Vehicle):
             return
         if yaw_deg is not None:
             self._yaw_deg = yaw_deg
-        elif math.isfinite(self._heading_deg) and not self._offboard:
-            self._yaw_deg = self._heading_deg  # keep the heading it has
+        elif math.isfinite(self._latest.heading_deg) and not self._offboard:
+            self._yaw_deg = self._latest.heading_deg  # keep the heading it has
         north_m, east_m, down_m = ned_m
         target = PositionNedYaw(float(north_m), float(east_m), float(down_m), self._yaw_deg)
         guided = lambda: self.state.mode == self.guided_mode  # noqa: E731
