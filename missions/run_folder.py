@@ -30,6 +30,7 @@ from missions.belief_steps import FILE_NAME as BELIEF_STEPS
 from missions.belief_writer import BeliefStepsWriter
 from missions.build import World, build_world
 from missions.config import MissionConfig, MissionError, dumps_toml
+from missions.npz import save_npz
 from missions.signals import shielded
 
 __all__ = ["METRICS_COLUMNS", "TRAJECTORY_COLUMNS", "RunFolder", "Table", "prepare_out_dir"]
@@ -264,7 +265,7 @@ class RunFolder:
     def _write_beliefs(self) -> None:
         agents = self.world.team.agents
         with atomic.replacing(self.out_dir / "belief_final.npz") as tmp:
-            np.savez_compressed(
+            save_npz(
                 tmp,
                 belief=np.stack([a.mapper.belief for a in agents]),
                 observed=np.stack([a.mapper.observed for a in agents]),
