@@ -6,7 +6,7 @@ log-odds stay finite however many observations a cell receives. Entropies are in
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable
 
 import numpy as np
 
@@ -24,7 +24,6 @@ __all__ = [
     "interior_entropy",
     "logistic",
     "logit",
-    "misalignment",
     "mse",
 ]
 
@@ -117,24 +116,6 @@ def _sum64(a: np.ndarray) -> float:
     return float(np.add.reduce(a, axis=None, dtype=np.float64))
 
 
-def misalignment(beliefs: Sequence[np.ndarray]) -> float:
-    """Mean over pairs ``i < j`` of ``mean |B_i − B_j|`` (0 for fewer than two maps).
-
-    Pair by pair into one reused buffer; for teams up to 16 UAVs that is faster than
-    the sort-based identity ``Σ_{i<j} |b_i − b_j| = Σ_k (2k − N + 1) b_(k)``.
-    """
-    n = len(beliefs)
-    if n < 2:
-        return 0.0
-    buf = np.empty_like(beliefs[0], dtype=np.float64)
-    total = 0.0
-    for i in range(n):
-        for j in range(i + 1, n):
-            np.subtract(beliefs[i], beliefs[j], out=buf)
-            total += float(np.abs(buf, out=buf).sum())
-    return total / (n * (n - 1) / 2) / beliefs[0].size
-
-
 _MAX_CHANGED = 64
 
 
@@ -197,6 +178,12 @@ class RunningMetrics:
         self._dirty: list[tuple[slice, slice]] = []
         self._changed: list[tuple[slice, slice]] = []
         self._recount = False
+        self._listeners: list[Callable[[slice, slice], None]] = []
+
+    def on_change(self, listener: Callable[[slice, slice], None]) -> None:
+        """Call ``listener(rows, cols)`` at every :meth:`refresh` (the team's
+        misalignment follows its maps this way)."""
+        self._listeners.append(listener)
 
     def refresh(self, rows: slice, cols: slice, *, newly_observed: int | None = None) -> None:
         """Account for a change of ``belief[rows, cols]``.
@@ -208,6 +195,8 @@ class RunningMetrics:
         """
         self._dirty.append((rows, cols))
         self._changed.append((rows, cols))
+        for listener in self._listeners:
+            listener(rows, cols)
         if len(self._changed) > _MAX_CHANGED:  # nobody is taking them: stay bounded
             self._changed = [bounding_box(self._changed)]
         if newly_observed is None:

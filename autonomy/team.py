@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from autonomy.agent import Agent, AgentState
-from autonomy.belief import misalignment
+from autonomy.alignment import Misalignment
 from autonomy.comm import CommGraph
 from autonomy.fusion import FUSION_RULES, FusionParams
 from autonomy.lattice import Pose
@@ -169,6 +169,9 @@ class Team:
             for a in self.agents:
                 a.news = NewsLog(per_receiver=self.sharing.mode == "bm")
         self.exchanges = 0
+        self._alignment = Misalignment([a.mapper.belief for a in self.agents])
+        for a in self.agents:
+            a.metrics.on_change(self._alignment.changed)
 
     def neighbours(self, agent: Agent) -> list[Agent]:
         """Teammates in communication range of ``agent``'s current position."""
@@ -315,4 +318,4 @@ class Team:
         return [a.state() for a in self.agents]
 
     def misalignment(self) -> float:
-        return misalignment([a.mapper.belief for a in self.agents])
+        return self._alignment.value

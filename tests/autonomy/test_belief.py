@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from autonomy.alignment import misalignment
 from autonomy.belief import (
     BELIEF_EPS,
     RunningMetrics,
@@ -12,7 +13,6 @@ from autonomy.belief import (
     cell_entropy,
     coverage,
     entropy,
-    misalignment,
     mse,
 )
 

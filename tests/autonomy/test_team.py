@@ -1,9 +1,7 @@
-import itertools
-
 import numpy as np
 import pytest
 
-from autonomy.belief import misalignment
+from autonomy.alignment import misalignment
 from autonomy.comm import CommGraph
 from autonomy.fusion import FusionParams
 from autonomy.lattice import Action, Field, Lattice, Pose
@@ -186,16 +184,10 @@ def test_no_sharing_keeps_the_maps_apart_and_sharing_brings_them_together():
         log = []
         run_mission(team, 5, recording_sense(lat, sensor, log))
         spread[mode] = team.misalignment()
+        # Kept up to date from the regions the photos, the LBP and the fusions changed:
+        # the same number, bit for bit, as summed afresh over the whole maps.
+        assert spread[mode] == misalignment([a.mapper.belief for a in team.agents])
     assert spread["bm"] < spread["none"]
-
-
-def test_misalignment_by_sorting_equals_the_pairwise_mean():
-    rng = np.random.default_rng(1)
-    for n in (2, 3, 5):
-        maps = [rng.random((7, 9)) for _ in range(n)]
-        pairs = [np.mean(np.abs(a - b)) for a, b in itertools.combinations(maps, 2)]
-        assert misalignment(maps) == pytest.approx(np.mean(pairs), rel=1e-12)
-    assert misalignment([maps[0]]) == 0.0
 
 
 # ---- round schedules -------------------------------------------------------------------

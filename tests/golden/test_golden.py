@@ -2,14 +2,15 @@
 the same metrics within 1e-6 relative.
 
 Decisions, trajectories, coverage and the final beliefs (their SHA-256) must not move
-at all. The entropy and MSE columns, and the summary's running totals, are allowed
-``METRIC_RTOL``: the running metrics keep per-cell entropies in float32 (issue 16),
-which moves their last digits (by under 1e-7 relative on the recorded missions); the
-totals recomputed in float64 from the final map (``final_exact``) must still match
-exactly. A mismatch names what moved and by how much (largest relative change of a
-value, largest change of a belief cell in the recorded sample). Regenerate the
-recordings with ``python -m tests.golden.record`` only for an intended change of
-behaviour.
+at all. The entropy, MSE and misalignment columns, and the summary's running totals,
+are allowed ``METRIC_RTOL``: the running metrics keep per-cell entropies in float32
+(issue 16), which moves their last digits (by under 1e-7 relative on the recorded
+missions), and the team's misalignment is summed per tile of the map (issue 13), which
+moves them by under 1e-15; the totals recomputed in float64 from the final map
+(``final_exact``) must still match exactly. A mismatch names what moved and by how
+much (largest relative change of a value, largest change of a belief cell in the
+recorded sample). Regenerate the recordings with ``python -m tests.golden.record``
+only for an intended change of behaviour.
 """
 
 from __future__ import annotations
@@ -24,8 +25,9 @@ from missions.cli import main as uavsense
 from tests.golden.cases import CASES, Case, fingerprint, paths
 
 METRIC_RTOL = 1e-6
-# Columns of metrics.csv (and keys of the summary's "final") that are running sums.
-RUNNING_METRICS = frozenset({"entropy", "mse"})
+# Columns of metrics.csv (and keys of the summary's "final") summed in an order that
+# a change of precision or of summation moved.
+RUNNING_METRICS = frozenset({"entropy", "mse", "misalignment"})
 
 
 def _close(x: str, y: str) -> bool:

@@ -1,0 +1,126 @@
+"""Team misalignment: the mean over UAV pairs ``i < j`` of ``mean |B_i − B_j|``, kept
+up to date from the regions of the maps that changed.
+
+A team's maps change by a few footprints and news boxes a round, while a full
+computation reads every cell of every pair: for four UAVs on a 400 × 400 map, that
+was 40 % of a Bayes-fusion run's time. The sums are kept per tile of
+:data:`TILE_CELLS` × :data:`TILE_CELLS` cells and pair; a change marks its tiles, and
+only those are summed again. A tile's sum is always made the same way, so the value
+is the same whether tiles were summed a few at a time or all at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from autonomy.boxes import Box
+
+__all__ = ["TILE_CELLS", "Misalignment", "misalignment"]
+
+TILE_CELLS = 25
+"""Side of a tile, in cells."""
+
+
+class Misalignment:
+    """The misalignment of some maps, refreshed where they changed.
+
+    Parameters
+    ----------
+    beliefs : sequence of ndarray, shape (rows, cols)
+        The maps, read when :attr:`value` is asked for (not copied).
+    """
+
+    def __init__(self, beliefs: Sequence[np.ndarray]) -> None:
+        self._beliefs = list(beliefs)
+        n = len(self._beliefs)
+        self._pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+        rows, cols = self._beliefs[0].shape if n else (0, 0)
+        self._shape = (rows, cols)
+        self._edges = (np.arange(0, rows, TILE_CELLS), np.arange(0, cols, TILE_CELLS))
+        self._sums = np.zeros((len(self._pairs), len(self._edges[0]), len(self._edges[1])))
+        self._dirty: set[tuple[int, int, int, int]] = {(0, rows, 0, cols)} if self._pairs else set()
+        self._buf = np.empty((0, 0))  # |B_i − B_j| over the box being summed
+
+    def changed(self, rows: slice, cols: slice) -> None:
+        """Cells ``[rows, cols]`` of one of the maps changed."""
+        if not self._pairs:
+            return
+        t = TILE_CELLS
+        r0, c0 = (rows.start // t) * t, (cols.start // t) * t
+        r1 = min(-(-rows.stop // t) * t, self._shape[0])
+        c1 = min(-(-cols.stop // t) * t, self._shape[1])
+        if r1 > r0 and c1 > c0:
+            self._dirty.add((r0, r1, c0, c1))
+
+    @property
+    def value(self) -> float:
+        """Mean over pairs of ``mean |B_i − B_j|``; 0 for fewer than two maps."""
+        if not self._pairs:
+            return 0.0
+        for r0, r1, c0, c1 in self._boxes():
+            self._resum((slice(r0, r1), slice(c0, c1)))
+        return float(self._sums.sum()) / len(self._pairs) / (self._shape[0] * self._shape[1])
+
+    def _boxes(self) -> list[tuple[int, int, int, int]]:
+        """The tile-aligned boxes to sum again: one covering box when that is no
+        larger than the boxes together (overlaps would be summed twice), else each."""
+        boxes, self._dirty = sorted(self._dirty), set()
+        if len(boxes) < 2:
+            return boxes
+        r0, r1 = min(b[0] for b in boxes), max(b[1] for b in boxes)
+        c0, c1 = min(b[2] for b in boxes), max(b[3] for b in boxes)
+        if (r1 - r0) * (c1 - c0) <= sum((b[1] - b[0]) * (b[3] - b[2]) for b in boxes):
+            return [(r0, r1, c0, c1)]
+        return boxes
+
+    def _resum(self, box: Box) -> None:
+        rows, cols = box
+        t = TILE_CELLS
+        tiles = (
+            slice(rows.start // t, -(-rows.stop // t)),
+            slice(cols.start // t, -(-cols.stop // t)),
+        )
+        shape = (rows.stop - rows.start, cols.stop - cols.start)
+        if self._buf.shape != shape:
+            self._buf = np.empty(shape)
+        d = self._buf
+        for k, (i, j) in enumerate(self._pairs):
+            np.subtract(self._beliefs[i][box], self._beliefs[j][box], out=d)
+            np.abs(d, out=d)
+            self._sums[k, tiles[0], tiles[1]] = _col_tiles(_row_tiles(d))
+
+
+def _row_tiles(a: np.ndarray) -> np.ndarray:
+    """Sums over the tile rows of a tile-aligned box, shape (rows, cols) → (tile
+    rows, cols). Whole tiles one way, the map's short last tile another: each tile is
+    always summed the same way, whatever box holds it."""
+    t = TILE_CELLS
+    h, w = a.shape
+    full = h - h % t
+    out = np.empty((-(-h // t), w))
+    if full:
+        np.sum(a[:full].reshape(full // t, t, w), axis=1, out=out[: full // t])
+    if full < h:
+        np.sum(a[full:], axis=0, out=out[-1])
+    return out
+
+
+def _col_tiles(a: np.ndarray) -> np.ndarray:
+    """:func:`_row_tiles` across: shape (tile rows, cols) → (tile rows, tile cols)."""
+    t = TILE_CELLS
+    h, w = a.shape
+    full = w - w % t
+    out = np.empty((h, -(-w // t)))
+    if full:
+        np.sum(a[:, :full].reshape(h, full // t, t), axis=2, out=out[:, : full // t])
+    if full < w:
+        np.sum(a[:, full:], axis=1, out=out[:, -1])
+    return out
+
+
+def misalignment(beliefs: Sequence[np.ndarray]) -> float:
+    """Mean over pairs ``i < j`` of ``mean |B_i − B_j|`` (0 for fewer than two maps),
+    summed as :class:`Misalignment` sums it."""
+    return Misalignment(beliefs).value
