@@ -101,9 +101,9 @@ def _row_tiles(a: np.ndarray) -> np.ndarray:
     full = h - h % t
     out = np.empty((-(-h // t), w))
     if full:
-        np.sum(a[:full].reshape(full // t, t, w), axis=1, out=out[: full // t])
+        np.add.reduce(a[:full].reshape(full // t, t, w), axis=1, out=out[: full // t])
     if full < h:
-        np.sum(a[full:], axis=0, out=out[-1])
+        np.add.reduce(a[full:], axis=0, out=out[-1])
     return out
 
 
@@ -114,9 +114,9 @@ def _col_tiles(a: np.ndarray) -> np.ndarray:
     full = w - w % t
     out = np.empty((h, -(-w // t)))
     if full:
-        np.sum(a[:, :full].reshape(h, full // t, t), axis=2, out=out[:, : full // t])
+        np.add.reduce(a[:, :full].reshape(h, full // t, t), axis=2, out=out[:, : full // t])
     if full < w:
-        np.sum(a[:, full:], axis=1, out=out[:, -1])
+        np.add.reduce(a[:, full:], axis=1, out=out[:, -1])
     return out
 
 
