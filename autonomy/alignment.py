@@ -11,7 +11,7 @@ is the same whether tiles were summed a few at a time or all at once.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -21,6 +21,9 @@ __all__ = ["TILE_CELLS", "Misalignment", "misalignment"]
 
 TILE_CELLS = 25
 """Side of a tile, in cells."""
+
+_MAX_DIRTY = 64  # boxes kept apart before they are merged into their bounding box
+_Box = tuple[int, int, int, int]  # row0, row1, col0, col1: tile-aligned, end exclusive
 
 
 class Misalignment:
@@ -40,7 +43,7 @@ class Misalignment:
         self._shape = (rows, cols)
         self._edges = (np.arange(0, rows, TILE_CELLS), np.arange(0, cols, TILE_CELLS))
         self._sums = np.zeros((len(self._pairs), len(self._edges[0]), len(self._edges[1])))
-        self._dirty: set[tuple[int, int, int, int]] = {(0, rows, 0, cols)} if self._pairs else set()
+        self._dirty: set[_Box] = {(0, rows, 0, cols)} if self._pairs else set()
         self._buf = np.empty((0, 0))  # |B_i − B_j| over the box being summed
 
     def changed(self, rows: slice, cols: slice) -> None:
@@ -53,6 +56,8 @@ class Misalignment:
         c1 = min(-(-cols.stop // t) * t, self._shape[1])
         if r1 > r0 and c1 > c0:
             self._dirty.add((r0, r1, c0, c1))
+        if len(self._dirty) > _MAX_DIRTY:  # nobody is reading the value: stay bounded
+            self._dirty = {_cover(self._dirty)}
 
     @property
     def value(self) -> float:
@@ -63,16 +68,15 @@ class Misalignment:
             self._resum((slice(r0, r1), slice(c0, c1)))
         return float(self._sums.sum()) / len(self._pairs) / (self._shape[0] * self._shape[1])
 
-    def _boxes(self) -> list[tuple[int, int, int, int]]:
+    def _boxes(self) -> list[_Box]:
         """The tile-aligned boxes to sum again: one covering box when that is no
         larger than the boxes together (overlaps would be summed twice), else each."""
         boxes, self._dirty = sorted(self._dirty), set()
         if len(boxes) < 2:
             return boxes
-        r0, r1 = min(b[0] for b in boxes), max(b[1] for b in boxes)
-        c0, c1 = min(b[2] for b in boxes), max(b[3] for b in boxes)
-        if (r1 - r0) * (c1 - c0) <= sum((b[1] - b[0]) * (b[3] - b[2]) for b in boxes):
-            return [(r0, r1, c0, c1)]
+        cover = _cover(boxes)
+        if _area(cover) <= sum(_area(b) for b in boxes):
+            return [cover]
         return boxes
 
     def _resum(self, box: Box) -> None:
@@ -90,6 +94,16 @@ class Misalignment:
             np.subtract(self._beliefs[i][box], self._beliefs[j][box], out=d)
             np.abs(d, out=d)
             self._sums[k, tiles[0], tiles[1]] = _col_tiles(_row_tiles(d))
+
+
+def _cover(boxes: Iterable[_Box]) -> _Box:
+    """The bounding box of some ``(row0, row1, col0, col1)`` boxes."""
+    r0s, r1s, c0s, c1s = zip(*boxes, strict=True)
+    return min(r0s), max(r1s), min(c0s), max(c1s)
+
+
+def _area(box: _Box) -> int:
+    return (box[1] - box[0]) * (box[3] - box[2])
 
 
 def _row_tiles(a: np.ndarray) -> np.ndarray:

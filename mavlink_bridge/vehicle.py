@@ -184,6 +184,8 @@ class Vehicle(RawVehicle):
         Raises
         ------
         CommandRejected, ArrivalTimeout, LinkLost
+        NotReady
+            Neither the ground it armed on nor home is known (no position yet).
         """
         if not alt_rel_m > 0:
             raise ValueError(f"takeoff alt_rel_m must be > 0, got {alt_rel_m!r}")

@@ -54,3 +54,14 @@ def test_a_change_it_was_not_told_of_is_not_seen():
     assert kept.value == 0.0
     kept.changed(slice(0, 5), slice(0, 5))
     assert kept.value == pytest.approx(25 / 2500)
+
+
+def test_changes_nobody_reads_are_kept_bounded_and_still_counted():
+    maps = [np.zeros((100, 100)), np.zeros((100, 100))]
+    kept = Misalignment(maps)
+    for k in range(1000):  # far apart: they do not merge on their own
+        r, c = (7 * k) % 96, (13 * k) % 96
+        kept.changed(slice(r, r + 4), slice(c, c + 4))
+    assert len(kept._dirty) <= 65
+    maps[1][:] = 1.0  # inside what was marked (the 1000 boxes cover the map)
+    assert kept.value == misalignment(maps) == 1.0
