@@ -75,14 +75,6 @@ def _bayes(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:
     return num
 
 
-def _weighted(b: np.ndarray, n: np.ndarray, *, alpha: float, **_: float) -> np.ndarray:
-    return alpha * b + (1.0 - alpha) * n
-
-
-def _consensus(b: np.ndarray, n: np.ndarray, *, consensus_rate: float, **_: float) -> np.ndarray:
-    return b + consensus_rate * (n - b)
-
-
 def _log_odds(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:
     return logistic(logit(b) + logit(n))
 
@@ -93,18 +85,6 @@ def _covariance_intersection(
     return logistic(omega * logit(b) + (1.0 - omega) * logit(n))
 
 
-def _confidence_weighted(
-    b: np.ndarray,
-    n: np.ndarray,
-    *,
-    local_error_rate: float,
-    sender_error_rate: float,
-    **_: float,
-) -> np.ndarray:
-    w_l, w_s = 1.0 - local_error_rate, 1.0 - sender_error_rate
-    return (w_l * b + w_s * n) / (w_l + w_s)
-
-
 def _dempster_shafer(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:
     # 1 − K, K = b(1 − n) + (1 − b)n the conflict mass, is taken as the agreement mass
     # b n + (1 − b)(1 − n): the same number, without the cancellation of 1 − K when
@@ -113,9 +93,10 @@ def _dempster_shafer(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:
     return b * n / agreement
 
 
-# The linear rules again, writing over ``b`` (the clipped local belief, which is then
-# the output buffer): the same operations in the same order, so the same numbers, with
-# no map-sized temporaries (an averaging rule fuses whole maps).
+# The linear rules write over ``b``, which fuse() owns (the clipped copy of the local
+# belief, or the output buffer): no map-sized temporaries, as an averaging rule fuses
+# whole maps. Each does αb + (1 − α)n, b + ε(n − b), (w_l b + w_s n)/(w_l + w_s) with
+# the operations in that order.
 def _weighted_into(b: np.ndarray, n: np.ndarray, *, alpha: float, **_: float) -> np.ndarray:
     b *= alpha
     b += (1.0 - alpha) * n
@@ -151,6 +132,21 @@ _IN_PLACE_RULES: dict[str, Callable[..., np.ndarray]] = {
     "consensus": _consensus_into,
     "confidence_weighted": _confidence_weighted_into,
 }
+
+
+def _on_a_copy(into: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
+    """A linear rule that leaves its inputs alone (and broadcasts them)."""
+
+    def rule(b: np.ndarray, n: np.ndarray, **params: float) -> np.ndarray:
+        own = np.array(np.broadcast_to(b, np.broadcast_shapes(np.shape(b), np.shape(n))))
+        return into(own, n, **params)
+
+    return rule
+
+
+_weighted = _on_a_copy(_weighted_into)
+_consensus = _on_a_copy(_consensus_into)
+_confidence_weighted = _on_a_copy(_confidence_weighted_into)
 
 FUSION_RULES: dict[str, Callable[..., np.ndarray]] = {
     "bayes": _bayes,
@@ -217,10 +213,11 @@ def fuse(
     n = _clipped(np.asarray(news, dtype=np.float64), lo, hi)
     rates = {"local_error_rate": local_error_rate, "sender_error_rate": sender_error_rate}
     weights = {"alpha": p.alpha, "consensus_rate": p.consensus_rate, "omega": p.omega}
-    if out is None:
-        fused = f(b, n, **weights, **rates)
-    elif rule in _IN_PLACE_RULES and b.shape == np.broadcast_shapes(b.shape, n.shape):
+    # b is ours to write over: a fresh clipped copy of local, or out.
+    if rule in _IN_PLACE_RULES and b.ndim and b.shape == np.broadcast_shapes(b.shape, n.shape):
         fused = _IN_PLACE_RULES[rule](b, n, **weights, **rates)
+    elif out is None:
+        fused = f(b, n, **weights, **rates)
     else:
         out[...] = f(b, n, **weights, **rates)
         fused = out
