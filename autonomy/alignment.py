@@ -41,8 +41,8 @@ class Misalignment:
         self._pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
         rows, cols = self._beliefs[0].shape if n else (0, 0)
         self._shape = (rows, cols)
-        self._edges = (np.arange(0, rows, TILE_CELLS), np.arange(0, cols, TILE_CELLS))
-        self._sums = np.zeros((len(self._pairs), len(self._edges[0]), len(self._edges[1])))
+        tiles = (-(-rows // TILE_CELLS), -(-cols // TILE_CELLS))
+        self._sums = np.zeros((len(self._pairs), *tiles))  # per pair and tile
         self._dirty: set[_Box] = {(0, rows, 0, cols)} if self._pairs else set()
         self._buf = np.empty((0, 0))  # |B_i − B_j| over the box being summed
 

@@ -35,6 +35,8 @@ if TYPE_CHECKING:
 
 __all__ = ["BayesMapper", "ReferenceMapper", "refine_reference"]
 
+_DEFAULT_FUSION = FusionParams()  # built once: each exchange asks for its clip
+
 
 def refine_reference(
     belief: np.ndarray, w_same: float, *, iterations: int
@@ -153,7 +155,7 @@ class BayesMapper:
         rates = error_rates(self.sensor, rule, local_altitude_m, news.sender_altitude_m)
         # A whole-map fusion goes straight into the belief when nothing is left for
         # _write_fused to do (its clip is within BELIEF_EPS).
-        in_place = (params or FusionParams()).eps >= BELIEF_EPS
+        in_place = (params or _DEFAULT_FUSION).eps >= BELIEF_EPS
         fused, region = fused_values(
             self._fusable, self.shape, news, rule, masked=masked, params=params,
             rates=rates, out=self.belief if in_place else None,
@@ -167,8 +169,8 @@ class BayesMapper:
         self, fused: np.ndarray, region: Box, news: NewsBelief, params: FusionParams | None
     ) -> Box:
         # fuse() clips to [eps, 1 - eps]; BELIEF_EPS is only needed below a smaller eps.
-        eps = (params or FusionParams()).eps
         if fused is not self.belief:  # else fused in place already
+            eps = (params or _DEFAULT_FUSION).eps
             self.belief[region] = (
                 fused if eps >= BELIEF_EPS else np.clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
             )
