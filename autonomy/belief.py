@@ -174,6 +174,12 @@ class RunningMetrics:
         self._entropy = -_sum64(self._cell_h)
         self._sq = None if self._truth is None else (belief - self._truth) ** 2
         self._sq_sum = np.nan if self._sq is None else float(self._sq.sum())
+        # The last box refreshed, when its cells are contiguous (full rows), and the
+        # sums of its stored cells (entropy, squared error): a team fusing whole maps
+        # refreshes the same whole map every round, and the old sums are then known.
+        # (Only there: numpy sums a strided box in another order than the contiguous
+        # work array its new values were summed in.)
+        self._last_sums: tuple[tuple[int, int, int, int], float, float] | None = None
         self._observed_count = int(np.count_nonzero(observed))
         self._dirty: list[tuple[slice, slice]] = []
         self._changed: list[tuple[slice, slice]] = []
@@ -240,17 +246,25 @@ class RunningMetrics:
         np.subtract(1.0, m, out=m)
         t *= m
         neg_h += t  # m ln m + (1 − m) ln(1 − m) = −H
+        key = (rows.start, rows.stop, cols.start, cols.stop)
+        last = self._last_sums
+        if last is not None and last[0] != key:
+            last = None
         old = self._cell_h[rows, cols]
         # Two float64 sums, not one of the float32 differences: the total then stays
         # the sum of the stored cells, with no rounding that builds up over refreshes.
-        self._entropy += _sum64(old) - _sum64(neg_h)
+        new_h = _sum64(neg_h)
+        self._entropy += (_sum64(old) if last is None else last[1]) - new_h
         old[...] = neg_h
+        new_sq = np.nan
         if self._sq is not None and self._truth is not None:
             sq = np.subtract(b, self._truth[rows, cols], out=d)
             sq *= sq
             old = self._sq[rows, cols]
-            self._sq_sum += float(sq.sum() - old.sum())
+            new_sq = float(sq.sum())
+            self._sq_sum += new_sq - (float(old.sum()) if last is None else last[2])
             old[...] = sq
+        self._last_sums = (key, new_h, new_sq) if old.flags.c_contiguous else None
 
     @property
     def entropy(self) -> float:

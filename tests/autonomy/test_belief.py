@@ -96,6 +96,31 @@ def test_running_metrics_do_not_drift_over_many_whole_map_changes():
     assert rm.mse == pytest.approx(m, rel=1e-9)
 
 
+def test_running_metrics_same_box_again_gives_the_numbers_of_a_fresh_sum():
+    # A refresh of the box refreshed last takes its cells' old sums from then: the
+    # entropy and MSE must equal, to the bit, those of a twin that sums them again
+    # (a refresh of one cell that did not change, after each, makes it do so).
+    rng = np.random.default_rng(3)
+    n = 200
+    belief = rng.uniform(0.05, 0.95, (n, n))
+    truth = (rng.random(belief.shape) < 0.5).astype(np.float64)
+    observed = np.ones(belief.shape, dtype=bool)
+    kept, summed = RunningMetrics(belief, observed, truth), RunningMetrics(belief, observed, truth)
+    boxes = [(slice(0, n), slice(0, n))] * 4  # whole maps, as an averaging team's
+    boxes += [(slice(10, 150), slice(0, n))] * 4  # full rows: contiguous
+    boxes += [(slice(10, 190), slice(3, 197))] * 12  # strided: numpy sums it otherwise
+    boxes += [(slice(0, n), slice(0, n))] * 2
+    for rows, cols in boxes:
+        change = rng.uniform(0.5, 1.5, belief[rows, cols].shape)
+        belief[rows, cols] = np.clip(belief[rows, cols] * change, 1e-4, 1 - 1e-4)
+        kept.refresh(rows, cols, newly_observed=0)
+        summed.refresh(rows, cols, newly_observed=0)
+        assert kept.entropy == summed.entropy
+        assert kept.mse == summed.mse
+        summed.refresh(slice(n - 1, n), slice(n - 1, n), newly_observed=0)
+        assert summed.entropy == kept.entropy  # that cell's refresh changes nothing
+
+
 def test_running_metrics_hold_beliefs_at_the_clip_limits():
     # Float32 holds neither 1 - BELIEF_EPS nor its entropy's p ln p term (≈ −1e-12):
     # the cells must still be finite and exact to float32's relative precision.
