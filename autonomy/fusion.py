@@ -132,6 +132,20 @@ _IN_PLACE_RULES: dict[str, Callable[..., np.ndarray]] = {
     "consensus": _consensus_into,
     "confidence_weighted": _confidence_weighted_into,
 }
+# Of those, the rules whose every operation is, for a fixed news value, a rounded
+# multiplication, addition or division by a non-negative constant of the local
+# value: the result never decreases as it grows (consensus's n − b does not qualify).
+_MONOTONE_IN_LOCAL = frozenset({"weighted", "confidence_weighted"})
+
+
+def _stays_inside(
+    into: Callable[..., np.ndarray], n: np.ndarray, lo: float, hi: float, kw: dict[str, float]
+) -> bool:
+    """Whether a monotone rule with a scalar news value maps ``[lo, hi]`` into
+    itself, in floating point: its output clip would then change nothing. (A whole
+    map fused with 0.5, every exchange of an averaging rule: two passes fewer.)"""
+    ends = into(np.array([lo, hi]), n, **kw)
+    return bool(lo <= ends[0] and ends[1] <= hi)
 
 
 def _on_a_copy(into: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
@@ -215,7 +229,14 @@ def fuse(
     weights = {"alpha": p.alpha, "consensus_rate": p.consensus_rate, "omega": p.omega}
     # b is ours to write over: a fresh clipped copy of local, or out.
     if rule in _IN_PLACE_RULES and b.ndim and b.shape == np.broadcast_shapes(b.shape, n.shape):
-        fused = _IN_PLACE_RULES[rule](b, n, **weights, **rates)
+        into = _IN_PLACE_RULES[rule]
+        fused = into(b, n, **weights, **rates)
+        if (
+            n.ndim == 0
+            and rule in _MONOTONE_IN_LOCAL
+            and _stays_inside(into, n, lo, hi, {**weights, **rates})
+        ):
+            return fused
     elif out is None:
         fused = f(b, n, **weights, **rates)
     else:

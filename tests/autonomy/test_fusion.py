@@ -40,6 +40,41 @@ def test_every_rule_keeps_values_in_eps_one_minus_eps(local, data, rule, s_local
     assert np.all(np.isfinite(out))
 
 
+@settings(max_examples=300)
+@given(
+    beliefs,
+    st.sampled_from(sorted(FUSION_RULES)),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 0.5),
+    st.floats(0.0, 0.5),
+)
+def test_a_scalar_news_value_gives_the_numbers_of_a_map_of_it(
+    local, rule, news, alpha, s_local, s_sender
+):
+    # With a scalar news value, a monotone rule may leave out its output clip where
+    # it proves the clip would change nothing: the numbers must stay those of the
+    # clipped result, to the bit.
+    local[: min(3, local.size)] = [0.0, 1.0, 1e-9][: min(3, local.size)]
+    kw = {"alpha": alpha, "local_error_rate": s_local, "sender_error_rate": s_sender}
+    got = fuse(rule, local, news, **kw)
+    np.testing.assert_array_equal(got, fuse(rule, local, np.full(local.shape, news), **kw))
+    assert np.all(got >= EPS) and np.all(got <= 1 - EPS)
+
+
+@pytest.mark.parametrize("rule", ["weighted", "confidence_weighted", "consensus"])
+@pytest.mark.parametrize("news", [0.0, 1e-9, EPS, 0.5, 1 - EPS, 1.0])
+def test_a_scalar_news_value_at_the_clip_limits_gives_the_clipped_numbers(rule, news):
+    # At the ends of [ε, 1 − ε], α ε + (1 − α) ε rounds below ε for some α (about
+    # one in a thousand): those are the cases where the output clip must stay.
+    rng = np.random.default_rng(7)
+    local = np.concatenate([[0.0, 1e-9, EPS, 1 - EPS, 1.0], rng.uniform(0, 1, 20)])
+    for alpha, s_local, s_sender in rng.uniform([0, 0, 0], [1, 0.5, 0.5], (3000, 3)):
+        kw = {"alpha": alpha, "local_error_rate": s_local, "sender_error_rate": s_sender}
+        expected = fuse(rule, local, np.full(local.shape, news), **kw)
+        np.testing.assert_array_equal(fuse(rule, local, news, **kw), expected)
+
+
 @given(arrays(np.float64, 20, elements=st.floats(EPS, 1 - EPS)))
 def test_bayes_with_a_half_news_belief_is_the_identity(local):
     for rule in IDENTITY_AT_HALF:
