@@ -93,6 +93,8 @@ class EvidenceMapper(BayesMapper):
         The persistent messages.
     """
 
+    _FUSES_BELIEF = False  # it fuses the evidence posterior, and writes the belief anew
+
     def __init__(
         self, cells: int | tuple[int, int], sensor: SensorModel, config: MappingConfig
     ) -> None:

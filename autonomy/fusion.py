@@ -186,6 +186,7 @@ def fuse(
     local_error_rate: float = 0.0,
     sender_error_rate: float = 0.0,
     out: np.ndarray | None = None,
+    clipped: bool = False,
     **overrides: float,
 ) -> np.ndarray:
     """Fuse a news belief into a local belief, elementwise.
@@ -205,6 +206,10 @@ def fuse(
     out : ndarray of float64, optional
         Where to write the result, shape of the result; may be ``local`` itself (it
         is read first). The numbers are the same as without it.
+    clipped : bool
+        ``local`` is within ``[eps, 1 − eps]`` already: its input clip is left out
+        (a map the last whole-map fusion clipped, but for a few boxes the caller
+        clipped itself). The numbers are the same, if it is.
 
     Returns
     -------
@@ -223,7 +228,15 @@ def fuse(
             raise ValueError(f"unknown fusion parameter(s): {', '.join(sorted(unknown))}")
         p = FusionParams(**{**p.__dict__, **overrides})
     lo, hi = p.eps, 1.0 - p.eps
-    b = _clipped(np.asarray(local, dtype=np.float64), lo, hi, out=out)
+    local = np.asarray(local, dtype=np.float64)
+    if not clipped:
+        b = _clipped(local, lo, hi, out=out)
+    elif out is None:
+        b = local.copy()
+    else:
+        if out is not local:
+            np.copyto(out, local)
+        b = out
     n = _clipped(np.asarray(news, dtype=np.float64), lo, hi)
     rates = {"local_error_rate": local_error_rate, "sender_error_rate": sender_error_rate}
     weights = {"alpha": p.alpha, "consensus_rate": p.consensus_rate, "omega": p.omega}

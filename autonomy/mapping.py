@@ -123,7 +123,8 @@ class Mapper(Protocol):
     sensor : SensorModel
     config : MappingConfig
     belief : ndarray, shape (rows, cols)
-        ``P(m = 1)``; the planner reads it.
+        ``P(m = 1)``; the planner reads it. Only :meth:`integrate` and :meth:`fuse`
+        write it (a mapper may keep track of what they wrote).
     observed : ndarray of bool, shape (rows, cols)
         Cells the map has information on: seen by this UAV or carried by news it fused.
     last_solve : crf.LBPResult or None
@@ -235,6 +236,7 @@ def fused_values(
     params: FusionParams | None,
     rates: ErrorRates,
     out: np.ndarray | None = None,
+    clipped: bool = False,
 ) -> tuple[np.ndarray, Box]:
     """What fusing ``news`` makes of a map, and where.
 
@@ -259,6 +261,9 @@ def fused_values(
     out : ndarray, shape ``shape``, optional
         Where a whole-map fusion is written: the array ``values`` is a view of, to
         fuse in place (its values are read first), or a buffer.
+    clipped : bool
+        The map's values are within the rule's ``[eps, 1 − eps]`` already: a
+        whole-map fusion does not clip them again (see :func:`~autonomy.fusion.fuse`).
 
     Returns
     -------
@@ -271,7 +276,7 @@ def fused_values(
         everything = whole(shape)
         target = values(everything)
         inside = fuse(rule, target[box], news.belief, params=params, **rates)
-        fused = fuse(rule, target, 0.5, params=params, out=out, **rates)
+        fused = fuse(rule, target, 0.5, params=params, out=out, clipped=clipped, **rates)
         fused[box] = inside
         return fused, everything
     if masked:

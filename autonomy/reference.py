@@ -19,8 +19,8 @@ import numpy as np
 
 from autonomy import crf
 from autonomy.belief import BELIEF_EPS, logistic
-from autonomy.boxes import Box, grow, relative, shape_of, whole
-from autonomy.fusion import FusionParams
+from autonomy.boxes import Box, bounding_box, grow, relative, shape_of, whole
+from autonomy.fusion import IDENTITY_AT_HALF, FusionParams
 from autonomy.mapping import (
     MappingConfig,
     error_rates,
@@ -36,6 +36,7 @@ if TYPE_CHECKING:
 __all__ = ["BayesMapper", "ReferenceMapper", "refine_reference"]
 
 _DEFAULT_FUSION = FusionParams()  # built once: each exchange asks for its clip
+_MAX_UNCLIPPED = 64  # changed boxes kept apart before they merge into their bounding box
 
 
 def refine_reference(
@@ -86,6 +87,15 @@ class BayesMapper:
         self.belief = np.full(self.shape, 0.5)
         self.observed = np.zeros(self.shape, dtype=bool)
         self.last_solve: crf.LBPResult | None = None
+        # The map was wholly within [eps, 1 − eps] for this eps (0.5 everywhere, then
+        # the clip of each whole-map fusion); only these boxes have changed since.
+        self._clip_eps = 0.5
+        self._unclipped: list[Box] = []
+
+    # Whether fusion reads the belief itself, which a whole-map fusion then needs to
+    # clip only where it changed since the last one (an averaging rule's every
+    # exchange: two whole-map passes fewer).
+    _FUSES_BELIEF = True
 
     def weight(self, z: np.ndarray) -> float:
         """``w_same`` of the pairwise factors for an observation patch."""
@@ -107,8 +117,26 @@ class BayesMapper:
         """Fold one observation into the map; returns the region that changed."""
         if self._observe(obs):
             self.belief[obs.rows, obs.cols] = update_belief(self.belief, obs, sensor=self.sensor)
-            return self._refine(obs)
+            region = self._refine(obs)
+            self._left_clip(region)
+            return region
         return obs.rows, obs.cols
+
+    def _left_clip(self, box: Box) -> None:
+        """``belief[box]`` changed: it may hold values beyond the last clip."""
+        self._unclipped.append(box)
+        if len(self._unclipped) > _MAX_UNCLIPPED:
+            self._unclipped = [bounding_box(self._unclipped)]
+
+    def _clip_for_fusion(self, eps: float) -> bool:
+        """Clip the boxes changed since the last whole-map fusion to ``[eps, 1 − eps]``,
+        in place, if the rest of the map is known to be there; whether it was."""
+        if not self._FUSES_BELIEF or self._clip_eps < eps:
+            return False
+        for box in self._unclipped:
+            np.clip(self.belief[box], eps, 1.0 - eps, out=self.belief[box])
+        self._unclipped = []
+        return True
 
     def _refine(self, obs: Observation) -> Box:
         self.last_solve = None
@@ -155,15 +183,24 @@ class BayesMapper:
         rates = error_rates(self.sensor, rule, local_altitude_m, news.sender_altitude_m)
         # A whole-map fusion goes straight into the belief when nothing is left for
         # _write_fused to do (its clip is within BELIEF_EPS).
-        in_place = (params or _DEFAULT_FUSION).eps >= BELIEF_EPS
+        eps = (params or _DEFAULT_FUSION).eps
+        in_place = eps >= BELIEF_EPS
+        whole_map = in_place and not masked and rule not in IDENTITY_AT_HALF
+        # The map is clipped either way: fuse() does it for a map not known to be.
+        clipped = whole_map and self._clip_for_fusion(eps)
         fused, region = fused_values(
             self._fusable, self.shape, news, rule, masked=masked, params=params,
-            rates=rates, out=self.belief if in_place else None,
+            rates=rates, out=self.belief if in_place else None, clipped=clipped,
         )  # fmt: skip
         box = (news.rows, news.cols)
         newly = int(np.count_nonzero(news.carried & ~self.observed[box]))
         self.observed[box] |= news.carried
-        return self._write_fused(fused, region, news, params), newly
+        region = self._write_fused(fused, region, news, params)
+        if whole_map and self._FUSES_BELIEF:  # the whole map is within [eps, 1 − eps]
+            self._clip_eps, self._unclipped = eps, []
+        else:
+            self._left_clip(region)
+        return region, newly
 
     def _write_fused(
         self, fused: np.ndarray, region: Box, news: NewsBelief, params: FusionParams | None

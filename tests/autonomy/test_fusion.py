@@ -181,3 +181,19 @@ def test_fusing_into_an_output_gives_the_same_numbers(rule, news_kind, into):
     np.testing.assert_array_equal(got, expected)
     if into == "buffer":
         np.testing.assert_array_equal(work, local)  # the input is left alone
+
+
+@pytest.mark.parametrize("rule", sorted(FUSION_RULES))
+@pytest.mark.parametrize("into", [None, "itself", "buffer"])
+def test_a_local_belief_said_to_be_clipped_fuses_to_the_same_numbers(rule, into):
+    rng = np.random.default_rng(4)
+    local = rng.uniform(EPS, 1 - EPS, (9, 11))
+    local[0, :2] = [EPS, 1 - EPS]
+    news = rng.uniform(0.0, 1.0, local.shape)
+    expected = fuse(rule, local, news, alpha=0.3)
+    work = local.copy()
+    out = {None: None, "itself": work, "buffer": np.full_like(local, np.nan)}[into]
+    got = fuse(rule, work, news, alpha=0.3, out=out, clipped=True)
+    np.testing.assert_array_equal(got, expected)
+    if into != "itself":
+        np.testing.assert_array_equal(work, local)  # the input is left alone

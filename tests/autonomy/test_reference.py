@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from autonomy.belief import bayes_update
-from autonomy.mapping import MappingConfig, make_mapper
+from autonomy.fusion import FusionParams
+from autonomy.mapping import MappingConfig, error_rates, fused_values, make_mapper
+from autonomy.news import build_news
 from autonomy.reference import refine_reference
 from autonomy.sensor import Observation, SensorModel
 
@@ -75,3 +77,37 @@ def test_refine_reference_with_equal_weights_changes_nothing_and_biased_smooths(
     pulled, _ = refine_reference(lone, 0.7, iterations=1)
     assert pulled[2, 2] < 0.9 and pulled[1, 2] < 0.2  # neighbours agree a little more
     assert not np.allclose(smooth, region)
+
+
+@pytest.mark.parametrize("rule", ["weighted", "consensus", "confidence_weighted"])
+@pytest.mark.parametrize("lbp", ["none", "reference"])
+def test_a_whole_map_fusion_gives_the_numbers_of_fusing_the_map_clipped_whole(rule, lbp):
+    # A whole-map fusion clips only the boxes changed since the last one (the rest
+    # is within [eps, 1 - eps] from then): the numbers must be those of fusing the
+    # map as it stood, clipped whole, to the bit.
+    m = make_mapper(40, SENSOR, MappingConfig(lbp=lbp, weights="biased"))
+    rng = np.random.default_rng(5)
+    eps = FusionParams().eps
+    beyond = 0
+    for _ in range(6):
+        for _ in range(2):  # agreeing photos drive cells beyond the fusion's clip
+            r, c = rng.integers(0, 32, 2)
+            obs = observation(slice(r, r + 8), slice(c, c + 8), int(rng.integers(0, 2)), 5.4)
+            for _ in range(8):
+                m.integrate(obs)
+        r, c = rng.integers(0, 34, 2)
+        news = build_news(
+            [observation(slice(r, r + 6), slice(c, c + 6), 1, 5.4)],
+            sensor=SENSOR, config=MappingConfig(lbp="none"), sender=1, sender_altitude_m=5.4,
+        )  # fmt: skip
+        assert news is not None
+        before = m.belief.copy()
+        beyond += int(np.count_nonzero((before < eps) | (before > 1 - eps)))
+        rates = error_rates(SENSOR, rule, 5.4, news.sender_altitude_m)
+        expected, region = fused_values(
+            lambda box, b=before: b[box], m.shape, news, rule, masked=False, params=None,
+            rates=rates,
+        )  # fmt: skip
+        assert m.fuse(news, rule, local_altitude_m=5.4)[0] == region
+        np.testing.assert_array_equal(m.belief, expected)
+    assert beyond > 0  # the clip had work to do
