@@ -230,8 +230,15 @@ class RunningMetrics:
 
     def _refresh_box(self, rows: slice, cols: slice) -> None:
         b = self._belief[rows, cols]
+        key = (rows.start, rows.stop, cols.start, cols.stop)
+        last = self._last_sums
+        if last is not None and last[0] != key:
+            last = None
+        stored = self._cell_h[rows, cols]
         m, t, neg_h = self._scratch.planes("metrics", np.float32, 3, b.shape)
         (d,) = self._scratch.planes("metrics", np.float64, 1, b.shape)
+        if last is not None:  # the old cells are not needed: write where they are kept
+            neg_h = stored
         # H(p) = H(m), m = min(p, 1 − p) taken in float64: float32 holds m to its
         # relative precision where it could not hold p near 1, and log1p(−m) keeps
         # the (1 − m) ln(1 − m) term exact for small m. (Mixed-precision ufuncs go
@@ -246,25 +253,29 @@ class RunningMetrics:
         np.subtract(1.0, m, out=m)
         t *= m
         neg_h += t  # m ln m + (1 − m) ln(1 − m) = −H
-        key = (rows.start, rows.stop, cols.start, cols.stop)
-        last = self._last_sums
-        if last is not None and last[0] != key:
-            last = None
-        old = self._cell_h[rows, cols]
         # Two float64 sums, not one of the float32 differences: the total then stays
         # the sum of the stored cells, with no rounding that builds up over refreshes.
         new_h = _sum64(neg_h)
-        self._entropy += (_sum64(old) if last is None else last[1]) - new_h
-        old[...] = neg_h
-        new_sq = np.nan
-        if self._sq is not None and self._truth is not None:
-            sq = np.subtract(b, self._truth[rows, cols], out=d)
-            sq *= sq
-            old = self._sq[rows, cols]
-            new_sq = float(sq.sum())
-            self._sq_sum += new_sq - (float(old.sum()) if last is None else last[2])
-            old[...] = sq
-        self._last_sums = (key, new_h, new_sq) if old.flags.c_contiguous else None
+        self._entropy += (_sum64(stored) if last is None else last[1]) - new_h
+        if last is None:
+            stored[...] = neg_h
+        new_sq = self._refresh_squares(b, (rows, cols), d, None if last is None else last[2])
+        self._last_sums = (key, new_h, new_sq) if stored.flags.c_contiguous else None
+
+    def _refresh_squares(
+        self, b: np.ndarray, box: tuple[slice, slice], work: np.ndarray, old_sum: float | None
+    ) -> float:
+        """The squared errors' part of a refresh; their new sum (NaN without truth)."""
+        if self._sq is None or self._truth is None:
+            return np.nan
+        stored = self._sq[box]
+        sq = np.subtract(b, self._truth[box], out=work if old_sum is None else stored)
+        sq *= sq
+        new_sum = float(sq.sum())
+        self._sq_sum += new_sum - (float(stored.sum()) if old_sum is None else old_sum)
+        if old_sum is None:
+            stored[...] = sq
+        return new_sum
 
     @property
     def entropy(self) -> float:
