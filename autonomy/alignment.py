@@ -4,8 +4,9 @@ up to date from the regions of the maps that changed.
 A team's maps change by a few footprints and news boxes a round, while a full
 computation reads every cell of every pair: for four UAVs on a 400 × 400 map, that
 was 40 % of a Bayes-fusion run's time. The sums are kept per tile of
-:data:`TILE_CELLS` × :data:`TILE_CELLS` cells and pair; a change marks its tiles, and
-only those are summed again. A tile's sum is always made the same way, so the value
+:data:`TILE_CELLS` × :data:`TILE_CELLS` cells and pair; a change of a map marks its
+tiles, and only those of the pairs with that map are summed again (a UAV that
+exchanged nothing changed only its own map). A tile's sum is always made the same way, so the value
 is the same whether tiles were summed a few at a time or all at once.
 """
 
@@ -43,11 +44,15 @@ class Misalignment:
         self._shape = (rows, cols)
         tiles = (-(-rows // TILE_CELLS), -(-cols // TILE_CELLS))
         self._sums = np.zeros((len(self._pairs), *tiles))  # per pair and tile
-        self._dirty: set[_Box] = {(0, rows, 0, cols)} if self._pairs else set()
+        # Tile-aligned boxes changed since the last read, per map (None: any map).
+        self._dirty: dict[int | None, set[_Box]] = {}
+        if self._pairs:
+            self._dirty[None] = {(0, rows, 0, cols)}
         self._buf = np.empty((0, 0))  # |B_i − B_j| over the box being summed
 
-    def changed(self, rows: slice, cols: slice) -> None:
-        """Cells ``[rows, cols]`` of one of the maps changed."""
+    def changed(self, rows: slice, cols: slice, *, of: int | None = None) -> None:
+        """Cells ``[rows, cols]`` of map ``of`` changed (of any map, if None): only
+        the pairs with that map are summed again there."""
         if not self._pairs:
             return
         t = TILE_CELLS
@@ -55,31 +60,24 @@ class Misalignment:
         r1 = min(-(-rows.stop // t) * t, self._shape[0])
         c1 = min(-(-cols.stop // t) * t, self._shape[1])
         if r1 > r0 and c1 > c0:
-            self._dirty.add((r0, r1, c0, c1))
-        if len(self._dirty) > _MAX_DIRTY:  # nobody is reading the value: stay bounded
-            self._dirty = {_cover(self._dirty)}
+            boxes = self._dirty.setdefault(of, set())
+            boxes.add((r0, r1, c0, c1))
+            if len(boxes) > _MAX_DIRTY:  # nobody is reading the value: stay bounded
+                self._dirty[of] = {_cover(boxes)}
 
     @property
     def value(self) -> float:
         """Mean over pairs of ``mean |B_i − B_j|``; 0 for fewer than two maps."""
         if not self._pairs:
             return 0.0
-        for r0, r1, c0, c1 in self._boxes():
-            self._resum((slice(r0, r1), slice(c0, c1)))
+        dirty, self._dirty = self._dirty, {}
+        anywhere = dirty.get(None, set())
+        for k, (i, j) in enumerate(self._pairs):
+            for r0, r1, c0, c1 in _boxes(anywhere | dirty.get(i, set()) | dirty.get(j, set())):
+                self._resum(k, (slice(r0, r1), slice(c0, c1)))
         return float(self._sums.sum()) / len(self._pairs) / (self._shape[0] * self._shape[1])
 
-    def _boxes(self) -> list[_Box]:
-        """The tile-aligned boxes to sum again: one covering box when that is no
-        larger than the boxes together (overlaps would be summed twice), else each."""
-        boxes, self._dirty = sorted(self._dirty), set()
-        if len(boxes) < 2:
-            return boxes
-        cover = _cover(boxes)
-        if _area(cover) <= sum(_area(b) for b in boxes):
-            return [cover]
-        return boxes
-
-    def _resum(self, box: Box) -> None:
+    def _resum(self, pair: int, box: Box) -> None:
         rows, cols = box
         t = TILE_CELLS
         tiles = (
@@ -90,10 +88,22 @@ class Misalignment:
         if self._buf.shape != shape:
             self._buf = np.empty(shape)
         d = self._buf
-        for k, (i, j) in enumerate(self._pairs):
-            np.subtract(self._beliefs[i][box], self._beliefs[j][box], out=d)
-            np.abs(d, out=d)
-            self._sums[k, tiles[0], tiles[1]] = _col_tiles(_row_tiles(d))
+        i, j = self._pairs[pair]
+        np.subtract(self._beliefs[i][box], self._beliefs[j][box], out=d)
+        np.abs(d, out=d)
+        self._sums[pair, tiles[0], tiles[1]] = _col_tiles(_row_tiles(d))
+
+
+def _boxes(dirty: set[_Box]) -> list[_Box]:
+    """The tile-aligned boxes to sum again: one covering box when that is no larger
+    than the boxes together (overlaps would be summed twice), else each."""
+    boxes = sorted(dirty)
+    if len(boxes) < 2:
+        return boxes
+    cover = _cover(boxes)
+    if _area(cover) <= sum(_area(b) for b in boxes):
+        return [cover]
+    return boxes
 
 
 def _cover(boxes: Iterable[_Box]) -> _Box:

@@ -22,6 +22,7 @@ rounds.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Generator, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -170,8 +171,8 @@ class Team:
                 a.news = NewsLog(per_receiver=self.sharing.mode == "bm")
         self.exchanges = 0
         self._alignment = Misalignment([a.mapper.belief for a in self.agents])
-        for a in self.agents:
-            a.metrics.on_change(self._alignment.changed)
+        for i, a in enumerate(self.agents):
+            a.metrics.on_change(functools.partial(self._alignment.changed, of=i))
 
     def neighbours(self, agent: Agent) -> list[Agent]:
         """Teammates in communication range of ``agent``'s current position."""
