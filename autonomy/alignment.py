@@ -6,8 +6,9 @@ computation reads every cell of every pair: for four UAVs on a 400 × 400 map, t
 was 40 % of a Bayes-fusion run's time. The sums are kept per tile of
 :data:`TILE_CELLS` × :data:`TILE_CELLS` cells and pair; a change of a map marks its
 tiles, and only those of the pairs with that map are summed again (a UAV that
-exchanged nothing changed only its own map). A tile's sum is always made the same way, so the value
-is the same whether tiles were summed a few at a time or all at once.
+exchanged nothing changed only its own map). A tile's sum is always made the same
+way, so the value is the same whether tiles were summed a few at a time or all at
+once.
 """
 
 from __future__ import annotations
