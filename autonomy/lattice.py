@@ -89,9 +89,14 @@ class Action(Enum):
     RIGHT = (0, 1, 0)
     HOVER = (0, 0, 0)
 
-    @property
-    def delta(self) -> tuple[int, int, int]:
-        return self.value
+    # Actions key the planner's dicts several times a candidate: Enum's own hash (of
+    # the name) and ``value`` run in Python, identity hashing and a plain attribute
+    # do not. Nothing depends on the hash's value (no set of actions is iterated).
+    __hash__ = object.__hash__
+
+    def __init__(self, north: int, east: int, level: int) -> None:
+        self.delta: tuple[int, int, int] = (north, east, level)
+        """The step in (north index, east index, level)."""
 
 
 ACTIONS: tuple[Action, ...] = tuple(Action)

@@ -1,4 +1,5 @@
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -29,6 +30,17 @@ def test_seven_actions_and_admissibility_at_a_corner_and_inside():
             assert lat.contains(pose.moved(a))
         for a in set(ACTIONS) - set(lat.admissible(pose)):
             assert not lat.contains(pose.moved(a))
+
+
+def test_an_action_is_its_step_and_a_stable_key():
+    # Actions hash by identity (fast): still one key each, the same after a round
+    # trip through pickle (experiments send configs and results between processes).
+    assert [a.delta for a in ACTIONS] == [a.value for a in ACTIONS]
+    assert Pose(3, 4, 2).moved(Action.LEFT) == Pose(3, 3, 2)
+    keys = {a: i for i, a in enumerate(ACTIONS)}
+    assert len(keys) == 7
+    assert all(keys[pickle.loads(pickle.dumps(a))] == i for i, a in enumerate(ACTIONS))
+    assert Action((0, 1, 0)) is Action.RIGHT
 
 
 def test_front_is_north_and_right_is_east_in_metres():
