@@ -16,6 +16,7 @@ __all__ = ["Scratch"]
 
 # Views are kept per shape (footprint shapes repeat all mission long); this many at most.
 _MAX_VIEWS = 4096
+_DTYPE_NAMES: dict[type, str] = {}  # dtype -> its str, as the keys spell it
 
 
 class Scratch:
@@ -33,7 +34,13 @@ class Scratch:
         The same memory is handed out at the next call for the same purpose and
         dtype: use the arrays before then, and do not keep them.
         """
-        key = (purpose, np.dtype(dtype).str, count, tuple(int(n) for n in shape))
+        # Called several times a step: the key is made without building a dtype or a
+        # new tuple when it can be (a numpy shape is already a tuple of ints).
+        name = _DTYPE_NAMES.get(dtype)
+        if name is None:
+            name = _DTYPE_NAMES[dtype] = np.dtype(dtype).str
+        dims = shape if type(shape) is tuple else tuple(int(n) for n in shape)
+        key = (purpose, name, count, dims)
         got = self._views.get(key)
         if got is not None:
             return got

@@ -26,3 +26,15 @@ def test_growing_a_purpose_drops_every_view_of_its_old_planes():
     (small_again,) = s.planes("p", np.float64, 1, (4, 4))
     assert not np.shares_memory(small_again, small)  # the old buffer is not handed out
     assert np.shares_memory(small_again, big[0])
+
+
+def test_a_dtype_or_shape_spelt_another_way_gets_the_same_planes():
+    s = Scratch()
+    (a,) = s.planes("p", np.float32, 1, (6, 7))
+    (b,) = s.planes("p", np.dtype("float32"), 1, [6, 7])  # type: ignore[arg-type]
+    (c,) = s.planes("p", "float32", 1, (np.int64(6), np.int64(7)))  # type: ignore[arg-type]
+    assert a.shape == b.shape == c.shape == (6, 7) and b.dtype == c.dtype == np.float32
+    assert np.shares_memory(a, b) and np.shares_memory(a, c)
+    s.planes("p", "float32", 1, (50, 50))  # grows the purpose's planes
+    (d,) = s.planes("p", np.float32, 1, (6, 7))
+    assert not np.shares_memory(d, a)  # no view of the old planes under any spelling
