@@ -19,6 +19,7 @@ __all__ = [
     "RunningMetrics",
     "bayes_update",
     "cell_entropy",
+    "clip",
     "coverage",
     "entropy",
     "interior_entropy",
@@ -58,7 +59,17 @@ def bayes_update(
     num = belief * ratio
     den = num + (1.0 - belief)
     post = np.divide(num, den, out=num)
-    return np.clip(post, BELIEF_EPS, 1.0 - BELIEF_EPS, out=post)
+    return clip(post, BELIEF_EPS, 1.0 - BELIEF_EPS, out=post)
+
+
+def clip(x: np.ndarray, lo: float, hi: float, *, out: np.ndarray | None = None) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` as two ufunc calls: the same numbers without np.clip's
+    Python-level overhead, which counts on the boxes of a few thousand cells that the
+    hot paths clip several times a step."""
+    if np.ndim(x) == 0 and out is None:
+        return np.clip(x, lo, hi)
+    clipped = np.maximum(x, lo, out=out)
+    return np.minimum(clipped, hi, out=clipped)
 
 
 def logit(p: np.ndarray) -> np.ndarray:

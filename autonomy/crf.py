@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autonomy.belief import clip
 from autonomy.boxes import mask_box, whole
 
 __all__ = [
@@ -310,10 +311,11 @@ def loopy_bp(
     w = min(max(float(w_same), _W_EPS), 1.0 - _W_EPS)
     t = (1.0 - w) / w
     if unary_is_odds:
-        odds = np.clip(u, 1.0 / _ODDS_MAX, _ODDS_MAX)
+        odds = clip(u, 1.0 / _ODDS_MAX, _ODDS_MAX)
     else:
         with np.errstate(divide="ignore"):
-            odds = np.clip(u / (1.0 - u), 1.0 / _ODDS_MAX, _ODDS_MAX)
+            ratio = u / (1.0 - u)
+            odds = clip(ratio, 1.0 / _ODDS_MAX, _ODDS_MAX, out=ratio)
     if messages is None and active is None and max_iterations == 1:
         return _one_sweep_from_uniform(odds, t, tol)
     msgs = Messages.uniform(u.shape) if messages is None else messages

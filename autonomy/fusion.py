@@ -18,7 +18,7 @@ from typing import TypedDict
 
 import numpy as np
 
-from autonomy.belief import logistic, logit
+from autonomy.belief import clip, logistic, logit
 from autonomy.params import check_settings, setting
 
 __all__ = ["FUSION_RULES", "IDENTITY_AT_HALF", "ErrorRates", "FusionParams", "fuse"]
@@ -230,14 +230,14 @@ def fuse(
     lo, hi = p.eps, 1.0 - p.eps
     local = np.asarray(local, dtype=np.float64)
     if not clipped:
-        b = _clipped(local, lo, hi, out=out)
+        b = clip(local, lo, hi, out=out)
     elif out is None:
         b = local.copy()
     else:
         if out is not local:
             np.copyto(out, local)
         b = out
-    n = _clipped(np.asarray(news, dtype=np.float64), lo, hi)
+    n = clip(np.asarray(news, dtype=np.float64), lo, hi)
     rates = {"local_error_rate": local_error_rate, "sender_error_rate": sender_error_rate}
     weights = {"alpha": p.alpha, "consensus_rate": p.consensus_rate, "omega": p.omega}
     # b is ours to write over: a fresh clipped copy of local, or out.
@@ -255,13 +255,4 @@ def fuse(
     else:
         out[...] = f(b, n, **weights, **rates)
         fused = out
-    return _clipped(fused, lo, hi, out=fused)
-
-
-def _clipped(x: np.ndarray, lo: float, hi: float, *, out: np.ndarray | None = None) -> np.ndarray:
-    """``np.clip(x, lo, hi)`` as two ufunc calls: the same numbers without np.clip's
-    Python-level overhead, which dominates on the few thousand cells of a news box."""
-    if x.ndim == 0 and out is None:
-        return np.clip(x, lo, hi)
-    clipped = np.maximum(x, lo, out=out)
-    return np.minimum(clipped, hi, out=clipped)
+    return clip(fused, lo, hi, out=fused)

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from autonomy import crf
-from autonomy.belief import BELIEF_EPS, logistic
+from autonomy.belief import BELIEF_EPS, clip, logistic
 from autonomy.boxes import Box, bounding_box, grow, relative, shape_of, whole
 from autonomy.fusion import IDENTITY_AT_HALF, FusionParams
 from autonomy.mapping import (
@@ -59,7 +59,7 @@ def refine_reference(
     result : crf.LBPResult
     """
     res = crf.loopy_bp(belief, w_same, max_iterations=iterations, tol=0.0)
-    return np.clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS), res
+    return clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS), res
 
 
 class BayesMapper:

@@ -11,6 +11,7 @@ from autonomy.belief import (
     RunningMetrics,
     bayes_update,
     cell_entropy,
+    clip,
     coverage,
     entropy,
     mse,
@@ -170,3 +171,14 @@ def test_changed_regions_are_handed_out_once_merged_and_stay_bounded():
     for i in range(200):  # nobody takes them: they collapse into one box
         m.refresh(slice(i % 19, i % 19 + 1), slice(3, 4))
     assert m.take_changed() == [(slice(0, 19), slice(3, 4))]
+
+
+def test_clip_is_np_clip_to_the_bit():
+    rng = np.random.default_rng(9)
+    x = np.concatenate([rng.normal(0.5, 0.6, 200), [np.nan, -np.inf, np.inf, 0.0, 1.0]])
+    np.testing.assert_array_equal(clip(x, 1e-6, 1 - 1e-6), np.clip(x, 1e-6, 1 - 1e-6))
+    box = x[:100].reshape(10, 10)[2:7, 1:9]  # a strided view, clipped in place
+    expected = np.clip(box, 0.2, 0.7)
+    assert clip(box, 0.2, 0.7, out=box) is box
+    np.testing.assert_array_equal(box, expected)
+    assert clip(np.float64(3.0), 0.0, 1.0) == 1.0
