@@ -21,7 +21,7 @@ import numpy as np
 from scipy import ndimage
 
 from autonomy import crf
-from autonomy.belief import BELIEF_EPS, logistic, logit
+from autonomy.belief import BELIEF_EPS, clip, logistic, logit
 from autonomy.boxes import Box, grow, shape_of, union
 from autonomy.fusion import FusionParams
 from autonomy.mapping import MappingConfig, summed_llr
@@ -67,7 +67,8 @@ def solve_evidence(
         Clipped to ``[BELIEF_EPS, 1 − BELIEF_EPS]``.
     result : crf.LBPResult
     """
-    odds = np.exp(np.clip(evidence, -EVIDENCE_CLIP, EVIDENCE_CLIP))
+    odds = clip(evidence, -EVIDENCE_CLIP, EVIDENCE_CLIP)
+    np.exp(odds, out=odds)
     res = crf.loopy_bp(
         odds,
         w_same,
@@ -77,7 +78,7 @@ def solve_evidence(
         tol=tol,
         unary_is_odds=True,
     )
-    return np.clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS), res
+    return clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS), res
 
 
 class EvidenceMapper(BayesMapper):
@@ -176,6 +177,7 @@ class EvidenceMapper(BayesMapper):
     def _write_fused(
         self, fused: np.ndarray, region: Box, news: NewsBelief, params: FusionParams | None
     ) -> Box:
-        self.evidence[region] = np.clip(logit(fused), -EVIDENCE_CLIP, EVIDENCE_CLIP)
+        ev = logit(fused)
+        self.evidence[region] = clip(ev, -EVIDENCE_CLIP, EVIDENCE_CLIP, out=ev)
         self._activate((news.rows, news.cols), news.carried)
         return self.solve(self._last_w, *region)

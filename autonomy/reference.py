@@ -131,10 +131,10 @@ class BayesMapper:
     def _clip_for_fusion(self, eps: float) -> bool:
         """Clip the boxes changed since the last whole-map fusion to ``[eps, 1 − eps]``,
         in place, if the rest of the map is known to be there; whether it was."""
-        if not self._FUSES_BELIEF or self._clip_eps < eps:
+        if self._clip_eps < eps:
             return False
         for box in self._unclipped:
-            np.clip(self.belief[box], eps, 1.0 - eps, out=self.belief[box])
+            clip(self.belief[box], eps, 1.0 - eps, out=self.belief[box])
         self._unclipped = []
         return True
 
@@ -160,7 +160,7 @@ class BayesMapper:
         is the logistic of the summed log-likelihood ratios."""
         llr, carried = summed_llr(observations, box, sensor=sensor)
         belief = logistic(llr)
-        return np.clip(belief, BELIEF_EPS, 1.0 - BELIEF_EPS, out=belief), carried
+        return clip(belief, BELIEF_EPS, 1.0 - BELIEF_EPS, out=belief), carried
 
     def fuse(
         self,
@@ -185,8 +185,9 @@ class BayesMapper:
         # _write_fused to do (its clip is within BELIEF_EPS).
         eps = (params or _DEFAULT_FUSION).eps
         in_place = eps >= BELIEF_EPS
-        whole_map = in_place and not masked and rule not in IDENTITY_AT_HALF
-        # The map is clipped either way: fuse() does it for a map not known to be.
+        # A whole-map fusion of the belief itself (of an averaging rule): the map is
+        # clipped either way, fuse() does it for a map not known to be within eps.
+        whole_map = in_place and self._FUSES_BELIEF and not masked and rule not in IDENTITY_AT_HALF
         clipped = whole_map and self._clip_for_fusion(eps)
         fused, region = fused_values(
             self._fusable, self.shape, news, rule, masked=masked, params=params,
@@ -196,7 +197,7 @@ class BayesMapper:
         newly = int(np.count_nonzero(news.carried & ~self.observed[box]))
         self.observed[box] |= news.carried
         region = self._write_fused(fused, region, news, params)
-        if whole_map and self._FUSES_BELIEF:  # the whole map is within [eps, 1 − eps]
+        if whole_map:  # the whole map is within [eps, 1 − eps]
             self._clip_eps, self._unclipped = eps, []
         else:
             self._left_clip(region)
@@ -209,7 +210,7 @@ class BayesMapper:
         if fused is not self.belief:  # else fused in place already
             eps = (params or _DEFAULT_FUSION).eps
             self.belief[region] = (
-                fused if eps >= BELIEF_EPS else np.clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
+                fused if eps >= BELIEF_EPS else clip(fused, BELIEF_EPS, 1.0 - BELIEF_EPS)
             )
         return region
 
