@@ -10,7 +10,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from autonomy import kernels
 from autonomy.boxes import area, bounding_box
+from autonomy.kernels import COMPILED_METRICS
 from autonomy.scratch import Scratch
 from autonomy.sensor import binary_index
 
@@ -122,6 +124,25 @@ def coverage(observed: np.ndarray) -> float:
     return float(np.count_nonzero(observed)) / observed.size
 
 
+def _use_kernel(belief: np.ndarray, compiled: bool | None) -> bool:
+    """Whether a RunningMetrics of ``belief`` refreshes with the compiled kernel."""
+    readable = belief.ndim == 2 and kernels.readable(belief, np.float64)
+    if compiled is None:
+        return COMPILED_METRICS and readable
+    if compiled and not COMPILED_METRICS:
+        raise ValueError(
+            "RunningMetrics(compiled=True): the compiled kernel is not built here "
+            "(it is on Linux x86-64); leave compiled unset to use numpy"
+        )
+    if compiled and not readable:
+        raise ValueError(
+            f"RunningMetrics(compiled=True): a {belief.ndim}-D {belief.dtype} map "
+            f"(C-contiguous: {belief.flags.c_contiguous}); the kernel reads C-contiguous "
+            "2-D float64 maps"
+        )
+    return compiled
+
+
 def _sum64(a: np.ndarray) -> float:
     """Sum of a float32 array accumulated in float64."""
     return float(np.add.reduce(a, axis=None, dtype=np.float64))
@@ -155,6 +176,12 @@ class RunningMetrics:
     1e-6 relative (3e-8 on the recorded golden missions) of the float64 value.
     Squared errors stay float64. Beliefs, and so every decision, stay float64.
 
+    Where the compiled kernel is built (:data:`autonomy.kernels.COMPILED_METRICS`: Linux x86-64), a
+    refresh is one pass over the box instead of numpy's fourteen, three to four times
+    faster. It differs from the numpy path only in the float32 logarithms' last bit
+    and in the order of the sums: a map's entropy moves by about 1e-9 relative, its
+    MSE by about 1e-15. No decision reads the metrics.
+
     Parameters
     ----------
     belief : ndarray, shape (n, n)
@@ -166,6 +193,15 @@ class RunningMetrics:
     scratch : Scratch, optional
         Work arrays, shared with the other UAVs of the mission (one of its own by
         default).
+    compiled : bool, optional
+        Refresh with the compiled kernel (default: where it is built, for a
+        C-contiguous float64 map); False takes the numpy path.
+
+    Raises
+    ------
+    ValueError
+        For ``compiled=True`` where the kernel is not built, or with a map it cannot
+        read (not a C-contiguous float64 array).
     """
 
     def __init__(
@@ -175,11 +211,13 @@ class RunningMetrics:
         truth: np.ndarray | None = None,
         *,
         scratch: Scratch | None = None,
+        compiled: bool | None = None,
     ) -> None:
         self._belief = belief
         self._scratch = scratch or Scratch()
         self._observed = observed
-        self._truth = None if truth is None else np.asarray(truth, dtype=np.float64)
+        self._truth = None if truth is None else np.ascontiguousarray(truth, dtype=np.float64)
+        self._compiled = _use_kernel(belief, compiled)
         # Stored negated (p ln p + q ln q): a refresh then needs no negation pass.
         self._cell_h = np.negative(cell_entropy(belief)).astype(np.float32)
         self._entropy = -_sum64(self._cell_h)
@@ -240,6 +278,8 @@ class RunningMetrics:
             self._recount = False
 
     def _refresh_box(self, rows: slice, cols: slice) -> None:
+        if self._compiled and self._refresh_compiled(rows, cols):
+            return
         b = self._belief[rows, cols]
         key = (rows.start, rows.stop, cols.start, cols.stop)
         last = self._last_sums
@@ -272,6 +312,23 @@ class RunningMetrics:
             stored[...] = neg_h
         new_sq = self._refresh_squares(b, (rows, cols), d, None if last is None else last[2])
         self._last_sums = (key, new_h, new_sq) if stored.flags.c_contiguous else None
+
+    def _refresh_compiled(self, rows: slice, cols: slice) -> bool:
+        """The refresh in one pass (False for a strided box: numpy then does it)."""
+        n_rows, n_cols = self._belief.shape
+        r0, r1, r_step = rows.indices(n_rows)
+        c0, c1, c_step = cols.indices(n_cols)
+        if kernels.refresh is None or r_step != 1 or c_step != 1:
+            return False
+        h_old, h_new, sq_old, sq_new = kernels.refresh(
+            self._belief, self._cell_h, self._truth, self._sq,
+            n_cols, r0, max(r0, r1), c0, max(c0, c1),
+        )  # fmt: skip
+        self._entropy += h_old - h_new  # the cells are stored negated
+        if self._sq is not None:
+            self._sq_sum += sq_new - sq_old
+        self._last_sums = None
+        return True
 
     def _refresh_squares(
         self, b: np.ndarray, box: tuple[slice, slice], work: np.ndarray, old_sum: float | None

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from autonomy import crf
+from autonomy import crf, kernels
 from autonomy.belief import BELIEF_EPS, clip, logistic
 from autonomy.boxes import Box, bounding_box, grow, relative, shape_of, whole
 from autonomy.fusion import IDENTITY_AT_HALF, FusionParams
@@ -37,6 +37,17 @@ __all__ = ["BayesMapper", "ReferenceMapper", "refine_reference"]
 
 _DEFAULT_FUSION = FusionParams()  # built once: each exchange asks for its clip
 _MAX_UNCLIPPED = 64  # changed boxes kept apart before they merge into their bounding box
+
+
+def _compiled_box(news: NewsBelief) -> bool:
+    """Whether the compiled Bayes fusion can take this news box as it is."""
+    return (
+        kernels.bayes_box is not None
+        and news.rows.step in (None, 1)
+        and news.cols.step in (None, 1)
+        and kernels.readable(news.belief, np.float64)
+        and kernels.readable(news.carried, np.bool_)
+    )
 
 
 def refine_reference(
@@ -180,10 +191,12 @@ class BayesMapper:
         newly_known : int
             Cells this map had no information on before.
         """
+        eps = (params or _DEFAULT_FUSION).eps
+        if rule == "bayes" and not masked and self._FUSES_BELIEF and _compiled_box(news):
+            return self._fuse_bayes_box(news, eps)
         rates = error_rates(self.sensor, rule, local_altitude_m, news.sender_altitude_m)
         # A whole-map fusion goes straight into the belief when nothing is left for
         # _write_fused to do (its clip is within BELIEF_EPS).
-        eps = (params or _DEFAULT_FUSION).eps
         in_place = eps >= BELIEF_EPS
         # A whole-map fusion of the belief itself (of an averaging rule): the map is
         # clipped either way, fuse() does it for a map not known to be within eps.
@@ -202,6 +215,21 @@ class BayesMapper:
         else:
             self._left_clip(region)
         return region, newly
+
+    def _fuse_bayes_box(self, news: NewsBelief, eps: float) -> tuple[Box, int]:
+        """:meth:`fuse` by the Bayes rule, unmasked, in one compiled pass: the same
+        numbers (fusion.fuse's clips and rule, then the clip into BELIEF_EPS, which
+        changes nothing for eps >= BELIEF_EPS)."""
+        assert kernels.bayes_box is not None  # _compiled_box said so
+        box = (news.rows, news.cols)
+        r0, r1, _ = news.rows.indices(self.shape[0])
+        c0, c1, _ = news.cols.indices(self.shape[1])
+        newly = kernels.bayes_box(
+            self.belief, self.observed, news.belief, news.carried, self.shape[1],
+            r0, max(r0, r1), c0, max(c0, c1), eps, 1.0 - eps, BELIEF_EPS, 1.0 - BELIEF_EPS,
+        )  # fmt: skip
+        self._left_clip(box)
+        return box, newly
 
     def _write_fused(
         self, fused: np.ndarray, region: Box, news: NewsBelief, params: FusionParams | None

@@ -23,6 +23,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from autonomy.kernels import COMPILED_METRICS
 from autonomy.loop import StepDone
 from autonomy.team import AgentState
 from missions import atomic
@@ -303,7 +304,12 @@ class RunFolder:
             "wall_s": wall_s,
             "loop_s": loop_s,
             "ms_per_step": 1e3 * loop_s / max(done, 1),
-            "versions": {"python": platform.python_version(), "numpy": np.__version__},
+            "versions": {
+                "python": platform.python_version(),
+                "numpy": np.__version__,
+                # Which metric refresh ran: its entropies differ by about 1e-9 relative.
+                "compiled_metrics": COMPILED_METRICS,
+            },
         }
 
     def _plot(self) -> None:

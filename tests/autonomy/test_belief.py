@@ -16,6 +16,13 @@ from autonomy.belief import (
     entropy,
     mse,
 )
+from autonomy.kernels import COMPILED_METRICS
+
+# The running metrics' two refresh paths (numpy everywhere, the compiled kernel where
+# it is built): each test of the class holds for both.
+REFRESH_PATHS = pytest.mark.parametrize(
+    "compiled", [False, True] if COMPILED_METRICS else [False], ids=lambda c: "C" if c else "numpy"
+)
 
 
 def test_entropy_in_nats_is_maximal_at_one_half_and_zero_at_the_ends():
@@ -55,12 +62,13 @@ def test_mse_coverage_misalignment():
         mse(np.zeros((2, 3)), truth)
 
 
-def test_running_metrics_follow_region_updates():
+@REFRESH_PATHS
+def test_running_metrics_follow_region_updates(compiled):
     rng = np.random.default_rng(0)
     truth = (rng.random((50, 50)) < 0.4).astype(np.uint8)
     belief = np.full((50, 50), 0.5)
     observed = np.zeros((50, 50), dtype=bool)
-    rm = RunningMetrics(belief, observed, truth)
+    rm = RunningMetrics(belief, observed, truth, compiled=compiled)
     assert rm.entropy == pytest.approx(2500 * math.log(2))
     assert rm.mse == pytest.approx(0.25)
     for k in range(60):
@@ -79,13 +87,14 @@ def test_running_metrics_follow_region_updates():
     assert rm.coverage == c
 
 
-def test_running_metrics_do_not_drift_over_many_whole_map_changes():
+@REFRESH_PATHS
+def test_running_metrics_do_not_drift_over_many_whole_map_changes(compiled):
     # The averaging fusion rules change every cell at every exchange, thousands of
     # times a mission: the float32 cells must not let the float64 total wander.
     rng = np.random.default_rng(1)
     belief = rng.uniform(0.05, 0.95, (120, 120))
     truth = (rng.random(belief.shape) < 0.5).astype(np.float64)
-    rm = RunningMetrics(belief, np.ones(belief.shape, dtype=bool), truth)
+    rm = RunningMetrics(belief, np.ones(belief.shape, dtype=bool), truth, compiled=compiled)
     everything = (slice(0, 120), slice(0, 120))
     for _ in range(2000):
         np.multiply(belief, 0.5, out=belief)
@@ -97,7 +106,8 @@ def test_running_metrics_do_not_drift_over_many_whole_map_changes():
     assert rm.mse == pytest.approx(m, rel=1e-9)
 
 
-def test_running_metrics_same_box_again_gives_the_numbers_of_a_fresh_sum():
+@REFRESH_PATHS
+def test_running_metrics_same_box_again_gives_the_numbers_of_a_fresh_sum(compiled):
     # A refresh of the box refreshed last takes its cells' old sums from then: the
     # entropy and MSE must equal, to the bit, those of a twin that sums them again
     # (a refresh of one cell that did not change, after each, makes it do so).
@@ -106,7 +116,8 @@ def test_running_metrics_same_box_again_gives_the_numbers_of_a_fresh_sum():
     belief = rng.uniform(0.05, 0.95, (n, n))
     truth = (rng.random(belief.shape) < 0.5).astype(np.float64)
     observed = np.ones(belief.shape, dtype=bool)
-    kept, summed = RunningMetrics(belief, observed, truth), RunningMetrics(belief, observed, truth)
+    kept = RunningMetrics(belief, observed, truth, compiled=compiled)
+    summed = RunningMetrics(belief, observed, truth, compiled=compiled)
     boxes = [(slice(0, n), slice(0, n))] * 4  # whole maps, as an averaging team's
     boxes += [(slice(10, 150), slice(0, n))] * 4  # full rows: contiguous
     boxes += [(slice(10, 190), slice(3, 197))] * 12  # strided: numpy sums it otherwise
@@ -122,12 +133,13 @@ def test_running_metrics_same_box_again_gives_the_numbers_of_a_fresh_sum():
         assert summed.entropy == kept.entropy  # that cell's refresh changes nothing
 
 
-def test_running_metrics_hold_beliefs_at_the_clip_limits():
+@REFRESH_PATHS
+def test_running_metrics_hold_beliefs_at_the_clip_limits(compiled):
     # Float32 holds neither 1 - BELIEF_EPS nor its entropy's p ln p term (≈ −1e-12):
     # the cells must still be finite and exact to float32's relative precision.
     belief = np.full((4, 4), 0.5)
     observed = np.zeros((4, 4), dtype=bool)
-    rm = RunningMetrics(belief, observed)
+    rm = RunningMetrics(belief, observed, compiled=compiled)
     observed[:] = True
     belief[:2] = BELIEF_EPS
     belief[2:] = 1.0 - BELIEF_EPS
@@ -139,10 +151,11 @@ def test_running_metrics_hold_beliefs_at_the_clip_limits():
     assert rm.coverage == c == 1.0
 
 
-def test_running_metrics_merge_changes_made_between_reads():
+@REFRESH_PATHS
+def test_running_metrics_merge_changes_made_between_reads(compiled):
     rng = np.random.default_rng(2)
     belief = np.full((60, 60), 0.5)
-    rm = RunningMetrics(belief, np.zeros((60, 60), dtype=bool))
+    rm = RunningMetrics(belief, np.zeros((60, 60), dtype=bool), compiled=compiled)
     boxes = [
         (slice(5, 30), slice(5, 30)),
         (slice(10, 35), slice(8, 33)),

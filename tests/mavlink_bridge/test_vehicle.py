@@ -288,6 +288,13 @@ def test_takeoff_climbs_above_the_ground_it_armed_on_whatever_home_says_since(
         await v.wait_ready(10)
         ground_m = v.pose().alt_amsl_m
         await v.arm()
+        # The moved home arrives with the next HOME_POSITION (about 1 Hz): on a busy
+        # machine only after a quick climb had ended. Waiting for it makes sure the
+        # climb is judged while the latest home says otherwise.
+        for _ in range(200):
+            if v.home is not None and v.home.alt_amsl_m > HOME[2] + 1.0:
+                break
+            await asyncio.sleep(0.05)
         pose = await v.takeoff(7.5, timeout_s=30)
         await asyncio.sleep(0.5)  # the climb's end: where the autopilot was sent
         return ground_m, pose, v.home, -float(stub.kin.position_ned_m[2])

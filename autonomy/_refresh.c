@@ -1,0 +1,159 @@
+/* autonomy._refresh: the metric refresh of autonomy.belief.RunningMetrics in one pass.
+
+numpy needs about 14 passes over a changed box to refresh its entropy and squared
+errors (two logarithms, their products, the casts, four sums); on a team fusing whole
+maps that is most of a round. This does it in one pass, reading the old cells and
+writing the new ones, with glibc's vector logarithms (libmvec: what -ffast-math lets
+GCC call for logf and log1pf in a vectorised loop). Built on Linux x86-64 only (see
+setup.py): elsewhere C's scalar logarithms are slower than numpy's own SIMD ones,
+and the numpy path runs.
+
+The arithmetic is the numpy path's (m = min(p, 1 - p) in double, rounded to float;
+m ln m + (1 - m) ln(1 - m) in float; sums in double); only the logarithms' last bit
+and the order of the sums differ, which moves a map's entropy by about 1e-9
+relative. Nothing any decision reads comes from here.
+*/
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+typedef struct {
+    double h_old, h_new, sq_old, sq_new;
+} Sums;
+
+/* A block of the row: WIDTH cells, or a multiple. Every cell goes through the same
+   vector logarithms (no scalar remainder, whose last bit would differ): a stored
+   entropy is then a function of its belief alone, wherever its box starts or ends. */
+#define WIDTH 16
+
+static inline __attribute__((always_inline)) float neg_entropy(double p) {
+    double q = 1.0 - p;
+    float m = (float)(p < q ? p : q);
+    float h = m * logf(m) + (1.0f - m) * log1pf(-m);
+    return m > 0.0f ? h : 0.0f; /* the limit at p = 0 or 1 */
+}
+
+/* One row of a box: cells [0, n) of the belief, its stored (negated) entropies and,
+   when truth is not NULL, its stored squared errors. */
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+static void refresh_row(const double *restrict b, float *restrict cell, const double *restrict truth,
+                        double *restrict sq, Py_ssize_t n, Sums *s) {
+    double h_old = 0.0, h_new = 0.0;
+    Py_ssize_t blocks = n - n % WIDTH;
+    for (Py_ssize_t i = 0; i < blocks; i++) {
+        float h = neg_entropy(b[i]);
+        h_old += (double)cell[i];
+        cell[i] = h;
+        h_new += (double)h;
+    }
+    if (blocks < n) { /* the rest, padded to a block */
+        double pb[WIDTH];
+        float pc[WIDTH];
+        for (Py_ssize_t i = 0; i < WIDTH; i++) {
+            pb[i] = blocks + i < n ? b[blocks + i] : 0.5;
+        }
+        for (Py_ssize_t i = 0; i < WIDTH; i++) {
+            pc[i] = neg_entropy(pb[i]);
+        }
+        for (Py_ssize_t i = blocks; i < n; i++) {
+            h_old += (double)cell[i];
+            cell[i] = pc[i - blocks];
+            h_new += (double)cell[i];
+        }
+    }
+    s->h_old += h_old;
+    s->h_new += h_new;
+    if (truth == NULL) {
+        return;
+    }
+    double sq_old = 0.0, sq_new = 0.0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double d = b[i] - truth[i];
+        d *= d;
+        sq_old += sq[i];
+        sq[i] = d;
+        sq_new += d;
+    }
+    s->sq_old += sq_old;
+    s->sq_new += sq_new;
+}
+
+static int need(Py_buffer *buf, const char *name, Py_ssize_t cells, Py_ssize_t itemsize) {
+    if (buf->len < cells * itemsize) {
+        PyErr_Format(PyExc_ValueError, "refresh: %s holds %zd bytes, the map needs %zd", name,
+                     buf->len, cells * itemsize);
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *refresh(PyObject *self, PyObject *args) {
+    (void)self;
+    Py_buffer belief, cell, truth = {0}, sq = {0};
+    PyObject *truth_obj, *sq_obj;
+    Py_ssize_t cols, r0, r1, c0, c1;
+    if (!PyArg_ParseTuple(args, "y*w*OOnnnnn", &belief, &cell, &truth_obj, &sq_obj, &cols, &r0,
+                          &r1, &c0, &c1)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    int with_truth = truth_obj != Py_None;
+    if (with_truth) {
+        if (PyObject_GetBuffer(truth_obj, &truth, PyBUF_SIMPLE) < 0) {
+            goto done;
+        }
+        if (PyObject_GetBuffer(sq_obj, &sq, PyBUF_WRITABLE) < 0) {
+            goto done;
+        }
+    }
+    if (cols <= 0 || r0 < 0 || c0 < 0 || r1 < r0 || c1 < c0 || c1 > cols) {
+        PyErr_SetString(PyExc_ValueError, "refresh: the box is outside the map");
+        goto done;
+    }
+    Py_ssize_t cells = r1 * cols;
+    if (!need(&belief, "the belief", cells, sizeof(double)) ||
+        !need(&cell, "the entropies", cells, sizeof(float)) ||
+        (with_truth && (!need(&truth, "the truth", cells, sizeof(double)) ||
+                        !need(&sq, "the squared errors", cells, sizeof(double))))) {
+        goto done;
+    }
+    Sums s = {0.0, 0.0, 0.0, 0.0};
+    const double *b = belief.buf;
+    float *h = cell.buf;
+    const double *t = truth.buf;
+    double *e = sq.buf;
+    Py_BEGIN_ALLOW_THREADS;
+    for (Py_ssize_t r = r0; r < r1; r++) {
+        Py_ssize_t at = r * cols + c0;
+        refresh_row(b + at, h + at, with_truth ? t + at : NULL, with_truth ? e + at : NULL,
+                    c1 - c0, &s);
+    }
+    Py_END_ALLOW_THREADS;
+    result = Py_BuildValue("dddd", s.h_old, s.h_new, s.sq_old, s.sq_new);
+done:
+    PyBuffer_Release(&belief);
+    PyBuffer_Release(&cell);
+    if (truth.obj != NULL) {
+        PyBuffer_Release(&truth);
+    }
+    if (sq.obj != NULL) {
+        PyBuffer_Release(&sq);
+    }
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"refresh", refresh, METH_VARARGS,
+     "refresh(belief, cell_h, truth, sq, cols, r0, r1, c0, c1) -> (h_old, h_new, sq_old, "
+     "sq_new)\n\nRecompute the stored negated entropies (float32) and squared errors "
+     "(float64) of rows r0:r1, columns c0:c1 of C-contiguous maps `cols` wide; the sums of "
+     "the old and the new cells. `truth` and `sq` may be None (no squared errors)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_refresh", "The one-pass metric refresh (see autonomy.belief).", -1,
+    methods,
+};
+
+PyMODINIT_FUNC PyInit__refresh(void) { return PyModule_Create(&module); }

@@ -1,0 +1,193 @@
+"""The compiled kernels (autonomy.kernels) against the numpy paths."""
+
+import platform
+import sys
+
+import numpy as np
+import pytest
+
+from autonomy.belief import BELIEF_EPS, RunningMetrics
+from autonomy.kernels import COMPILED_FUSION, COMPILED_METRICS
+
+BUILT_HERE = sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")
+needs_kernel = pytest.mark.skipif(not COMPILED_METRICS, reason="compiled only on Linux x86-64")
+
+
+def test_the_kernels_are_built_exactly_where_setup_builds_them():
+    # An install on Linux x86-64 that lost a kernel (a compiler missing, a build
+    # error setup.py let pass) runs several times slower: that must not go unnoticed.
+    assert COMPILED_METRICS == BUILT_HERE
+    assert COMPILED_FUSION == BUILT_HERE
+
+
+def _twins(rng, n=96, truth=True):
+    belief = rng.uniform(0.02, 0.98, (n, n))
+    belief[rng.random(belief.shape) < 0.2] = 0.5
+    t = (rng.random(belief.shape) < 0.5).astype(np.float64) if truth else None
+    observed = np.ones(belief.shape, dtype=bool)
+    return belief, (
+        RunningMetrics(belief, observed, t, compiled=False),
+        RunningMetrics(belief, observed, t, compiled=BUILT_HERE),
+    )
+
+
+def _boxes(rng, n, count):
+    """Whole maps, full rows, single cells and boxes of every width at odd offsets."""
+    boxes = [(slice(0, n), slice(0, n)), (slice(7, 40), slice(0, n)), (slice(n - 1, n),) * 2]
+    for _ in range(count):
+        r0, c0 = rng.integers(0, n - 1, 2)
+        boxes.append((slice(r0, int(rng.integers(r0 + 1, n + 1))), slice(c0, c0 + 1 + _ % 40)))
+    return boxes
+
+
+@pytest.mark.parametrize("with_truth", [True, False])
+def test_compiled_refresh_follows_the_numpy_path(with_truth):
+    rng = np.random.default_rng(5)
+    belief, (numpy_rm, compiled_rm) = _twins(rng, truth=with_truth)
+    n = belief.shape[0]
+    for rows, cols in _boxes(rng, n, 120):
+        belief[rows, cols] = np.clip(
+            belief[rows, cols] * rng.uniform(0.3, 1.7, belief[rows, cols].shape), 1e-9, 1 - 1e-9
+        )
+        for rm in (numpy_rm, compiled_rm):
+            rm.refresh(rows, cols, newly_observed=0)
+        # The logarithms' last float32 bit and the order of the sums differ, no more.
+        assert compiled_rm.entropy == pytest.approx(numpy_rm.entropy, rel=1e-8)
+        if with_truth:
+            assert compiled_rm.mse == pytest.approx(numpy_rm.mse, rel=1e-12)
+        else:
+            assert np.isnan(compiled_rm.mse) and np.isnan(numpy_rm.mse)
+    cells = compiled_rm._cell_h.astype(np.float64)
+    reference = numpy_rm._cell_h.astype(np.float64)
+    assert np.max(np.abs(cells - reference) / np.abs(reference)) < 3e-7
+    h, m, _ = compiled_rm.exact()
+    assert compiled_rm.entropy == pytest.approx(h, rel=1e-6)
+    if with_truth:
+        assert compiled_rm.mse == pytest.approx(m, rel=1e-12)
+
+
+@needs_kernel
+def test_a_compiled_cell_depends_on_its_belief_alone():
+    # Vectorised loops end in a scalar remainder whose logarithms round otherwise: a
+    # cell's stored entropy must not depend on where its box starts or ends.
+    rng = np.random.default_rng(6)
+    belief, (_, whole) = _twins(rng, n=101)
+    n = belief.shape[0]
+    whole.refresh(slice(0, n), slice(0, n), newly_observed=0)
+    _ = whole.entropy
+    expected = whole._cell_h.copy()
+    _, (_, pieces) = _twins(np.random.default_rng(7), n=101)
+    pieces._belief[...] = belief  # the same map, refreshed in pieces
+    for rows, cols in _boxes(rng, n, 400)[2:]:
+        pieces.refresh(rows, cols, newly_observed=0)
+        _ = pieces.entropy
+    pieces.refresh(slice(0, n), slice(0, n), newly_observed=0)
+    for width in range(1, 40):  # every remainder of every vector width
+        for c0 in range(0, n - width, 13):
+            pieces.refresh(slice(3, 4), slice(c0, c0 + width), newly_observed=0)
+            _ = pieces.entropy
+            assert np.array_equal(pieces._cell_h, expected), (width, c0)
+    assert pieces.entropy == pytest.approx(whole.entropy, rel=1e-12)
+
+
+@needs_kernel
+def test_compiled_refresh_takes_certain_cells_and_the_clip_limits():
+    belief = np.full((3, 17), 0.5)
+    rm = RunningMetrics(belief, np.ones(belief.shape, dtype=bool), compiled=True)
+    belief[0] = 0.0
+    belief[1] = 1.0
+    belief[2, :8] = BELIEF_EPS
+    belief[2, 8:] = 1.0 - BELIEF_EPS
+    rm.refresh(slice(0, 3), slice(0, 17), newly_observed=0)
+    h, _, _ = rm.exact()
+    entropy = rm.entropy  # the refresh is done at a read
+    assert np.all(np.isfinite(rm._cell_h)) and np.all(rm._cell_h[:2] == 0.0)
+    assert entropy == pytest.approx(h, rel=1e-6)
+    assert 0.0 < entropy < 17 * 3e-11
+
+
+def test_compiled_true_says_what_it_cannot_do():
+    strided = np.full((8, 16), 0.5)[:, ::2]
+    observed = np.zeros((8, 8), dtype=bool)
+    with pytest.raises(ValueError, match="compiled=True"):
+        RunningMetrics(strided, observed, compiled=True)
+    # The default takes the numpy path for a map the kernel cannot read.
+    rm = RunningMetrics(strided, observed)
+    strided[2:5, 1:3] = 0.9
+    rm.refresh(slice(2, 5), slice(1, 3), newly_observed=0)
+    assert rm.entropy == pytest.approx(rm.exact()[0], rel=1e-6)
+
+
+def test_loading_the_kernel_keeps_denormals():
+    # A library linked with -ffast-math can switch the whole process to flush-to-zero
+    # (GCC's crtfastmath), which would move numbers far from the metrics.
+    import autonomy.belief  # noqa: F401 - the kernel is loaded with it
+
+    assert np.array([5e-324])[0] * 1.0 > 0.0
+    assert np.nextafter(0.0, 1.0) > 0.0
+
+
+def _random_news(rng, shape):
+    from autonomy.news import NewsBelief
+
+    rows, cols = shape
+    r0, c0 = int(rng.integers(0, rows - 1)), int(rng.integers(0, cols - 1))
+    r1, c1 = int(rng.integers(r0 + 1, rows + 1)), int(rng.integers(c0 + 1, cols + 1))
+    box_shape = (r1 - r0, c1 - c0)
+    carried = rng.random(box_shape) < 0.7
+    belief = np.where(carried, rng.uniform(-0.1, 1.1, box_shape), 0.5)
+    belief[rng.random(box_shape) < 0.05] = rng.choice([0.0, 1.0, 1e-15, 1 - 1e-15])
+    return NewsBelief(slice(r0, r1), slice(c0, c1), belief, carried, 1, 12.0)
+
+
+@pytest.mark.parametrize("eps", [1e-6, 1e-13, 0.2])
+def test_compiled_bayes_fusion_is_the_numpy_path_to_the_bit(eps, monkeypatch):
+    from autonomy import kernels
+    from autonomy.fusion import FusionParams
+    from autonomy.mapping import MappingConfig
+    from autonomy.reference import BayesMapper
+    from autonomy.sensor import SensorModel
+
+    rng = np.random.default_rng(8)
+    compiled = BayesMapper((37, 53), SensorModel(), MappingConfig(lbp="none"))
+    plain = BayesMapper((37, 53), SensorModel(), MappingConfig(lbp="none"))
+    # Values beyond every clip, certain cells and a NaN, as a map may hold them.
+    start = rng.uniform(-0.05, 1.05, compiled.shape)
+    start[0, :4] = [0.0, 1.0, 1e-14, np.nan]
+    compiled.belief[...] = plain.belief[...] = start
+    params = FusionParams(eps=eps)
+    calls = []
+
+    def bayes_box(*args):
+        calls.append(args[5:9])
+        return compiled_box(*args)
+
+    compiled_box = kernels.bayes_box or (lambda *args: pytest.fail("no compiled fusion"))
+    for _ in range(60):
+        news = _random_news(rng, compiled.shape)
+        monkeypatch.setattr(kernels, "bayes_box", bayes_box if COMPILED_FUSION else None)
+        got = compiled.fuse(news, "bayes", params=params)
+        monkeypatch.setattr(kernels, "bayes_box", None)
+        with np.errstate(invalid="ignore"):  # the NaN
+            expected = plain.fuse(news, "bayes", params=params)
+        assert got == expected
+        np.testing.assert_array_equal(compiled.belief, plain.belief)  # NaN == NaN here
+        np.testing.assert_array_equal(compiled.observed, plain.observed)
+        assert compiled._unclipped == plain._unclipped
+    assert len(calls) == (60 if COMPILED_FUSION else 0)
+
+
+@needs_kernel
+def test_compiled_bayes_fusion_runs_where_it_can():
+    from autonomy import kernels
+    from autonomy.news import NewsBelief
+    from autonomy.reference import _compiled_box
+
+    carried = np.ones((4, 6), dtype=bool)
+    news = NewsBelief(slice(1, 5), slice(2, 8), np.full((4, 6), 0.7), carried, 0, 10.0)
+    assert kernels.bayes_box is not None and _compiled_box(news)
+    strided = NewsBelief(slice(1, 5), slice(2, 8), np.full((4, 12), 0.7)[:, ::2], carried, 0, 10.0)
+    assert not _compiled_box(strided)  # numpy fuses it
+    with pytest.raises(ValueError, match="outside the map"):
+        kernels.bayes_box(np.zeros((4, 4)), np.zeros((4, 4), bool), np.zeros(4), carried,
+                          4, 0, 2, 3, 6, 0.1, 0.9, 0.1, 0.9)  # fmt: skip
