@@ -24,14 +24,14 @@ def _extensions() -> list[Extension]:
         libraries=["m"],
         optional=True,
     )
-    fusion = Extension(
-        "autonomy._fusion",
-        ["autonomy/_fusion.c"],
+    exact = Extension(
+        "autonomy._exact",
+        ["autonomy/_exact.c"],
         # numpy's arithmetic to the bit: IEEE double, no fused multiply-adds.
         extra_compile_args=["-O3", "-std=c11", "-ffp-contract=off", "-fno-fast-math"],
         optional=True,
     )
-    return [refresh, fusion]
+    return [refresh, exact]
 
 
 setup(ext_modules=_extensions())

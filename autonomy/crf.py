@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autonomy import kernels
 from autonomy.belief import clip
 from autonomy.boxes import mask_box, whole
 
@@ -310,13 +311,19 @@ def loopy_bp(
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations!r}")
     w = min(max(float(w_same), _W_EPS), 1.0 - _W_EPS)
     t = (1.0 - w) / w
+    one_sweep = messages is None and active is None and max_iterations == 1
+    if one_sweep and not unary_is_odds and kernels.reference_sweep is not None:
+        # The reference scheme, odds included, in one compiled pass: the same numbers.
+        p = np.empty(u.shape)
+        residual = kernels.reference_sweep(u, p, t, 1.0 / _ODDS_MAX, _ODDS_MAX)
+        return LBPResult(p, residual <= tol, 1, residual)
     if unary_is_odds:
         odds = clip(u, 1.0 / _ODDS_MAX, _ODDS_MAX)
     else:
         with np.errstate(divide="ignore"):
             ratio = u / (1.0 - u)
             odds = clip(ratio, 1.0 / _ODDS_MAX, _ODDS_MAX, out=ratio)
-    if messages is None and active is None and max_iterations == 1:
+    if one_sweep:
         return _one_sweep_from_uniform(odds, t, tol)
     msgs = Messages.uniform(u.shape) if messages is None else messages
     inactive = None if active is None else ~np.asarray(active, dtype=bool)

@@ -1,16 +1,18 @@
 """The optional compiled kernels, and whether they are there.
 
-Two hot paths are far from what the hardware does in numpy, on small boxes by its
-per-call overhead and on whole maps by its passes: the metric refresh of
-:class:`~autonomy.belief.RunningMetrics` and a team's Bayes fusion of news boxes.
-``setup.py`` builds each as a small C extension on Linux x86-64; elsewhere, or where
-the build failed, the numpy code runs.
+Some hot paths are far from what the hardware does in numpy, on small boxes by its
+per-call overhead and on whole maps by its passes. ``setup.py`` builds them as two
+small C extensions on Linux x86-64; elsewhere, or where the build failed, the numpy
+code runs.
 
-- ``refresh`` (``autonomy/_refresh.c``): the entropies' logarithms come from glibc's
-  vector math library, which rounds the last float32 bit otherwise than numpy:
-  entropies move by about 1e-9 relative. No decision reads them.
-- ``bayes_box`` (``autonomy/_fusion.c``): IEEE arithmetic in numpy's order, the same
-  beliefs to the bit.
+- ``refresh`` (``autonomy/_refresh.c``): the metric refresh of
+  :class:`~autonomy.belief.RunningMetrics`. Its logarithms come from glibc's vector
+  math library, which rounds the last float32 bit otherwise than numpy: entropies
+  move by about 1e-9 relative. No decision reads them.
+- ``bayes_box``, ``bayes_update_box``, ``reference_sweep`` (``autonomy/_exact.c``): a
+  team's Bayes fusion of a news box, the Bayes update of a footprint and the
+  reference refinement's LBP sweep, in IEEE arithmetic in numpy's order: the same
+  beliefs, and so the same decisions, to the bit.
 """
 
 from __future__ import annotations
@@ -18,24 +20,34 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["COMPILED_FUSION", "COMPILED_METRICS", "bayes_box", "refresh"]
+__all__ = [
+    "COMPILED_EXACT",
+    "COMPILED_METRICS",
+    "bayes_box",
+    "bayes_update_box",
+    "readable",
+    "reference_sweep",
+    "refresh",
+]
 
 refresh: Callable[..., tuple[float, float, float, float]] | None
 bayes_box: Callable[..., int] | None
+bayes_update_box: Callable[..., None] | None
+reference_sweep: Callable[..., float] | None
 
 try:
     from autonomy._refresh import refresh
 except ImportError:  # pragma: no cover - depends on the platform
     refresh = None
 try:
-    from autonomy._fusion import bayes_box
+    from autonomy._exact import bayes_box, bayes_update_box, reference_sweep
 except ImportError:  # pragma: no cover - depends on the platform
-    bayes_box = None
+    bayes_box = bayes_update_box = reference_sweep = None
 
 COMPILED_METRICS = refresh is not None
 """Whether :class:`~autonomy.belief.RunningMetrics` refreshes in C by default."""
-COMPILED_FUSION = bayes_box is not None
-"""Whether Bayes fusion of news boxes runs in C."""
+COMPILED_EXACT = bayes_box is not None
+"""Whether the bit-identical kernels (fusion, Bayes update, reference sweep) run."""
 
 
 def readable(a: Any, dtype: Any) -> bool:

@@ -35,6 +35,8 @@ if TYPE_CHECKING:
 
 __all__ = ["BayesMapper", "ReferenceMapper", "refine_reference"]
 
+# Observations the compiled Bayes update reads as they are (any nonzero byte a 1).
+_BYTE_BITS = (np.dtype(np.uint8), np.dtype(np.bool_))
 _DEFAULT_FUSION = FusionParams()  # built once: each exchange asks for its clip
 _MAX_UNCLIPPED = 64  # changed boxes kept apart before they merge into their bounding box
 
@@ -127,11 +129,35 @@ class BayesMapper:
     def integrate(self, obs: Observation) -> Box:
         """Fold one observation into the map; returns the region that changed."""
         if self._observe(obs):
-            self.belief[obs.rows, obs.cols] = update_belief(self.belief, obs, sensor=self.sensor)
+            if not self._update_compiled(obs):
+                self.belief[obs.rows, obs.cols] = update_belief(
+                    self.belief, obs, sensor=self.sensor
+                )
             region = self._refine(obs)
             self._left_clip(region)
             return region
         return obs.rows, obs.cols
+
+    def _update_compiled(self, obs: Observation) -> bool:
+        """:func:`update_belief` into the map, in one compiled pass (the same numbers);
+        False where it cannot (numpy then does it)."""
+        z = obs.z
+        if kernels.bayes_update_box is None or z.dtype not in _BYTE_BITS:
+            return False
+        if not z.flags.c_contiguous or obs.rows.step not in (None, 1):
+            return False
+        if obs.cols.step not in (None, 1):
+            return False
+        fp, fn = self.sensor.rates(obs.altitude_m)
+        if fp in (0.0, 1.0):  # numpy's infinite ratio (and its warning) then
+            return False
+        r0, r1, _ = obs.rows.indices(self.shape[0])
+        c0, c1, _ = obs.cols.indices(self.shape[1])
+        kernels.bayes_update_box(
+            self.belief, z, self.shape[1], r0, max(r0, r1), c0, max(c0, c1),
+            fn / (1.0 - fp), (1.0 - fn) / fp, BELIEF_EPS, 1.0 - BELIEF_EPS,
+        )  # fmt: skip
+        return True
 
     def _left_clip(self, box: Box) -> None:
         """``belief[box]`` changed: it may hold values beyond the last clip."""

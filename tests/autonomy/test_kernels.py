@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from autonomy.belief import BELIEF_EPS, RunningMetrics
-from autonomy.kernels import COMPILED_FUSION, COMPILED_METRICS
+from autonomy.kernels import COMPILED_EXACT, COMPILED_METRICS
 
 BUILT_HERE = sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")
 needs_kernel = pytest.mark.skipif(not COMPILED_METRICS, reason="compiled only on Linux x86-64")
@@ -17,7 +17,7 @@ def test_the_kernels_are_built_exactly_where_setup_builds_them():
     # An install on Linux x86-64 that lost a kernel (a compiler missing, a build
     # error setup.py let pass) runs several times slower: that must not go unnoticed.
     assert COMPILED_METRICS == BUILT_HERE
-    assert COMPILED_FUSION == BUILT_HERE
+    assert COMPILED_EXACT == BUILT_HERE
 
 
 def _twins(rng, n=96, truth=True):
@@ -165,7 +165,7 @@ def test_compiled_bayes_fusion_is_the_numpy_path_to_the_bit(eps, monkeypatch):
     compiled_box = kernels.bayes_box or (lambda *args: pytest.fail("no compiled fusion"))
     for _ in range(60):
         news = _random_news(rng, compiled.shape)
-        monkeypatch.setattr(kernels, "bayes_box", bayes_box if COMPILED_FUSION else None)
+        monkeypatch.setattr(kernels, "bayes_box", bayes_box if COMPILED_EXACT else None)
         got = compiled.fuse(news, "bayes", params=params)
         monkeypatch.setattr(kernels, "bayes_box", None)
         with np.errstate(invalid="ignore"):  # the NaN
@@ -174,7 +174,7 @@ def test_compiled_bayes_fusion_is_the_numpy_path_to_the_bit(eps, monkeypatch):
         np.testing.assert_array_equal(compiled.belief, plain.belief)  # NaN == NaN here
         np.testing.assert_array_equal(compiled.observed, plain.observed)
         assert compiled._unclipped == plain._unclipped
-    assert len(calls) == (60 if COMPILED_FUSION else 0)
+    assert len(calls) == (60 if COMPILED_EXACT else 0)
 
 
 @needs_kernel
@@ -191,3 +191,88 @@ def test_compiled_bayes_fusion_runs_where_it_can():
     with pytest.raises(ValueError, match="outside the map"):
         kernels.bayes_box(np.zeros((4, 4)), np.zeros((4, 4), bool), np.zeros(4), carried,
                           4, 0, 2, 3, 6, 0.1, 0.9, 0.1, 0.9)  # fmt: skip
+
+
+def _with_and_without(monkeypatch, name):
+    """``run(use, f, *args, **kwargs)``: ``f(*args, **kwargs)`` with the compiled
+    kernel ``name`` (use=True; it must be built where setup.py builds it) or with
+    numpy (use=False)."""
+    from autonomy import kernels
+
+    compiled = getattr(kernels, name)
+    assert (compiled is not None) == BUILT_HERE
+
+    def run(use, f, *args, **kwargs):
+        monkeypatch.setattr(kernels, name, compiled if use else None)
+        return f(*args, **kwargs)
+
+    return run
+
+
+@pytest.mark.parametrize("w_same", [0.7, 0.5, 0.95, 0.0, 1.0])
+def test_compiled_reference_sweep_is_the_numpy_path_to_the_bit(w_same, monkeypatch):
+    from autonomy import crf
+
+    run = _with_and_without(monkeypatch, "reference_sweep")
+    rng = np.random.default_rng(9)
+    belief = rng.uniform(1e-12, 1 - 1e-12, (120, 90))
+    belief[rng.random(belief.shape) < 0.1] = rng.choice([0.0, 1.0, 0.5, 1e-300, 1 - 1e-16])
+    regions = [
+        (slice(0, 0), slice(0, 5)),
+        (slice(3, 4), slice(0, 1)),
+        (slice(0, 120), slice(0, 90)),
+    ]
+    for _ in range(80):
+        r0, c0 = rng.integers(0, 119), rng.integers(0, 89)
+        regions.append((slice(r0, r0 + rng.integers(1, 60)), slice(c0, c0 + rng.integers(1, 60))))
+    regions.append((slice(100, 20, -3), slice(80, 3, -2)))  # any strides
+    for box in regions:
+        u = belief[box]
+        for tol in (0.0, 0.05):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                want = run(False, crf.loopy_bp, u, w_same, max_iterations=1, tol=tol)
+            got = run(True, crf.loopy_bp, u, w_same, max_iterations=1, tol=tol)
+            np.testing.assert_array_equal(got.marginals, want.marginals)
+            assert (got.residual, got.converged, got.iterations) == (
+                want.residual, want.converged, want.iterations,
+            )  # fmt: skip
+
+
+@pytest.mark.parametrize("z_dtype", [np.uint8, np.bool_, np.int64])
+def test_compiled_bayes_update_is_the_numpy_path_to_the_bit(z_dtype, monkeypatch):
+    from autonomy.mapping import MappingConfig
+    from autonomy.reference import ReferenceMapper
+    from autonomy.sensor import Observation, SensorModel
+
+    run = _with_and_without(monkeypatch, "bayes_update_box")
+    # Asymmetric rates per level, and the reference refinement (its sweep compiled).
+    levels = (5.0, 10.0, 15.0)
+    sensor = SensorModel(
+        level_altitudes_m=levels,
+        false_positive_rates=(0.05, 0.1, 0.2),
+        false_negative_rates=(0.3, 0.2, 0.1),
+    )
+    config = MappingConfig(lbp="reference", weights="biased", biased_w=0.7)
+    maps = [ReferenceMapper((60, 70), sensor, config) for _ in range(2)]
+    rng = np.random.default_rng(10)
+    start = rng.uniform(0.0, 1.0, (60, 70))
+    start[rng.random(start.shape) < 0.05] = rng.choice([0.0, 1.0, 1e-13])
+    for m in maps:
+        m.belief[...] = start
+    for _ in range(120):
+        r0, c0 = int(rng.integers(0, 59)), int(rng.integers(0, 69))
+        rows, cols = (
+            slice(r0, r0 + int(rng.integers(1, 25))),
+            slice(c0, c0 + int(rng.integers(1, 25))),
+        )
+        shape = (min(rows.stop, 60) - r0, min(cols.stop, 70) - c0)
+        z = rng.choice([0, 1, 2, 255], shape).astype(z_dtype)
+        obs = Observation(slice(r0, r0 + shape[0]), slice(c0, c0 + shape[1]), z, 0.0, 0.0,
+                          float(rng.choice(levels)))  # fmt: skip
+        regions = []
+        for use, m in zip((True, False), maps, strict=True):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                regions.append(run(use, m.integrate, obs))
+        np.testing.assert_array_equal(maps[0].belief, maps[1].belief)
+        np.testing.assert_array_equal(maps[0].observed, maps[1].observed)
+        assert regions[0] == regions[1]

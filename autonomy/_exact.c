@@ -1,0 +1,274 @@
+/* autonomy._exact: hot paths in one pass, with numpy's numbers to the bit.
+
+Each kernel is the numpy code it replaces, in IEEE double precision with the
+operations in numpy's order: no -ffast-math and no fused multiply-adds (setup.py), so
+the beliefs, and every decision after them, are the numpy path's to the bit.
+
+- bayes_box: a team's Bayes fusion of a news box (16 UAVs with BM fuse about 50 000
+  a mission; numpy takes nine passes and three temporaries a box).
+- bayes_update_box: the Bayes update of a footprint, in place (five passes).
+- reference_sweep: the reference refinement's one LBP sweep from uniform messages
+  (four divisions a cell; numpy adds eleven passes around them).
+*/
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* np.maximum then np.minimum: NaN goes through, as numpy's. */
+static inline double clip(double x, double lo, double hi) {
+    double m = x < lo ? lo : x;
+    return m > hi ? hi : m;
+}
+
+/* One row: `n` cells of the map (belief, observed) and of the news (belief, carried). */
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+static Py_ssize_t bayes_row(double *restrict b, uint8_t *restrict seen, const double *restrict news,
+                            const uint8_t *restrict carried, Py_ssize_t n, double lo, double hi,
+                            double map_lo, double map_hi) {
+    Py_ssize_t newly = 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double x = clip(b[i], lo, hi);
+        double y = clip(news[i], lo, hi);
+        /* fusion._bayes: num = b n; den = 1 - b; den *= 1 - n; den += num; num / den */
+        double num = x * y;
+        double den = 1.0 - x;
+        den *= 1.0 - y;
+        den += num;
+        double fused = clip(num / den, lo, hi);
+        b[i] = clip(fused, map_lo, map_hi);
+        newly += carried[i] & (seen[i] ^ 1);
+        seen[i] |= carried[i];
+    }
+    return newly;
+}
+
+static int check(Py_buffer *buf, const char *name, Py_ssize_t cells, Py_ssize_t itemsize) {
+    if (buf->len < cells * itemsize) {
+        PyErr_Format(PyExc_ValueError, "bayes_box: %s holds %zd bytes, %zd are needed", name,
+                     buf->len, cells * itemsize);
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *bayes_box(PyObject *self, PyObject *args) {
+    (void)self;
+    Py_buffer belief, observed, news, carried;
+    Py_ssize_t cols, r0, r1, c0, c1;
+    double lo, hi, map_lo, map_hi;
+    if (!PyArg_ParseTuple(args, "w*w*y*y*nnnnndddd", &belief, &observed, &news, &carried, &cols,
+                          &r0, &r1, &c0, &c1, &lo, &hi, &map_lo, &map_hi)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    Py_ssize_t width = c1 - c0, box = (r1 - r0) * (c1 - c0);
+    if (cols <= 0 || r0 < 0 || c0 < 0 || r1 < r0 || c1 < c0 || c1 > cols) {
+        PyErr_SetString(PyExc_ValueError, "bayes_box: the box is outside the map");
+        goto done;
+    }
+    if (!check(&belief, "the belief", r1 * cols, sizeof(double)) ||
+        !check(&observed, "the observed mask", r1 * cols, 1) ||
+        !check(&news, "the news belief", box, sizeof(double)) ||
+        !check(&carried, "the news's carried mask", box, 1)) {
+        goto done;
+    }
+    Py_ssize_t newly = 0;
+    double *b = belief.buf;
+    uint8_t *seen = observed.buf;
+    const double *y = news.buf;
+    const uint8_t *c = carried.buf;
+    Py_BEGIN_ALLOW_THREADS;
+    for (Py_ssize_t r = r0; r < r1; r++) {
+        Py_ssize_t at = r * cols + c0, from = (r - r0) * width;
+        newly += bayes_row(b + at, seen + at, y + from, c + from, width, lo, hi, map_lo, map_hi);
+    }
+    Py_END_ALLOW_THREADS;
+    result = PyLong_FromSsize_t(newly);
+done:
+    PyBuffer_Release(&belief);
+    PyBuffer_Release(&observed);
+    PyBuffer_Release(&news);
+    PyBuffer_Release(&carried);
+    return result;
+}
+
+
+/* crf._one_sweep_from_uniform after loopy_bp's odds: from a region's beliefs u, the
+   marginals after one synchronous sweep from uniform messages, into `out`; the
+   largest change from the beliefs. `sent` holds rows * cols + cols doubles. */
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+static double sweep(const char *u, Py_ssize_t s0, Py_ssize_t s1, Py_ssize_t rows,
+                    Py_ssize_t cols, double t, double odds_lo, double odds_hi,
+                    double *restrict out, double *restrict sent) {
+    for (Py_ssize_t i = 0; i < rows; i++) {
+        const char *row = u + i * s0;
+        double *o = out + i * cols, *f = sent + i * cols;
+        if (s1 == sizeof(double)) { /* a box of a map: its rows are contiguous */
+            const double *x = (const double *)row;
+            for (Py_ssize_t j = 0; j < cols; j++) {
+                double odds = clip(x[j] / (1.0 - x[j]), odds_lo, odds_hi);
+                o[j] = odds;
+                double den = odds * t;
+                den += 1.0;
+                f[j] = (odds + t) / den;
+            }
+            continue;
+        }
+        for (Py_ssize_t j = 0; j < cols; j++) {
+            double x = *(const double *)(row + j * s1);
+            double odds = clip(x / (1.0 - x), odds_lo, odds_hi);
+            o[j] = odds;
+            /* crf._message: num = x + t; den = x t; den += 1; num / den */
+            double den = odds * t;
+            den += 1.0;
+            f[j] = (odds + t) / den;
+        }
+    }
+    double residual = 0.0;
+    int nan = 0;
+    double *total = sent + rows * cols; /* a row */
+    for (Py_ssize_t i = 0; i < rows; i++) {
+        double *o = out + i * cols;
+        const double *f = sent + i * cols;
+        /* the products in the general sweep's order: north, south, west, east */
+        for (Py_ssize_t j = 0; j < cols; j++) total[j] = o[j];
+        if (i > 0)
+            for (Py_ssize_t j = 0; j < cols; j++) total[j] *= f[j - cols];
+        if (i < rows - 1)
+            for (Py_ssize_t j = 0; j < cols; j++) total[j] *= f[j + cols];
+        for (Py_ssize_t j = 1; j < cols; j++) total[j] *= f[j - 1];
+        for (Py_ssize_t j = 0; j < cols - 1; j++) total[j] *= f[j + 1];
+        for (Py_ssize_t j = 0; j < cols; j++) {
+            double odds = o[j], p = total[j] / (total[j] + 1.0);
+            total[j] = fabs(p - odds / (odds + 1.0));
+            o[j] = p;
+        }
+        for (Py_ssize_t j = 0; j < cols; j++) {
+            double d = total[j];
+            nan |= d != d;
+            residual = d > residual ? d : residual;
+        }
+    }
+    return nan ? NAN : residual;
+}
+
+static PyObject *reference_sweep(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *u_obj, *out_obj;
+    double t, odds_lo, odds_hi;
+    if (!PyArg_ParseTuple(args, "OOddd", &u_obj, &out_obj, &t, &odds_lo, &odds_hi)) {
+        return NULL;
+    }
+    Py_buffer u, out;
+    if (PyObject_GetBuffer(u_obj, &u, PyBUF_STRIDES | PyBUF_FORMAT) < 0) {
+        return NULL;
+    }
+    if (PyObject_GetBuffer(out_obj, &out, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE | PyBUF_FORMAT) <
+        0) {
+        PyBuffer_Release(&u);
+        return NULL;
+    }
+    PyObject *result = NULL;
+    double *sent = NULL;
+    if (u.ndim != 2 || u.itemsize != 8 || u.format == NULL || strcmp(u.format, "d") != 0 ||
+        out.ndim != 2 || out.itemsize != 8 || out.format == NULL || strcmp(out.format, "d") != 0 ||
+        out.shape[0] != u.shape[0] || out.shape[1] != u.shape[1]) {
+        PyErr_SetString(PyExc_ValueError,
+                        "reference_sweep: u must be a 2-D float64 array and out a C-contiguous "
+                        "one of its shape");
+        goto done;
+    }
+    Py_ssize_t rows = u.shape[0], cols = u.shape[1];
+    sent = PyMem_Malloc((size_t)(rows * cols + cols + 1) * sizeof(double));
+    if (sent == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double residual;
+    Py_BEGIN_ALLOW_THREADS;
+    residual = sweep(u.buf, u.strides[0], u.strides[1], rows, cols, t, odds_lo, odds_hi, out.buf,
+                     sent);
+    Py_END_ALLOW_THREADS;
+    result = PyFloat_FromDouble(residual);
+done:
+    PyMem_Free(sent);
+    PyBuffer_Release(&u);
+    PyBuffer_Release(&out);
+    return result;
+}
+
+/* belief.bayes_update in place over a box of the map: the likelihood ratio looked up
+   by the observed bit (any nonzero byte is a 1, as take(mode="clip")). */
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+static void bayes_rows(double *b, Py_ssize_t cols, const uint8_t *z, Py_ssize_t r0, Py_ssize_t r1,
+                       Py_ssize_t c0, Py_ssize_t c1, double ratio0, double ratio1, double lo,
+                       double hi) {
+    Py_ssize_t width = c1 - c0;
+    for (Py_ssize_t r = r0; r < r1; r++) {
+        double *restrict row = b + r * cols + c0;
+        const uint8_t *restrict zr = z + (r - r0) * width;
+        for (Py_ssize_t j = 0; j < width; j++) {
+            double ratio = zr[j] ? ratio1 : ratio0;
+            double num = row[j] * ratio;
+            double den = num + (1.0 - row[j]);
+            row[j] = clip(num / den, lo, hi);
+        }
+    }
+}
+
+static PyObject *bayes_update_box(PyObject *self, PyObject *args) {
+    (void)self;
+    Py_buffer belief, z;
+    Py_ssize_t cols, r0, r1, c0, c1;
+    double ratio0, ratio1, lo, hi;
+    if (!PyArg_ParseTuple(args, "w*y*nnnnndddd", &belief, &z, &cols, &r0, &r1, &c0, &c1, &ratio0,
+                          &ratio1, &lo, &hi)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    if (cols <= 0 || r0 < 0 || c0 < 0 || r1 < r0 || c1 < c0 || c1 > cols) {
+        PyErr_SetString(PyExc_ValueError, "bayes_update_box: the box is outside the map");
+        goto done;
+    }
+    if (!check(&belief, "the belief", r1 * cols, sizeof(double)) ||
+        !check(&z, "the observation", (r1 - r0) * (c1 - c0), 1)) {
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS;
+    bayes_rows(belief.buf, cols, z.buf, r0, r1, c0, c1, ratio0, ratio1, lo, hi);
+    Py_END_ALLOW_THREADS;
+    result = Py_NewRef(Py_None);
+done:
+    PyBuffer_Release(&belief);
+    PyBuffer_Release(&z);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"bayes_box", bayes_box, METH_VARARGS,
+     "bayes_box(belief, observed, news, carried, cols, r0, r1, c0, c1, lo, hi, map_lo, map_hi) "
+     "-> newly\n\nFuse a news belief (C-contiguous, the box's shape) into rows r0:r1, "
+     "columns c0:c1 of a C-contiguous map `cols` wide by the Bayes rule, with both inputs "
+     "and the result clipped to [lo, hi], then the map's values to [map_lo, map_hi]; mark "
+     "the carried cells observed; returns how many of them were not before."},
+    {"reference_sweep", reference_sweep, METH_VARARGS,
+     "reference_sweep(u, out, t, odds_lo, odds_hi) -> residual\n\nThe reference refinement's "
+     "LBP: from beliefs u (2-D float64, any strides) the marginals after one synchronous "
+     "sweep from uniform messages, t = (1 - w) / w, odds clipped to [odds_lo, odds_hi], "
+     "written into out (C-contiguous, u's shape); the largest change of a marginal."},
+    {"bayes_update_box", bayes_update_box, METH_VARARGS,
+     "bayes_update_box(belief, z, cols, r0, r1, c0, c1, ratio0, ratio1, lo, hi)\n\n"
+     "belief.bayes_update in place over rows r0:r1, columns c0:c1 of a C-contiguous map "
+     "`cols` wide: z (uint8, C-contiguous, the box's shape) picks the likelihood ratio "
+     "ratio1 where nonzero, else ratio0; the posterior clipped to [lo, hi]."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_exact", "Hot paths in one pass, numpy's numbers to the bit (see "
+    "autonomy.kernels).", -1, methods,
+};
+
+PyMODINIT_FUNC PyInit__exact(void) { return PyModule_Create(&module); }

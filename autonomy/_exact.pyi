@@ -1,0 +1,35 @@
+import numpy as np
+
+def bayes_box(
+    belief: np.ndarray,
+    observed: np.ndarray,
+    news: np.ndarray,
+    carried: np.ndarray,
+    cols: int,
+    r0: int,
+    r1: int,
+    c0: int,
+    c1: int,
+    lo: float,
+    hi: float,
+    map_lo: float,
+    map_hi: float,
+    /,
+) -> int: ...
+def bayes_update_box(
+    belief: np.ndarray,
+    z: np.ndarray,
+    cols: int,
+    r0: int,
+    r1: int,
+    c0: int,
+    c1: int,
+    ratio0: float,
+    ratio1: float,
+    lo: float,
+    hi: float,
+    /,
+) -> None: ...
+def reference_sweep(
+    u: np.ndarray, out: np.ndarray, t: float, odds_lo: float, odds_hi: float, /
+) -> float: ...
