@@ -9,6 +9,8 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
 - bayes_update_box: the Bayes update of a footprint, in place (five passes).
 - reference_sweep: the reference refinement's one LBP sweep from uniform messages
   (four divisions a cell; numpy adds eleven passes around them).
+- misalignment_tiles: a team's per-tile sums of |B_i - B_j| (numpy: two passes and
+  two reductions a pair), added in numpy's order (pairwise within a tile's row).
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -246,6 +248,88 @@ done:
     return result;
 }
 
+/* numpy's pairwise sum of n <= 128 doubles (what np.add.reduce does over a short
+   contiguous axis): eight partial sums, then the rest in order. */
+static inline double pairwise(const double *a, Py_ssize_t n) {
+    if (n < 8) {
+        double res = 0.0;
+        for (Py_ssize_t i = 0; i < n; i++) res += a[i];
+        return res;
+    }
+    double r[8];
+    for (int k = 0; k < 8; k++) r[k] = a[k];
+    Py_ssize_t i = 8;
+    for (; i < n - n % 8; i += 8)
+        for (int k = 0; k < 8; k++) r[k] += a[i + k];
+    double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+    for (; i < n; i++) res += a[i];
+    return res;
+}
+
+/* alignment.Misalignment._resum: per tile of a tile-aligned box, the sum of
+   |a - b|, as alignment._row_tiles then _col_tiles make it (each tile's rows added in
+   order per column, then the tile's columns by pairwise). `acc` holds c1 - c0. */
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+static void tile_sums(const double *a, const double *b, Py_ssize_t cols, Py_ssize_t r0,
+                      Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, Py_ssize_t tile, double *out,
+                      Py_ssize_t out_cols, double *restrict acc) {
+    Py_ssize_t width = c1 - c0;
+    for (Py_ssize_t top = r0; top < r1; top += tile) {
+        Py_ssize_t bottom = top + tile < r1 ? top + tile : r1;
+        const double *ra = a + top * cols + c0, *rb = b + top * cols + c0;
+        for (Py_ssize_t j = 0; j < width; j++) acc[j] = fabs(ra[j] - rb[j]);
+        for (Py_ssize_t r = top + 1; r < bottom; r++) {
+            ra = a + r * cols + c0;
+            rb = b + r * cols + c0;
+            for (Py_ssize_t j = 0; j < width; j++) acc[j] += fabs(ra[j] - rb[j]);
+        }
+        double *o = out + (top / tile) * out_cols + c0 / tile;
+        for (Py_ssize_t j = 0; j < width; j += tile) {
+            *o++ = pairwise(acc + j, j + tile < width ? tile : width - j);
+        }
+    }
+}
+
+static PyObject *misalignment_tiles(PyObject *self, PyObject *args) {
+    (void)self;
+    Py_buffer a, b, out;
+    Py_ssize_t rows, cols, r0, r1, c0, c1, tile, out_cols;
+    if (!PyArg_ParseTuple(args, "y*y*w*nnnnnnnn", &a, &b, &out, &rows, &cols, &r0, &r1, &c0, &c1,
+                          &tile, &out_cols)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    double *acc = NULL;
+    Py_ssize_t tile_rows = tile > 0 ? (rows + tile - 1) / tile : 0;
+    if (tile <= 0 || tile > 128 || r0 < 0 || c0 < 0 || r1 < r0 || c1 < c0 || r1 > rows ||
+        c1 > cols || r0 % tile || c0 % tile || (r1 % tile && r1 != rows) ||
+        (c1 % tile && c1 != cols) || out_cols != (cols + tile - 1) / tile) {
+        PyErr_SetString(PyExc_ValueError,
+                        "misalignment_tiles: the box is not tile-aligned inside the map");
+        goto done;
+    }
+    if (!check(&a, "the first map", rows * cols, sizeof(double)) ||
+        !check(&b, "the second map", rows * cols, sizeof(double)) ||
+        !check(&out, "the tile sums", tile_rows * out_cols, sizeof(double))) {
+        goto done;
+    }
+    acc = PyMem_Malloc((size_t)(c1 - c0 + 1) * sizeof(double));
+    if (acc == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS;
+    tile_sums(a.buf, b.buf, cols, r0, r1, c0, c1, tile, out.buf, out_cols, acc);
+    Py_END_ALLOW_THREADS;
+    result = Py_NewRef(Py_None);
+done:
+    PyMem_Free(acc);
+    PyBuffer_Release(&a);
+    PyBuffer_Release(&b);
+    PyBuffer_Release(&out);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"bayes_box", bayes_box, METH_VARARGS,
      "bayes_box(belief, observed, news, carried, cols, r0, r1, c0, c1, lo, hi, map_lo, map_hi) "
@@ -263,6 +347,11 @@ static PyMethodDef methods[] = {
      "belief.bayes_update in place over rows r0:r1, columns c0:c1 of a C-contiguous map "
      "`cols` wide: z (uint8, C-contiguous, the box's shape) picks the likelihood ratio "
      "ratio1 where nonzero, else ratio0; the posterior clipped to [lo, hi]."},
+    {"misalignment_tiles", misalignment_tiles, METH_VARARGS,
+     "misalignment_tiles(a, b, out, rows, cols, r0, r1, c0, c1, tile, out_cols)\n\n"
+     "Into out (the tile grid of a pair, C-contiguous, out_cols tiles wide), the sums of "
+     "|a - b| over each tile of the tile-aligned box r0:r1, c0:c1 of two C-contiguous "
+     "rows x cols maps, summed as autonomy.alignment sums them."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -33,3 +33,17 @@ def bayes_update_box(
 def reference_sweep(
     u: np.ndarray, out: np.ndarray, t: float, odds_lo: float, odds_hi: float, /
 ) -> float: ...
+def misalignment_tiles(
+    a: np.ndarray,
+    b: np.ndarray,
+    out: np.ndarray,
+    rows: int,
+    cols: int,
+    r0: int,
+    r1: int,
+    c0: int,
+    c1: int,
+    tile: int,
+    out_cols: int,
+    /,
+) -> None: ...

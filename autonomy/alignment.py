@@ -17,6 +17,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from autonomy import kernels
 from autonomy.boxes import Box
 
 __all__ = ["TILE_CELLS", "Misalignment", "misalignment"]
@@ -81,6 +82,15 @@ class Misalignment:
     def _resum(self, pair: int, box: Box) -> None:
         rows, cols = box
         t = TILE_CELLS
+        i, j = self._pairs[pair]
+        a, b = self._beliefs[i], self._beliefs[j]
+        if kernels.misalignment_tiles is not None and _readable(a, b, self._shape):
+            n_rows, n_cols = self._shape
+            kernels.misalignment_tiles(
+                a, b, self._sums[pair], n_rows, n_cols,
+                rows.start, rows.stop, cols.start, cols.stop, t, self._sums.shape[2],
+            )  # fmt: skip
+            return
         tiles = (
             slice(rows.start // t, -(-rows.stop // t)),
             slice(cols.start // t, -(-cols.stop // t)),
@@ -89,10 +99,18 @@ class Misalignment:
         if self._buf.shape != shape:
             self._buf = np.empty(shape)
         d = self._buf
-        i, j = self._pairs[pair]
-        np.subtract(self._beliefs[i][box], self._beliefs[j][box], out=d)
+        np.subtract(a[box], b[box], out=d)
         np.abs(d, out=d)
         self._sums[pair, tiles[0], tiles[1]] = _col_tiles(_row_tiles(d))
+
+
+def _readable(a: np.ndarray, b: np.ndarray, shape: tuple[int, int]) -> bool:
+    """Whether the compiled sums can read two maps as they are."""
+    return (
+        a.shape == b.shape == shape
+        and kernels.readable(a, np.float64)
+        and kernels.readable(b, np.float64)
+    )
 
 
 def _boxes(dirty: set[_Box]) -> list[_Box]:

@@ -276,3 +276,24 @@ def test_compiled_bayes_update_is_the_numpy_path_to_the_bit(z_dtype, monkeypatch
         np.testing.assert_array_equal(maps[0].belief, maps[1].belief)
         np.testing.assert_array_equal(maps[0].observed, maps[1].observed)
         assert regions[0] == regions[1]
+
+
+@pytest.mark.parametrize("shape", [(103, 77), (400, 400), (25, 24)])
+def test_compiled_misalignment_sums_are_the_numpy_path_to_the_bit(shape, monkeypatch):
+    from autonomy.alignment import Misalignment
+
+    run = _with_and_without(monkeypatch, "misalignment_tiles")
+    rng = np.random.default_rng(11)
+    maps = [rng.uniform(0.0, 1.0, shape) for _ in range(4)]
+    compiled, plain = Misalignment(maps), Misalignment(maps)
+    for _ in range(40):
+        k = int(rng.integers(0, 4))
+        r0, c0 = int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1]))
+        rows = slice(r0, r0 + int(rng.integers(1, shape[0] + 1)))
+        cols = slice(c0, c0 + int(rng.integers(1, shape[1] + 1)))
+        maps[k][rows, cols] = rng.uniform(0.0, 1.0, maps[k][rows, cols].shape)
+        for m in (compiled, plain):
+            m.changed(slice(rows.start, min(rows.stop, shape[0])),
+                      slice(cols.start, min(cols.stop, shape[1])), of=k)  # fmt: skip
+        assert run(True, lambda: compiled.value) == run(False, lambda: plain.value)
+        np.testing.assert_array_equal(compiled._sums, plain._sums)
