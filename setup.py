@@ -18,6 +18,7 @@ def _extensions() -> list[Extension]:
     refresh = Extension(
         "autonomy._refresh",
         ["autonomy/_refresh.c"],
+        depends=["autonomy/_buffers.h"],
         # -ffast-math lets GCC vectorise logf and log1pf through glibc's libmvec (its
         # <math.h> declares their vector variants only then).
         extra_compile_args=["-O3", "-ffast-math", "-std=c11"],
@@ -27,8 +28,10 @@ def _extensions() -> list[Extension]:
     exact = Extension(
         "autonomy._exact",
         ["autonomy/_exact.c"],
+        depends=["autonomy/_buffers.h"],
         # numpy's arithmetic to the bit: IEEE double, no fused multiply-adds.
         extra_compile_args=["-O3", "-std=c11", "-ffp-contract=off", "-fno-fast-math"],
+        libraries=["m"],
         optional=True,
     )
     return [refresh, exact]

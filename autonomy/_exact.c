@@ -9,11 +9,15 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
 - bayes_update_box: the Bayes update of a footprint, in place (five passes).
 - reference_sweep: the reference refinement's one LBP sweep from uniform messages
   (four divisions a cell; numpy adds eleven passes around them).
+- lbp_iteration: one iteration of the general LBP loop (evidence mode's solves, a
+  sweep and the marginals; numpy: about twenty passes and temporaries an iteration).
 - misalignment_tiles: a team's per-tile sums of |B_i - B_j| (numpy: two passes and
   two reductions a pair), added in numpy's order (pairwise within a tile's row).
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+
+#include "_buffers.h"
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -46,15 +50,6 @@ static Py_ssize_t bayes_row(double *restrict b, uint8_t *restrict seen, const do
     return newly;
 }
 
-static int check(Py_buffer *buf, const char *name, Py_ssize_t cells, Py_ssize_t itemsize) {
-    if (buf->len < cells * itemsize) {
-        PyErr_Format(PyExc_ValueError, "bayes_box: %s holds %zd bytes, %zd are needed", name,
-                     buf->len, cells * itemsize);
-        return 0;
-    }
-    return 1;
-}
-
 static PyObject *bayes_box(PyObject *self, PyObject *args) {
     (void)self;
     Py_buffer belief, observed, news, carried;
@@ -66,14 +61,13 @@ static PyObject *bayes_box(PyObject *self, PyObject *args) {
     }
     PyObject *result = NULL;
     Py_ssize_t width = c1 - c0, box = (r1 - r0) * (c1 - c0);
-    if (cols <= 0 || r0 < 0 || c0 < 0 || r1 < r0 || c1 < c0 || c1 > cols) {
-        PyErr_SetString(PyExc_ValueError, "bayes_box: the box is outside the map");
+    if (!box_inside("bayes_box", cols, r0, r1, c0, c1)) {
         goto done;
     }
-    if (!check(&belief, "the belief", r1 * cols, sizeof(double)) ||
-        !check(&observed, "the observed mask", r1 * cols, 1) ||
-        !check(&news, "the news belief", box, sizeof(double)) ||
-        !check(&carried, "the news's carried mask", box, 1)) {
+    if (!holds(&belief, "bayes_box", "the belief", r1 * cols, sizeof(double)) ||
+        !holds(&observed, "bayes_box", "the observed mask", r1 * cols, 1) ||
+        !holds(&news, "bayes_box", "the news belief", box, sizeof(double)) ||
+        !holds(&carried, "bayes_box", "the news's carried mask", box, 1)) {
         goto done;
     }
     Py_ssize_t newly = 0;
@@ -230,12 +224,11 @@ static PyObject *bayes_update_box(PyObject *self, PyObject *args) {
         return NULL;
     }
     PyObject *result = NULL;
-    if (cols <= 0 || r0 < 0 || c0 < 0 || r1 < r0 || c1 < c0 || c1 > cols) {
-        PyErr_SetString(PyExc_ValueError, "bayes_update_box: the box is outside the map");
+    if (!box_inside("bayes_update_box", cols, r0, r1, c0, c1)) {
         goto done;
     }
-    if (!check(&belief, "the belief", r1 * cols, sizeof(double)) ||
-        !check(&z, "the observation", (r1 - r0) * (c1 - c0), 1)) {
+    if (!holds(&belief, "bayes_update_box", "the belief", r1 * cols, sizeof(double)) ||
+        !holds(&z, "bayes_update_box", "the observation", (r1 - r0) * (c1 - c0), 1)) {
         goto done;
     }
     Py_BEGIN_ALLOW_THREADS;
@@ -308,9 +301,10 @@ static PyObject *misalignment_tiles(PyObject *self, PyObject *args) {
                         "misalignment_tiles: the box is not tile-aligned inside the map");
         goto done;
     }
-    if (!check(&a, "the first map", rows * cols, sizeof(double)) ||
-        !check(&b, "the second map", rows * cols, sizeof(double)) ||
-        !check(&out, "the tile sums", tile_rows * out_cols, sizeof(double))) {
+    if (!holds(&a, "misalignment_tiles", "the first map", rows * cols, sizeof(double)) ||
+        !holds(&b, "misalignment_tiles", "the second map", rows * cols, sizeof(double)) ||
+        !holds(&out, "misalignment_tiles", "the tile sums", tile_rows * out_cols,
+               sizeof(double))) {
         goto done;
     }
     acc = PyMem_Malloc((size_t)(c1 - c0 + 1) * sizeof(double));
@@ -327,6 +321,145 @@ done:
     PyBuffer_Release(&a);
     PyBuffer_Release(&b);
     PyBuffer_Release(&out);
+    return result;
+}
+
+/* One iteration of crf.loopy_bp's general loop over the box r0:r1, c0:c1 of a
+   window: the synchronous (Jacobi) sweep of crf._sweep on the messages, the new
+   marginals into p, the largest change; `moved` gets the bounding box of the cells
+   that moved by more than tol (r0 = -1: none). `work` holds 5 box-sized planes. */
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+static double lbp_box(const double *odds, char *m, Py_ssize_t sp, Py_ssize_t sr, Py_ssize_t sc,
+                      double *p, const uint8_t *inactive, Py_ssize_t cols, Py_ssize_t r0,
+                      Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, double t, double tol,
+                      double *work, Py_ssize_t moved[4]) {
+#define MSG(d, i, j) (*(double *)(m + (d) * sp + (i) * sr + (j) * sc))
+    Py_ssize_t h = r1 - r0, w = c1 - c0, n = h * w;
+    double *total = work, *nw = work + n; /* nw: four planes, N S W E */
+    for (Py_ssize_t i = 0; i < h; i++) {
+        for (Py_ssize_t j = 0; j < w; j++) {
+            Py_ssize_t r = r0 + i, c = c0 + j, k = i * w + j;
+            /* Messages.total: odds * north * south * west * east, in that order */
+            double x = odds[r * cols + c] * MSG(0, r, c);
+            x *= MSG(1, r, c);
+            x *= MSG(2, r, c);
+            x *= MSG(3, r, c);
+            total[k] = x;
+            for (int d = 0; d < 4; d++) {
+                /* crf._message of the cavity total / m */
+                double y = x / MSG(d, r, c);
+                double den = y * t;
+                den += 1.0;
+                nw[d * n + k] = (y + t) / den;
+            }
+            if (inactive != NULL && inactive[r * cols + c]) {
+                for (int d = 0; d < 4; d++) nw[d * n + k] = 1.0;
+            }
+        }
+    }
+    /* what each cell sends opposite to d arrives at its neighbour from d */
+    for (Py_ssize_t i = 1; i < h; i++)
+        for (Py_ssize_t j = 0; j < w; j++) MSG(0, r0 + i, c0 + j) = nw[1 * n + (i - 1) * w + j];
+    for (Py_ssize_t i = 0; i < h - 1; i++)
+        for (Py_ssize_t j = 0; j < w; j++) MSG(1, r0 + i, c0 + j) = nw[0 * n + (i + 1) * w + j];
+    for (Py_ssize_t i = 0; i < h; i++)
+        for (Py_ssize_t j = 1; j < w; j++) MSG(2, r0 + i, c0 + j) = nw[3 * n + i * w + j - 1];
+    for (Py_ssize_t i = 0; i < h; i++)
+        for (Py_ssize_t j = 0; j < w - 1; j++) MSG(3, r0 + i, c0 + j) = nw[2 * n + i * w + j + 1];
+    double residual = 0.0;
+    int nan = 0;
+    moved[0] = -1;
+    for (Py_ssize_t i = 0; i < h; i++) {
+        for (Py_ssize_t j = 0; j < w; j++) {
+            Py_ssize_t r = r0 + i, c = c0 + j;
+            double x = odds[r * cols + c] * MSG(0, r, c);
+            x *= MSG(1, r, c);
+            x *= MSG(2, r, c);
+            x *= MSG(3, r, c);
+            double q = x / (x + 1.0);
+            double d = fabs(q - p[r * cols + c]);
+            p[r * cols + c] = q;
+            nan |= d != d;
+            residual = d > residual ? d : residual;
+            if (d > tol) {
+                if (moved[0] < 0) {
+                    moved[0] = i; moved[1] = i; moved[2] = j; moved[3] = j;
+                } else {
+                    moved[1] = i;
+                    if (j < moved[2]) moved[2] = j;
+                    if (j > moved[3]) moved[3] = j;
+                }
+            }
+        }
+    }
+    (void)total;
+    return nan ? NAN : residual;
+#undef MSG
+}
+
+static PyObject *lbp_iteration(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *m_obj, *inactive_obj;
+    Py_buffer odds, p, m, inactive = {0};
+    Py_ssize_t r0, r1, c0, c1;
+    double t, tol;
+    if (!PyArg_ParseTuple(args, "y*Ow*Onnnndd", &odds, &m_obj, &p, &inactive_obj, &r0, &r1, &c0,
+                          &c1, &t, &tol)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    double *work = NULL;
+    int have_m = 0;
+    if (PyObject_GetBuffer(m_obj, &m, PyBUF_STRIDES | PyBUF_WRITABLE | PyBUF_FORMAT) < 0) {
+        goto done;
+    }
+    have_m = 1;
+    if (m.ndim != 3 || m.shape[0] != 4 || m.itemsize != 8 || m.format == NULL ||
+        strcmp(m.format, "d") != 0) {
+        PyErr_SetString(PyExc_ValueError,
+                        "lbp_iteration: the messages must be a (4, rows, cols) float64 array");
+        goto done;
+    }
+    Py_ssize_t rows = m.shape[1], cols = m.shape[2];
+    if (inactive_obj != Py_None &&
+        PyObject_GetBuffer(inactive_obj, &inactive, PyBUF_C_CONTIGUOUS) < 0) {
+        goto done;
+    }
+    if (!box_inside("lbp_iteration", cols, r0, r1, c0, c1) || r1 > rows ||
+        !holds(&odds, "lbp_iteration", "the odds", rows * cols, sizeof(double)) ||
+        !holds(&p, "lbp_iteration", "the marginals", rows * cols, sizeof(double)) ||
+        (inactive.obj != NULL &&
+         !holds(&inactive, "lbp_iteration", "the inactive mask", rows * cols, 1))) {
+        if (!PyErr_Occurred()) {
+            PyErr_SetString(PyExc_ValueError, "lbp_iteration: the box is outside the map");
+        }
+        goto done;
+    }
+    Py_ssize_t n = (r1 - r0) * (c1 - c0);
+    work = PyMem_Malloc((size_t)(5 * n + 1) * sizeof(double));
+    if (work == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t moved[4];
+    double residual;
+    Py_BEGIN_ALLOW_THREADS;
+    residual = lbp_box(odds.buf, m.buf, m.strides[0], m.strides[1], m.strides[2], p.buf,
+                       inactive.obj != NULL ? inactive.buf : NULL, cols, r0, r1, c0, c1, t, tol,
+                       work, moved);
+    Py_END_ALLOW_THREADS;
+    if (moved[0] < 0) {
+        result = Py_BuildValue("(dO)", residual, Py_None);
+    } else {
+        result = Py_BuildValue("(d(nnnn))", residual, r0 + moved[0], r0 + moved[1] + 1,
+                               c0 + moved[2], c0 + moved[3] + 1);
+    }
+done:
+    PyMem_Free(work);
+    PyBuffer_Release(&odds);
+    PyBuffer_Release(&p);
+    if (have_m) PyBuffer_Release(&m);
+    if (inactive.obj != NULL) PyBuffer_Release(&inactive);
     return result;
 }
 
@@ -352,6 +485,12 @@ static PyMethodDef methods[] = {
      "Into out (the tile grid of a pair, C-contiguous, out_cols tiles wide), the sums of "
      "|a - b| over each tile of the tile-aligned box r0:r1, c0:c1 of two C-contiguous "
      "rows x cols maps, summed as autonomy.alignment sums them."},
+    {"lbp_iteration", lbp_iteration, METH_VARARGS,
+     "lbp_iteration(odds, messages, p, inactive, r0, r1, c0, c1, t, tol) -> (residual, moved)"
+     "\n\nOne iteration of crf.loopy_bp's general loop over rows r0:r1, columns c0:c1 of a "
+     "window: the synchronous sweep of the messages ((4, rows, cols) float64, any strides), "
+     "the new marginals into p (C-contiguous, rows x cols), the largest change; moved is "
+     "the box (r0, r1, c0, c1) of the cells that moved by more than tol, or None."},
     {NULL, NULL, 0, NULL},
 };
 

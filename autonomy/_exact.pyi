@@ -47,3 +47,16 @@ def misalignment_tiles(
     out_cols: int,
     /,
 ) -> None: ...
+def lbp_iteration(
+    odds: np.ndarray,
+    messages: np.ndarray,
+    p: np.ndarray,
+    inactive: np.ndarray | None,
+    r0: int,
+    r1: int,
+    c0: int,
+    c1: int,
+    t: float,
+    tol: float,
+    /,
+) -> tuple[float, tuple[int, int, int, int] | None]: ...

@@ -15,6 +15,8 @@ relative. Nothing any decision reads comes from here.
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+
+#include "_buffers.h"
 #include <math.h>
 
 typedef struct {
@@ -78,15 +80,6 @@ static void refresh_row(const double *restrict b, float *restrict cell, const do
     s->sq_new += sq_new;
 }
 
-static int need(Py_buffer *buf, const char *name, Py_ssize_t cells, Py_ssize_t itemsize) {
-    if (buf->len < cells * itemsize) {
-        PyErr_Format(PyExc_ValueError, "refresh: %s holds %zd bytes, the map needs %zd", name,
-                     buf->len, cells * itemsize);
-        return 0;
-    }
-    return 1;
-}
-
 static PyObject *refresh(PyObject *self, PyObject *args) {
     (void)self;
     Py_buffer belief, cell, truth = {0}, sq = {0};
@@ -106,15 +99,14 @@ static PyObject *refresh(PyObject *self, PyObject *args) {
             goto done;
         }
     }
-    if (cols <= 0 || r0 < 0 || c0 < 0 || r1 < r0 || c1 < c0 || c1 > cols) {
-        PyErr_SetString(PyExc_ValueError, "refresh: the box is outside the map");
+    if (!box_inside("refresh", cols, r0, r1, c0, c1)) {
         goto done;
     }
     Py_ssize_t cells = r1 * cols;
-    if (!need(&belief, "the belief", cells, sizeof(double)) ||
-        !need(&cell, "the entropies", cells, sizeof(float)) ||
-        (with_truth && (!need(&truth, "the truth", cells, sizeof(double)) ||
-                        !need(&sq, "the squared errors", cells, sizeof(double))))) {
+    if (!holds(&belief, "refresh", "the belief", cells, sizeof(double)) ||
+        !holds(&cell, "refresh", "the entropies", cells, sizeof(float)) ||
+        (with_truth && (!holds(&truth, "refresh", "the truth", cells, sizeof(double)) ||
+                        !holds(&sq, "refresh", "the squared errors", cells, sizeof(double))))) {
         goto done;
     }
     Sums s = {0.0, 0.0, 0.0, 0.0};

@@ -26,6 +26,7 @@ __all__ = [
     "COMPILED_METRICS",
     "bayes_box",
     "bayes_update_box",
+    "lbp_iteration",
     "misalignment_tiles",
     "readable",
     "reference_sweep",
@@ -37,15 +38,22 @@ bayes_box: Callable[..., int] | None
 bayes_update_box: Callable[..., None] | None
 reference_sweep: Callable[..., float] | None
 misalignment_tiles: Callable[..., None] | None
+lbp_iteration: Callable[..., tuple[float, tuple[int, int, int, int] | None]] | None
 
 try:
     from autonomy._refresh import refresh
 except ImportError:  # pragma: no cover - depends on the platform
     refresh = None
 try:
-    from autonomy._exact import bayes_box, bayes_update_box, misalignment_tiles, reference_sweep
+    from autonomy._exact import (
+        bayes_box,
+        bayes_update_box,
+        lbp_iteration,
+        misalignment_tiles,
+        reference_sweep,
+    )
 except ImportError:  # pragma: no cover - depends on the platform
-    bayes_box = bayes_update_box = misalignment_tiles = reference_sweep = None
+    bayes_box = bayes_update_box = lbp_iteration = misalignment_tiles = reference_sweep = None
 
 COMPILED_METRICS = refresh is not None
 """Whether :class:`~autonomy.belief.RunningMetrics` refreshes in C by default."""

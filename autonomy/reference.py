@@ -129,14 +129,16 @@ class BayesMapper:
     def integrate(self, obs: Observation) -> Box:
         """Fold one observation into the map; returns the region that changed."""
         if self._observe(obs):
-            if not self._update_compiled(obs):
-                self.belief[obs.rows, obs.cols] = update_belief(
-                    self.belief, obs, sensor=self.sensor
-                )
+            self._update(obs)
             region = self._refine(obs)
             self._left_clip(region)
             return region
         return obs.rows, obs.cols
+
+    def _update(self, obs: Observation) -> None:
+        """The Bayes update of the footprint, into the map."""
+        if not self._update_compiled(obs):
+            self.belief[obs.rows, obs.cols] = update_belief(self.belief, obs, sensor=self.sensor)
 
     def _update_compiled(self, obs: Observation) -> bool:
         """:func:`update_belief` into the map, in one compiled pass (the same numbers);

@@ -27,12 +27,14 @@ from typing import Any
 
 import numpy as np
 
+import autonomy.alignment
 import autonomy.belief
 import autonomy.crf
 import autonomy.evidence
 import autonomy.planners
 import autonomy.reference
 import autonomy.team
+from autonomy import kernels
 from autonomy.boxes import area
 from lattice_sim.simulator import simulate
 from missions.build import build_world
@@ -113,9 +115,9 @@ HOT_PATHS: tuple[tuple[str, Any, str, Callable[[tuple, dict, Any], tuple[int, in
     # Bayes update: read belief and photo (uint8), write belief.
     (
         "Bayes update of the footprint",
-        autonomy.reference,
-        "update_belief",
-        lambda a, k, r: (_size(r), (2 * F64 + 1) * _size(r)),
+        autonomy.reference.BayesMapper,
+        "_update",
+        lambda a, k, r: (_size(a[1].z), (2 * F64 + 1) * _size(a[1].z)),
     ),
     # Reference LBP, one sweep from uniform messages: read and write the region.
     (
@@ -155,6 +157,13 @@ HOT_PATHS: tuple[tuple[str, Any, str, Callable[[tuple, dict, Any], tuple[int, in
             (4 * F64 + 2 * F32) * area((a[1], a[2])),
         ),
     ),
+    # Misalignment: read both maps of a pair over the box summed again.
+    (
+        "misalignment, a pair's box",
+        autonomy.alignment.Misalignment,
+        "_resum",
+        lambda a, k, r: (area(a[2]), 2 * F64 * area(a[2])),
+    ),
     # News maps: per observation its photo and the box's log-odds read and written;
     # then the box's belief and carried mask written.
     (
@@ -176,10 +185,14 @@ def run_mission(make: Callable[[], Any], steps: int) -> tuple[float, dict[str, T
     simulate(world.team, world.camera, world.lattice, 3, camera_rngs=world.streams.cameras)
     world = make()
     tallies = {name: Tally() for name, *_ in HOT_PATHS}
+    team = world.team
     with _all_timed(tallies):
+        # Each round's misalignment, as a run folder's metrics read it (outside the
+        # loop's time, as there).
         res = simulate(
-            world.team, world.camera, world.lattice, steps, camera_rngs=world.streams.cameras
-        )
+            team, world.camera, world.lattice, steps, camera_rngs=world.streams.cameras,
+            on_step=lambda done: team.misalignment(),
+        )  # fmt: skip
     return res.loop_s, tallies
 
 
@@ -234,6 +247,10 @@ def main() -> None:
         f"copy bandwidth, one core: {cache_bw:.1f} GB/s at a map's size (1.3 MB, in cache), "
         f"{dram_bw:.1f} GB/s from DRAM (512 MiB); memory-bound times below use the "
         "in-cache figure (the maps stay in cache), ×bound is time / that"
+    )
+    print(
+        f"compiled kernels: metric refresh {'yes' if kernels.COMPILED_METRICS else 'no'}, "
+        f"fusion, Bayes update, reference sweep {'yes' if kernels.COMPILED_EXACT else 'no'}"
     )
     missions = (
         ("1 UAV, reference, FoV 30°", single(args.steps, 30, "reference")),

@@ -188,9 +188,36 @@ def test_compiled_bayes_fusion_runs_where_it_can():
     assert kernels.bayes_box is not None and _compiled_box(news)
     strided = NewsBelief(slice(1, 5), slice(2, 8), np.full((4, 12), 0.7)[:, ::2], carried, 0, 10.0)
     assert not _compiled_box(strided)  # numpy fuses it
-    with pytest.raises(ValueError, match="outside the map"):
-        kernels.bayes_box(np.zeros((4, 4)), np.zeros((4, 4), bool), np.zeros(4), carried,
-                          4, 0, 2, 3, 6, 0.1, 0.9, 0.1, 0.9)  # fmt: skip
+
+
+@needs_kernel
+def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
+    from autonomy import kernels
+
+    m, seen, cells = np.zeros((4, 4)), np.zeros((4, 4), bool), np.zeros((4, 4), np.float32)
+    bad = {
+        "bayes_box: the box is outside the map": lambda: kernels.bayes_box(
+            m, seen, np.zeros(8), np.zeros(8, bool), 4, 0, 2, 3, 7, 0.1, 0.9, 0.1, 0.9
+        ),
+        "bayes_box: the news belief holds 32 bytes, 64 are needed": lambda: kernels.bayes_box(
+            m, seen, np.zeros(4), np.zeros(8, bool), 4, 0, 2, 0, 4, 0.1, 0.9, 0.1, 0.9
+        ),
+        "bayes_update_box: the belief holds 128 bytes, 160 are needed": (
+            lambda: kernels.bayes_update_box(m, np.zeros(4, np.uint8), 4, 4, 5, 0, 4, 1, 1, 0, 1)
+        ),
+        "refresh: the box is outside the map": lambda: kernels.refresh(
+            m, cells, None, None, 4, 0, 1, 2, 1
+        ),
+        "misalignment_tiles: the box is not tile-aligned": lambda: kernels.misalignment_tiles(
+            m, m, np.zeros(4), 4, 4, 1, 4, 0, 4, 2, 2
+        ),
+        "reference_sweep: u must be a 2-D float64 array": lambda: kernels.reference_sweep(
+            np.zeros((3, 3), np.float32), np.zeros((3, 3)), 0.5, 1e-30, 1e30
+        ),
+    }
+    for message, call in bad.items():
+        with pytest.raises(ValueError, match=message):
+            call()
 
 
 def _with_and_without(monkeypatch, name):
@@ -297,3 +324,53 @@ def test_compiled_misalignment_sums_are_the_numpy_path_to_the_bit(shape, monkeyp
                       slice(cols.start, min(cols.stop, shape[1])), of=k)  # fmt: skip
         assert run(True, lambda: compiled.value) == run(False, lambda: plain.value)
         np.testing.assert_array_equal(compiled._sums, plain._sums)
+
+
+@pytest.mark.parametrize("with_active", [False, True])
+def test_compiled_lbp_iterations_are_the_numpy_path_to_the_bit(with_active, monkeypatch):
+    from autonomy import crf
+
+    run = _with_and_without(monkeypatch, "lbp_iteration")
+    rng = np.random.default_rng(12)
+    for case in range(40):
+        shape = (int(rng.integers(1, 40)), int(rng.integers(1, 40)))
+        odds = np.exp(rng.uniform(-12, 12, shape))
+        odds[rng.random(shape) < 0.05] = rng.choice([1e-30, 1e30, 1.0])
+        # Warm-started messages in a window of a larger array, as a mapper's.
+        big = 1.0 + rng.uniform(-0.5, 2.0, (4, shape[0] + 6, shape[1] + 4))
+        window = (slice(3, 3 + shape[0]), slice(1, 1 + shape[1]))
+        active = rng.random(shape) < 0.8 if with_active else None
+        w_same = float(rng.uniform(0.55, 0.95))
+        iterations = int(rng.integers(2, 60))
+        tol = float(rng.choice([0.0, 1e-9, 1e-4]))
+        results = []
+        for use in (True, False):
+            msgs = crf.Messages(big.copy()).window(*window)
+            res = run(use, crf.loopy_bp, odds, w_same, messages=msgs, active=active,
+                      max_iterations=iterations, tol=tol, unary_is_odds=True)  # fmt: skip
+            results.append((res, msgs.data.copy()))
+        (got, got_msgs), (want, want_msgs) = results
+        np.testing.assert_array_equal(got.marginals, want.marginals)
+        np.testing.assert_array_equal(got_msgs, want_msgs)
+        assert (got.residual, got.converged, got.iterations) == (
+            want.residual, want.converged, want.iterations,
+        ), case  # fmt: skip
+
+
+def test_compiled_evidence_mode_is_the_numpy_path_to_the_bit(monkeypatch):
+    from autonomy.mapping import MappingConfig, make_mapper
+    from autonomy.sensor import Observation, SensorModel
+
+    run = _with_and_without(monkeypatch, "lbp_iteration")
+    config = MappingConfig(lbp="evidence", weights="biased", region="margin")
+    maps = [make_mapper(60, SensorModel(), config) for _ in range(2)]
+    rng = np.random.default_rng(13)
+    for _ in range(25):
+        r0, c0 = (int(v) for v in rng.integers(0, 45, 2))
+        size = int(rng.integers(3, 15))
+        z = (rng.random((size, size)) < 0.5).astype(np.uint8)
+        obs = Observation(slice(r0, r0 + size), slice(c0, c0 + size), z, 0.0, 0.0, 10.0)
+        for use, m in zip((True, False), maps, strict=True):
+            run(use, m.integrate, obs)
+        np.testing.assert_array_equal(maps[0].belief, maps[1].belief)
+        np.testing.assert_array_equal(maps[0].messages.data, maps[1].messages.data)
