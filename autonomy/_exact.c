@@ -327,74 +327,99 @@ done:
 /* One iteration of crf.loopy_bp's general loop over the box r0:r1, c0:c1 of a
    window: the synchronous (Jacobi) sweep of crf._sweep on the messages, the new
    marginals into p, the largest change; `moved` gets the bounding box of the cells
-   that moved by more than tol (r0 = -1: none). `work` holds 5 box-sized planes. */
+   that moved by more than tol (r0 = -1: none). Message plane d's row r starts at
+   plane[d] + r * sr (bytes), its cells contiguous. `work` holds 5 box-sized planes. */
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-static double lbp_box(const double *odds, char *m, Py_ssize_t sp, Py_ssize_t sr, Py_ssize_t sc,
-                      double *p, const uint8_t *inactive, Py_ssize_t cols, Py_ssize_t r0,
-                      Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, double t, double tol,
-                      double *work, Py_ssize_t moved[4]) {
-#define MSG(d, i, j) (*(double *)(m + (d) * sp + (i) * sr + (j) * sc))
+static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, double *p,
+                      const uint8_t *inactive, Py_ssize_t cols, Py_ssize_t r0, Py_ssize_t r1,
+                      Py_ssize_t c0, Py_ssize_t c1, double t, double tol, double *work,
+                      Py_ssize_t moved[4]) {
+#define ROW(d, r) ((double *)(plane[d] + (r) * sr) + c0)
     Py_ssize_t h = r1 - r0, w = c1 - c0, n = h * w;
-    double *total = work, *nw = work + n; /* nw: four planes, N S W E */
+    double *nw = work, *diff = work + 4 * n; /* nw: four planes, N S W E */
     for (Py_ssize_t i = 0; i < h; i++) {
-        for (Py_ssize_t j = 0; j < w; j++) {
-            Py_ssize_t r = r0 + i, c = c0 + j, k = i * w + j;
-            /* Messages.total: odds * north * south * west * east, in that order */
-            double x = odds[r * cols + c] * MSG(0, r, c);
-            x *= MSG(1, r, c);
-            x *= MSG(2, r, c);
-            x *= MSG(3, r, c);
-            total[k] = x;
-            for (int d = 0; d < 4; d++) {
-                /* crf._message of the cavity total / m */
-                double y = x / MSG(d, r, c);
+        Py_ssize_t r = r0 + i;
+        const double *o = odds + r * cols + c0;
+        const double *mn = ROW(0, r), *ms = ROW(1, r), *mw = ROW(2, r), *me = ROW(3, r);
+        const double *msg[4] = {mn, ms, mw, me};
+        const uint8_t *off = inactive != NULL ? inactive + r * cols + c0 : NULL;
+        for (int d = 0; d < 4; d++) {
+            double *out = nw + d * n + i * w;
+            const double *md = msg[d];
+            for (Py_ssize_t j = 0; j < w; j++) {
+                /* Messages.total: odds * north * south * west * east, in that order;
+                   then crf._message of the cavity total / m */
+                double x = o[j] * mn[j];
+                x *= ms[j];
+                x *= mw[j];
+                x *= me[j];
+                double y = x / md[j];
                 double den = y * t;
                 den += 1.0;
-                nw[d * n + k] = (y + t) / den;
+                out[j] = (y + t) / den;
             }
-            if (inactive != NULL && inactive[r * cols + c]) {
-                for (int d = 0; d < 4; d++) nw[d * n + k] = 1.0;
+            if (off != NULL) {
+                for (Py_ssize_t j = 0; j < w; j++) out[j] = off[j] ? 1.0 : out[j];
             }
         }
     }
     /* what each cell sends opposite to d arrives at its neighbour from d */
-    for (Py_ssize_t i = 1; i < h; i++)
-        for (Py_ssize_t j = 0; j < w; j++) MSG(0, r0 + i, c0 + j) = nw[1 * n + (i - 1) * w + j];
-    for (Py_ssize_t i = 0; i < h - 1; i++)
-        for (Py_ssize_t j = 0; j < w; j++) MSG(1, r0 + i, c0 + j) = nw[0 * n + (i + 1) * w + j];
-    for (Py_ssize_t i = 0; i < h; i++)
-        for (Py_ssize_t j = 1; j < w; j++) MSG(2, r0 + i, c0 + j) = nw[3 * n + i * w + j - 1];
-    for (Py_ssize_t i = 0; i < h; i++)
-        for (Py_ssize_t j = 0; j < w - 1; j++) MSG(3, r0 + i, c0 + j) = nw[2 * n + i * w + j + 1];
+    for (Py_ssize_t i = 1; i < h; i++) {
+        double *dst = ROW(0, r0 + i);
+        const double *src = nw + 1 * n + (i - 1) * w;
+        for (Py_ssize_t j = 0; j < w; j++) dst[j] = src[j];
+    }
+    for (Py_ssize_t i = 0; i < h - 1; i++) {
+        double *dst = ROW(1, r0 + i);
+        const double *src = nw + 0 * n + (i + 1) * w;
+        for (Py_ssize_t j = 0; j < w; j++) dst[j] = src[j];
+    }
+    for (Py_ssize_t i = 0; i < h; i++) {
+        double *west = ROW(2, r0 + i), *east = ROW(3, r0 + i);
+        const double *from_w = nw + 3 * n + i * w, *from_e = nw + 2 * n + i * w;
+        for (Py_ssize_t j = 1; j < w; j++) west[j] = from_w[j - 1];
+        for (Py_ssize_t j = 0; j < w - 1; j++) east[j] = from_e[j + 1];
+    }
     double residual = 0.0;
     int nan = 0;
     moved[0] = -1;
     for (Py_ssize_t i = 0; i < h; i++) {
+        Py_ssize_t r = r0 + i;
+        const double *o = odds + r * cols + c0;
+        const double *mn = ROW(0, r), *ms = ROW(1, r), *mw = ROW(2, r), *me = ROW(3, r);
+        double *q = p + r * cols + c0;
         for (Py_ssize_t j = 0; j < w; j++) {
-            Py_ssize_t r = r0 + i, c = c0 + j;
-            double x = odds[r * cols + c] * MSG(0, r, c);
-            x *= MSG(1, r, c);
-            x *= MSG(2, r, c);
-            x *= MSG(3, r, c);
-            double q = x / (x + 1.0);
-            double d = fabs(q - p[r * cols + c]);
-            p[r * cols + c] = q;
+            double x = o[j] * mn[j];
+            x *= ms[j];
+            x *= mw[j];
+            x *= me[j];
+            double pn = x / (x + 1.0);
+            diff[j] = fabs(pn - q[j]);
+            q[j] = pn;
+        }
+        Py_ssize_t first = -1, last = -1;
+        for (Py_ssize_t j = 0; j < w; j++) {
+            double d = diff[j];
             nan |= d != d;
             residual = d > residual ? d : residual;
             if (d > tol) {
-                if (moved[0] < 0) {
-                    moved[0] = i; moved[1] = i; moved[2] = j; moved[3] = j;
-                } else {
-                    moved[1] = i;
-                    if (j < moved[2]) moved[2] = j;
-                    if (j > moved[3]) moved[3] = j;
-                }
+                if (first < 0) first = j;
+                last = j;
             }
         }
+        if (first >= 0) {
+            if (moved[0] < 0) {
+                moved[0] = i;
+                moved[2] = first;
+                moved[3] = last;
+            }
+            moved[1] = i;
+            if (first < moved[2]) moved[2] = first;
+            if (last > moved[3]) moved[3] = last;
+        }
     }
-    (void)total;
     return nan ? NAN : residual;
-#undef MSG
+#undef ROW
 }
 
 static PyObject *lbp_iteration(PyObject *self, PyObject *args) {
@@ -415,9 +440,10 @@ static PyObject *lbp_iteration(PyObject *self, PyObject *args) {
     }
     have_m = 1;
     if (m.ndim != 3 || m.shape[0] != 4 || m.itemsize != 8 || m.format == NULL ||
-        strcmp(m.format, "d") != 0) {
+        strcmp(m.format, "d") != 0 || m.strides[2] != (Py_ssize_t)sizeof(double)) {
         PyErr_SetString(PyExc_ValueError,
-                        "lbp_iteration: the messages must be a (4, rows, cols) float64 array");
+                        "lbp_iteration: the messages must be a (4, rows, cols) float64 array "
+                        "with contiguous rows");
         goto done;
     }
     Py_ssize_t rows = m.shape[1], cols = m.shape[2];
@@ -436,7 +462,7 @@ static PyObject *lbp_iteration(PyObject *self, PyObject *args) {
         goto done;
     }
     Py_ssize_t n = (r1 - r0) * (c1 - c0);
-    work = PyMem_Malloc((size_t)(5 * n + 1) * sizeof(double));
+    work = PyMem_Malloc((size_t)(4 * n + (c1 - c0) + 1) * sizeof(double));
     if (work == NULL) {
         PyErr_NoMemory();
         goto done;
@@ -444,7 +470,9 @@ static PyObject *lbp_iteration(PyObject *self, PyObject *args) {
     Py_ssize_t moved[4];
     double residual;
     Py_BEGIN_ALLOW_THREADS;
-    residual = lbp_box(odds.buf, m.buf, m.strides[0], m.strides[1], m.strides[2], p.buf,
+    char *const plane[4] = {(char *)m.buf, (char *)m.buf + m.strides[0],
+                            (char *)m.buf + 2 * m.strides[0], (char *)m.buf + 3 * m.strides[0]};
+    residual = lbp_box(odds.buf, plane, m.strides[1], p.buf,
                        inactive.obj != NULL ? inactive.buf : NULL, cols, r0, r1, c0, c1, t, tol,
                        work, moved);
     Py_END_ALLOW_THREADS;

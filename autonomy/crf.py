@@ -297,6 +297,7 @@ def _compiled_iterations(odds: np.ndarray, msgs: Messages, inactive: np.ndarray 
         kernels.lbp_iteration is not None
         and kernels.readable(odds, np.float64)
         and msgs.data.dtype == np.float64
+        and msgs.data.strides[2] == msgs.data.itemsize
         and (inactive is None or kernels.readable(inactive, np.bool_))
     )
 

@@ -211,6 +211,12 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
         "misalignment_tiles: the box is not tile-aligned": lambda: kernels.misalignment_tiles(
             m, m, np.zeros(4), 4, 4, 1, 4, 0, 4, 2, 2
         ),
+        "lbp_iteration: the messages must be": lambda: kernels.lbp_iteration(
+            m, np.ones((4, 4, 8))[:, :, ::2], m.copy(), None, 0, 4, 0, 4, 0.5, 0.0
+        ),
+        "lbp_iteration: the box is outside the map": lambda: kernels.lbp_iteration(
+            m, np.ones((4, 4, 4)), m.copy(), None, 0, 5, 0, 4, 0.5, 0.0
+        ),
         "reference_sweep: u must be a 2-D float64 array": lambda: kernels.reference_sweep(
             np.zeros((3, 3), np.float32), np.zeros((3, 3)), 0.5, 1e-30, 1e30
         ),
