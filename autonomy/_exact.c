@@ -9,8 +9,8 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
 - bayes_update_box: the Bayes update of a footprint, in place (five passes).
 - reference_sweep: the reference refinement's one LBP sweep from uniform messages
   (four divisions a cell; numpy adds eleven passes around them).
-- lbp_iteration: one iteration of the general LBP loop (evidence mode's solves, a
-  sweep and the marginals; numpy: about twenty passes and temporaries an iteration).
+- lbp_solve: the general LBP loop (evidence mode's solves: the sweeps, the marginals
+  and the shrinking box; numpy: about twenty passes and temporaries an iteration).
 - misalignment_tiles: a team's per-tile sums of |B_i - B_j| (numpy: two passes and
   two reductions a pair), added in numpy's order (pairwise within a tile's row).
 */
@@ -422,14 +422,51 @@ static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, d
 #undef ROW
 }
 
-static PyObject *lbp_iteration(PyObject *self, PyObject *args) {
+/* crf._iterate: loopy_bp's loop from the first sweep over the whole window; each
+   sweep next only over the cells that moved by more than tol, grown by `margin`
+   (or the whole window again when none did), until a sweep over the whole window
+   moves none by more than tol or max_iterations are done. */
+static double lbp_loop(const double *odds, char *const plane[4], Py_ssize_t sr, double *p,
+                       const uint8_t *inactive, Py_ssize_t rows, Py_ssize_t cols, double t,
+                       double tol, Py_ssize_t max_iterations, Py_ssize_t margin, double *work,
+                       int *converged, Py_ssize_t *iterations, Py_ssize_t *swept) {
+    Py_ssize_t r0 = 0, r1 = rows, c0 = 0, c1 = cols, moved[4];
+    double residual = INFINITY;
+    *converged = 0;
+    *iterations = 0;
+    *swept = 0;
+    while (*iterations < max_iterations) {
+        residual = lbp_box(odds, plane, sr, p, inactive, cols, r0, r1, c0, c1, t, tol, work,
+                           moved);
+        *iterations += 1;
+        *swept += (r1 - r0) * (c1 - c0);
+        int whole = r0 == 0 && r1 == rows && c0 == 0 && c1 == cols;
+        *converged = residual <= tol && whole;
+        if (*converged || *iterations == max_iterations) {
+            break;
+        }
+        if (moved[0] < 0) {
+            r0 = 0, r1 = rows, c0 = 0, c1 = cols;
+        } else { /* boxes.grow of the moved cells' box */
+            Py_ssize_t top = r0 + moved[0], bottom = r0 + moved[1] + 1;
+            Py_ssize_t left = c0 + moved[2], right = c0 + moved[3] + 1;
+            r0 = top - margin > 0 ? top - margin : 0;
+            r1 = bottom + margin < rows ? bottom + margin : rows;
+            c0 = left - margin > 0 ? left - margin : 0;
+            c1 = right + margin < cols ? right + margin : cols;
+        }
+    }
+    return residual;
+}
+
+static PyObject *lbp_solve(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *m_obj, *inactive_obj;
     Py_buffer odds, p, m, inactive = {0};
-    Py_ssize_t r0, r1, c0, c1;
+    Py_ssize_t max_iterations, margin;
     double t, tol;
-    if (!PyArg_ParseTuple(args, "y*Ow*Onnnndd", &odds, &m_obj, &p, &inactive_obj, &r0, &r1, &c0,
-                          &c1, &t, &tol)) {
+    if (!PyArg_ParseTuple(args, "y*Ow*Oddnn", &odds, &m_obj, &p, &inactive_obj, &t, &tol,
+                          &max_iterations, &margin)) {
         return NULL;
     }
     PyObject *result = NULL;
@@ -442,7 +479,7 @@ static PyObject *lbp_iteration(PyObject *self, PyObject *args) {
     if (m.ndim != 3 || m.shape[0] != 4 || m.itemsize != 8 || m.format == NULL ||
         strcmp(m.format, "d") != 0 || m.strides[2] != (Py_ssize_t)sizeof(double)) {
         PyErr_SetString(PyExc_ValueError,
-                        "lbp_iteration: the messages must be a (4, rows, cols) float64 array "
+                        "lbp_solve: the messages must be a (4, rows, cols) float64 array "
                         "with contiguous rows");
         goto done;
     }
@@ -451,37 +488,32 @@ static PyObject *lbp_iteration(PyObject *self, PyObject *args) {
         PyObject_GetBuffer(inactive_obj, &inactive, PyBUF_C_CONTIGUOUS) < 0) {
         goto done;
     }
-    if (!box_inside("lbp_iteration", cols, r0, r1, c0, c1) || r1 > rows ||
-        !holds(&odds, "lbp_iteration", "the odds", rows * cols, sizeof(double)) ||
-        !holds(&p, "lbp_iteration", "the marginals", rows * cols, sizeof(double)) ||
-        (inactive.obj != NULL &&
-         !holds(&inactive, "lbp_iteration", "the inactive mask", rows * cols, 1))) {
-        if (!PyErr_Occurred()) {
-            PyErr_SetString(PyExc_ValueError, "lbp_iteration: the box is outside the map");
-        }
+    if (max_iterations < 1 || margin < 0) {
+        PyErr_SetString(PyExc_ValueError, "lbp_solve: max_iterations >= 1 and margin >= 0");
         goto done;
     }
-    Py_ssize_t n = (r1 - r0) * (c1 - c0);
-    work = PyMem_Malloc((size_t)(4 * n + (c1 - c0) + 1) * sizeof(double));
+    if (!holds(&odds, "lbp_solve", "the odds", rows * cols, sizeof(double)) ||
+        !holds(&p, "lbp_solve", "the marginals", rows * cols, sizeof(double)) ||
+        (inactive.obj != NULL &&
+         !holds(&inactive, "lbp_solve", "the inactive mask", rows * cols, 1))) {
+        goto done;
+    }
+    work = PyMem_Malloc((size_t)(4 * rows * cols + cols + 1) * sizeof(double));
     if (work == NULL) {
         PyErr_NoMemory();
         goto done;
     }
-    Py_ssize_t moved[4];
+    int converged;
+    Py_ssize_t iterations, swept;
     double residual;
     Py_BEGIN_ALLOW_THREADS;
     char *const plane[4] = {(char *)m.buf, (char *)m.buf + m.strides[0],
                             (char *)m.buf + 2 * m.strides[0], (char *)m.buf + 3 * m.strides[0]};
-    residual = lbp_box(odds.buf, plane, m.strides[1], p.buf,
-                       inactive.obj != NULL ? inactive.buf : NULL, cols, r0, r1, c0, c1, t, tol,
-                       work, moved);
+    residual = lbp_loop(odds.buf, plane, m.strides[1], p.buf,
+                        inactive.obj != NULL ? inactive.buf : NULL, rows, cols, t, tol,
+                        max_iterations, margin, work, &converged, &iterations, &swept);
     Py_END_ALLOW_THREADS;
-    if (moved[0] < 0) {
-        result = Py_BuildValue("(dO)", residual, Py_None);
-    } else {
-        result = Py_BuildValue("(d(nnnn))", residual, r0 + moved[0], r0 + moved[1] + 1,
-                               c0 + moved[2], c0 + moved[3] + 1);
-    }
+    result = Py_BuildValue("(dNnn)", residual, PyBool_FromLong(converged), iterations, swept);
 done:
     PyMem_Free(work);
     PyBuffer_Release(&odds);
@@ -513,12 +545,12 @@ static PyMethodDef methods[] = {
      "Into out (the tile grid of a pair, C-contiguous, out_cols tiles wide), the sums of "
      "|a - b| over each tile of the tile-aligned box r0:r1, c0:c1 of two C-contiguous "
      "rows x cols maps, summed as autonomy.alignment sums them."},
-    {"lbp_iteration", lbp_iteration, METH_VARARGS,
-     "lbp_iteration(odds, messages, p, inactive, r0, r1, c0, c1, t, tol) -> (residual, moved)"
-     "\n\nOne iteration of crf.loopy_bp's general loop over rows r0:r1, columns c0:c1 of a "
-     "window: the synchronous sweep of the messages ((4, rows, cols) float64, any strides), "
-     "the new marginals into p (C-contiguous, rows x cols), the largest change; moved is "
-     "the box (r0, r1, c0, c1) of the cells that moved by more than tol, or None."},
+    {"lbp_solve", lbp_solve, METH_VARARGS,
+     "lbp_solve(odds, messages, p, inactive, t, tol, max_iterations, margin) -> (residual, "
+     "converged, iterations, cells swept)\n\ncrf.loopy_bp's general loop on a window: "
+     "synchronous sweeps of the messages ((4, rows, cols) float64, contiguous rows, any "
+     "strides otherwise), each after the first only over the cells that moved by more "
+     "than tol (grown by margin), the marginals into p (C-contiguous, rows x cols)."},
     {NULL, NULL, 0, NULL},
 };
 

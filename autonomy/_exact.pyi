@@ -47,16 +47,14 @@ def misalignment_tiles(
     out_cols: int,
     /,
 ) -> None: ...
-def lbp_iteration(
+def lbp_solve(
     odds: np.ndarray,
     messages: np.ndarray,
     p: np.ndarray,
     inactive: np.ndarray | None,
-    r0: int,
-    r1: int,
-    c0: int,
-    c1: int,
     t: float,
     tol: float,
+    max_iterations: int,
+    margin: int,
     /,
-) -> tuple[float, tuple[int, int, int, int] | None]: ...
+) -> tuple[float, bool, int, int]: ...

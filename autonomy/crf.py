@@ -35,7 +35,7 @@ import numpy as np
 
 from autonomy import kernels
 from autonomy.belief import clip
-from autonomy.boxes import Box, grow, mask_box, whole
+from autonomy.boxes import mask_box, whole
 
 __all__ = [
     "EAST",
@@ -268,60 +268,50 @@ def _one_sweep_from_uniform(odds: np.ndarray, t: float, tol: float) -> LBPResult
     return LBPResult(p, residual <= tol, 1, residual)
 
 
-def _iteration(
+def _iterate(
     odds: np.ndarray,
     msgs: Messages,
     p: np.ndarray,
     inactive: np.ndarray | None,
-    box: Box,
     t: float,
     tol: float,
-    shape: tuple[int, int],
-) -> tuple[float, Box | None]:
-    """One iteration of :func:`loopy_bp`'s loop over ``box``: a sweep, the new
-    marginals into ``p``; the largest change and the box to sweep next (the cells
-    that moved by more than ``tol``, grown by the margin; None if none did)."""
-    sub = msgs.window(*box)
-    odds_sub = odds[box]
-    _sweep(sub.total(odds_sub), sub, t, None if inactive is None else inactive[box])
-    p_new = _odds_to_p(sub.total(odds_sub))
-    diff = np.abs(p_new - p[box])
-    p[box] = p_new
-    residual = float(diff.max()) if diff.size else 0.0
-    return residual, mask_box(diff > tol, box, _BOX_MARGIN, shape)
+    max_iterations: int,
+) -> tuple[float, bool, int]:
+    """:func:`loopy_bp`'s loop: synchronous sweeps, each after the first only where
+    cells still move; the marginals into ``p``. Returns ``(residual, converged,
+    iterations)``."""
+    residual = math.inf
+    iterations = 0
+    full = whole(p.shape)
+    box = full
+    converged = False
+    while iterations < max_iterations:
+        sub = msgs.window(*box)
+        odds_sub = odds[box]
+        _sweep(sub.total(odds_sub), sub, t, None if inactive is None else inactive[box])
+        iterations += 1
+        p_new = _odds_to_p(sub.total(odds_sub))
+        diff = np.abs(p_new - p[box])
+        p[box] = p_new
+        residual = float(diff.max()) if diff.size else 0.0
+        converged = residual <= tol and box == full
+        if converged or iterations == max_iterations:
+            break
+        # Sweep next only where cells still move; a box that empties is followed by one
+        # sweep over the whole array before convergence is declared.
+        box = mask_box(diff > tol, box, _BOX_MARGIN, p.shape) or full
+    return residual, converged, iterations
 
 
-def _compiled_iterations(odds: np.ndarray, msgs: Messages, inactive: np.ndarray | None) -> bool:
-    """Whether :func:`_compiled_iteration` can take these arrays as they are."""
+def _compiled_loop(odds: np.ndarray, msgs: Messages, inactive: np.ndarray | None) -> bool:
+    """Whether the compiled :func:`_iterate` can take these arrays as they are."""
     return (
-        kernels.lbp_iteration is not None
+        kernels.lbp_solve is not None
         and kernels.readable(odds, np.float64)
         and msgs.data.dtype == np.float64
         and msgs.data.strides[2] == msgs.data.itemsize
         and (inactive is None or kernels.readable(inactive, np.bool_))
     )
-
-
-def _compiled_iteration(
-    odds: np.ndarray,
-    msgs: Messages,
-    p: np.ndarray,
-    inactive: np.ndarray | None,
-    box: Box,
-    t: float,
-    tol: float,
-    shape: tuple[int, int],
-) -> tuple[float, Box | None]:
-    """:func:`_iteration` in one compiled pass: the same numbers and boxes."""
-    assert kernels.lbp_iteration is not None  # _compiled_iterations said so
-    rows, cols = box
-    residual, moved = kernels.lbp_iteration(
-        odds, msgs.data, p, inactive, rows.start, rows.stop, cols.start, cols.stop, t, tol
-    )
-    if moved is None:
-        return residual, None
-    r0, r1, c0, c1 = moved
-    return residual, grow((slice(r0, r1), slice(c0, c1)), _BOX_MARGIN, shape)
 
 
 def loopy_bp(
@@ -384,21 +374,13 @@ def loopy_bp(
     msgs = Messages.uniform(u.shape) if messages is None else messages
     inactive = None if active is None else ~np.asarray(active, dtype=bool)
     p = _odds_to_p(msgs.total(odds))
-    residual = math.inf
-    iterations = 0
-    full = whole(u.shape)
-    box = full
-    converged = False
-    step = _compiled_iteration if _compiled_iterations(odds, msgs, inactive) else _iteration
-    while iterations < max_iterations:
-        residual, moved = step(odds, msgs, p, inactive, box, t, tol, u.shape)
-        iterations += 1
-        converged = residual <= tol and box == full
-        if converged or iterations == max_iterations:
-            break
-        # Sweep next only where cells still move; a box that empties is followed by one
-        # sweep over the whole array before convergence is declared.
-        box = moved or full
+    if kernels.lbp_solve is not None and _compiled_loop(odds, msgs, inactive):
+        # The same loop in one compiled call: the same numbers.
+        residual, converged, iterations, _ = kernels.lbp_solve(
+            odds, msgs.data, p, inactive, t, tol, max_iterations, _BOX_MARGIN
+        )
+    else:
+        residual, converged, iterations = _iterate(odds, msgs, p, inactive, t, tol, max_iterations)
     if active is not None:
         p = np.where(active, p, _odds_to_p(odds))
     return LBPResult(p, converged, iterations, residual)

@@ -9,11 +9,12 @@ code runs.
   :class:`~autonomy.belief.RunningMetrics`. Its logarithms come from glibc's vector
   math library, which rounds the last float32 bit otherwise than numpy: entropies
   move by about 1e-9 relative. No decision reads them.
-- ``bayes_box``, ``bayes_update_box``, ``reference_sweep``, ``misalignment_tiles``
-  (``autonomy/_exact.c``): a team's Bayes fusion of a news box, the Bayes update of a
-  footprint, the reference refinement's LBP sweep and a team's misalignment sums, in
-  IEEE arithmetic in numpy's order: the same numbers, and so the same decisions, to
-  the bit.
+- ``bayes_box``, ``bayes_update_box``, ``reference_sweep``, ``lbp_solve``,
+  ``misalignment_tiles`` (``autonomy/_exact.c``): a team's Bayes fusion of a news box,
+  the Bayes update of a footprint, the reference refinement's LBP sweep, the general
+  LBP loop (evidence mode's solves) and a team's misalignment sums, in IEEE
+  arithmetic in numpy's order: the same numbers, and so the same decisions, to the
+  bit.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ __all__ = [
     "COMPILED_METRICS",
     "bayes_box",
     "bayes_update_box",
-    "lbp_iteration",
+    "lbp_solve",
     "misalignment_tiles",
     "readable",
     "reference_sweep",
@@ -38,7 +39,7 @@ bayes_box: Callable[..., int] | None
 bayes_update_box: Callable[..., None] | None
 reference_sweep: Callable[..., float] | None
 misalignment_tiles: Callable[..., None] | None
-lbp_iteration: Callable[..., tuple[float, tuple[int, int, int, int] | None]] | None
+lbp_solve: Callable[..., tuple[float, bool, int, int]] | None
 
 try:
     from autonomy._refresh import refresh
@@ -48,17 +49,17 @@ try:
     from autonomy._exact import (
         bayes_box,
         bayes_update_box,
-        lbp_iteration,
+        lbp_solve,
         misalignment_tiles,
         reference_sweep,
     )
 except ImportError:  # pragma: no cover - depends on the platform
-    bayes_box = bayes_update_box = lbp_iteration = misalignment_tiles = reference_sweep = None
+    bayes_box = bayes_update_box = lbp_solve = misalignment_tiles = reference_sweep = None
 
 COMPILED_METRICS = refresh is not None
 """Whether :class:`~autonomy.belief.RunningMetrics` refreshes in C by default."""
 COMPILED_EXACT = bayes_box is not None
-"""Whether the bit-identical kernels (fusion, Bayes update, reference sweep,
+"""Whether the bit-identical kernels (fusion, Bayes update, the LBP sweeps,
 misalignment) run."""
 
 

@@ -31,10 +31,10 @@ import autonomy.alignment
 import autonomy.belief
 import autonomy.crf
 import autonomy.evidence
+import autonomy.kernels
 import autonomy.planners
 import autonomy.reference
 import autonomy.team
-from autonomy import kernels
 from autonomy.boxes import area
 from lattice_sim.simulator import simulate
 from missions.build import build_world
@@ -134,8 +134,17 @@ HOT_PATHS: tuple[tuple[str, Any, str, Callable[[tuple, dict, Any], tuple[int, in
         "solve_evidence",
         lambda a, k, r: (_size(a[0]), 0),
     ),
+    # Its loop of sweeps over the box that still moves (cells × sweeps: 4 message
+    # planes and the odds read, 4 planes written, a cell a sweep), compiled or in numpy:
+    # whichever ran has calls.
     (
-        "  its sweeps (cells × sweeps)",
+        "  its sweeps (C, cells × sweeps)",
+        autonomy.kernels,
+        "lbp_solve",
+        lambda a, k, r: (r[3], 9 * F64 * r[3]),
+    ),
+    (
+        "  its sweeps (numpy)",
         autonomy.crf,
         "_sweep",
         lambda a, k, r: (_size(a[0]), 9 * F64 * _size(a[0])),
@@ -248,9 +257,11 @@ def main() -> None:
         f"{dram_bw:.1f} GB/s from DRAM (512 MiB); memory-bound times below use the "
         "in-cache figure (the maps stay in cache), ×bound is time / that"
     )
+    built = autonomy.kernels.COMPILED_METRICS, autonomy.kernels.COMPILED_EXACT
     print(
-        f"compiled kernels: metric refresh {'yes' if kernels.COMPILED_METRICS else 'no'}, "
-        f"fusion, Bayes update, reference sweep {'yes' if kernels.COMPILED_EXACT else 'no'}"
+        "compiled kernels: metric refresh {}, fusion, Bayes update, LBP, misalignment {}".format(
+            *("yes" if b else "no" for b in built)
+        )
     )
     missions = (
         ("1 UAV, reference, FoV 30°", single(args.steps, 30, "reference")),

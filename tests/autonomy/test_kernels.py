@@ -16,8 +16,13 @@ needs_kernel = pytest.mark.skipif(not COMPILED_METRICS, reason="compiled only on
 def test_the_kernels_are_built_exactly_where_setup_builds_them():
     # An install on Linux x86-64 that lost a kernel (a compiler missing, a build
     # error setup.py let pass) runs several times slower: that must not go unnoticed.
-    assert COMPILED_METRICS == BUILT_HERE
-    assert COMPILED_EXACT == BUILT_HERE
+    missing = (
+        "the compiled kernels are missing: on Linux x86-64, pip install builds them with a "
+        "C compiler and the Python headers (Debian: apt install gcc python3-dev), then "
+        "reinstall; without them numpy runs the same code, slower"
+    )
+    assert COMPILED_METRICS == BUILT_HERE, missing
+    assert COMPILED_EXACT == BUILT_HERE, missing
 
 
 def _twins(rng, n=96, truth=True):
@@ -211,11 +216,11 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
         "misalignment_tiles: the box is not tile-aligned": lambda: kernels.misalignment_tiles(
             m, m, np.zeros(4), 4, 4, 1, 4, 0, 4, 2, 2
         ),
-        "lbp_iteration: the messages must be": lambda: kernels.lbp_iteration(
-            m, np.ones((4, 4, 8))[:, :, ::2], m.copy(), None, 0, 4, 0, 4, 0.5, 0.0
+        "lbp_solve: the messages must be": lambda: kernels.lbp_solve(
+            m, np.ones((4, 4, 8))[:, :, ::2], m.copy(), None, 0.5, 0.0, 10, 2
         ),
-        "lbp_iteration: the box is outside the map": lambda: kernels.lbp_iteration(
-            m, np.ones((4, 4, 4)), m.copy(), None, 0, 5, 0, 4, 0.5, 0.0
+        "lbp_solve: the marginals holds 8 bytes, 128 are needed": lambda: kernels.lbp_solve(
+            m, np.ones((4, 4, 4)), np.zeros(1), None, 0.5, 0.0, 10, 2
         ),
         "reference_sweep: u must be a 2-D float64 array": lambda: kernels.reference_sweep(
             np.zeros((3, 3), np.float32), np.zeros((3, 3)), 0.5, 1e-30, 1e30
@@ -336,7 +341,7 @@ def test_compiled_misalignment_sums_are_the_numpy_path_to_the_bit(shape, monkeyp
 def test_compiled_lbp_iterations_are_the_numpy_path_to_the_bit(with_active, monkeypatch):
     from autonomy import crf
 
-    run = _with_and_without(monkeypatch, "lbp_iteration")
+    run = _with_and_without(monkeypatch, "lbp_solve")
     rng = np.random.default_rng(12)
     for case in range(40):
         shape = (int(rng.integers(1, 40)), int(rng.integers(1, 40)))
@@ -367,7 +372,7 @@ def test_compiled_evidence_mode_is_the_numpy_path_to_the_bit(monkeypatch):
     from autonomy.mapping import MappingConfig, make_mapper
     from autonomy.sensor import Observation, SensorModel
 
-    run = _with_and_without(monkeypatch, "lbp_iteration")
+    run = _with_and_without(monkeypatch, "lbp_solve")
     config = MappingConfig(lbp="evidence", weights="biased", region="margin")
     maps = [make_mapper(60, SensorModel(), config) for _ in range(2)]
     rng = np.random.default_rng(13)
