@@ -340,12 +340,13 @@ static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, d
     for (Py_ssize_t i = 0; i < h; i++) {
         Py_ssize_t r = r0 + i;
         const double *o = odds + r * cols + c0;
-        const double *mn = ROW(0, r), *ms = ROW(1, r), *mw = ROW(2, r), *me = ROW(3, r);
+        const double *restrict mn = ROW(0, r), *restrict ms = ROW(1, r);
+        const double *restrict mw = ROW(2, r), *restrict me = ROW(3, r);
         const double *msg[4] = {mn, ms, mw, me};
         const uint8_t *off = inactive != NULL ? inactive + r * cols + c0 : NULL;
         for (int d = 0; d < 4; d++) {
-            double *out = nw + d * n + i * w;
-            const double *md = msg[d];
+            double *restrict out = nw + d * n + i * w;
+            const double *restrict md = msg[d];
             for (Py_ssize_t j = 0; j < w; j++) {
                 /* Messages.total: odds * north * south * west * east, in that order;
                    then crf._message of the cavity total / m */
@@ -385,16 +386,17 @@ static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, d
     moved[0] = -1;
     for (Py_ssize_t i = 0; i < h; i++) {
         Py_ssize_t r = r0 + i;
-        const double *o = odds + r * cols + c0;
-        const double *mn = ROW(0, r), *ms = ROW(1, r), *mw = ROW(2, r), *me = ROW(3, r);
-        double *q = p + r * cols + c0;
+        const double *restrict o = odds + r * cols + c0;
+        const double *restrict mn = ROW(0, r), *restrict ms = ROW(1, r);
+        const double *restrict mw = ROW(2, r), *restrict me = ROW(3, r);
+        double *restrict q = p + r * cols + c0, *restrict moves = diff;
         for (Py_ssize_t j = 0; j < w; j++) {
             double x = o[j] * mn[j];
             x *= ms[j];
             x *= mw[j];
             x *= me[j];
             double pn = x / (x + 1.0);
-            diff[j] = fabs(pn - q[j]);
+            moves[j] = fabs(pn - q[j]);
             q[j] = pn;
         }
         Py_ssize_t first = -1, last = -1;
