@@ -320,6 +320,8 @@ def test_compiled_bayes_update_is_the_numpy_path_to_the_bit(z_dtype, monkeypatch
 def test_compiled_misalignment_sums_are_the_numpy_path_to_the_bit(shape, monkeypatch):
     from autonomy.alignment import Misalignment
 
+    # The kernel adds a tile's columns as numpy's pairwise sum does (eight partial
+    # sums): a numpy that summed otherwise would fail this, by about 1e-16.
     run = _with_and_without(monkeypatch, "misalignment_tiles")
     rng = np.random.default_rng(11)
     maps = [rng.uniform(0.0, 1.0, shape) for _ in range(4)]
