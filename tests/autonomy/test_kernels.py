@@ -39,9 +39,9 @@ def _twins(rng, n=96, truth=True):
 def _boxes(rng, n, count):
     """Whole maps, full rows, single cells and boxes of every width at odd offsets."""
     boxes = [(slice(0, n), slice(0, n)), (slice(7, 40), slice(0, n)), (slice(n - 1, n),) * 2]
-    for _ in range(count):
+    for k in range(count):
         r0, c0 = rng.integers(0, n - 1, 2)
-        boxes.append((slice(r0, int(rng.integers(r0 + 1, n + 1))), slice(c0, c0 + 1 + _ % 40)))
+        boxes.append((slice(r0, int(rng.integers(r0 + 1, n + 1))), slice(c0, c0 + 1 + k % 40)))
     return boxes
 
 
