@@ -28,6 +28,16 @@ static inline double clip(double x, double lo, double hi) {
     return m > hi ? hi : m;
 }
 
+/* crf._message: (x + t) / (t x + 1), as num = x + t; den = x t; den += 1; num / den. */
+static inline double message(double x, double t) {
+    double den = x * t;
+    den += 1.0;
+    return (x + t) / den;
+}
+
+/* loopy_bp's node odds from a belief: u / (1 - u), clipped. */
+static inline double odds_of(double u, double lo, double hi) { return clip(u / (1.0 - u), lo, hi); }
+
 /* One row: `n` cells of the map (belief, observed) and of the news (belief, carried). */
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 static Py_ssize_t bayes_row(double *restrict b, uint8_t *restrict seen, const double *restrict news,
@@ -101,25 +111,17 @@ static double sweep(const char *u, Py_ssize_t s0, Py_ssize_t s1, Py_ssize_t rows
     for (Py_ssize_t i = 0; i < rows; i++) {
         const char *row = u + i * s0;
         double *o = out + i * cols, *f = sent + i * cols;
-        if (s1 == sizeof(double)) { /* a box of a map: its rows are contiguous */
+        if (s1 == sizeof(double)) { /* a box of a map: contiguous rows, vectorised */
             const double *x = (const double *)row;
             for (Py_ssize_t j = 0; j < cols; j++) {
-                double odds = clip(x[j] / (1.0 - x[j]), odds_lo, odds_hi);
-                o[j] = odds;
-                double den = odds * t;
-                den += 1.0;
-                f[j] = (odds + t) / den;
+                o[j] = odds_of(x[j], odds_lo, odds_hi);
+                f[j] = message(o[j], t);
             }
             continue;
         }
         for (Py_ssize_t j = 0; j < cols; j++) {
-            double x = *(const double *)(row + j * s1);
-            double odds = clip(x / (1.0 - x), odds_lo, odds_hi);
-            o[j] = odds;
-            /* crf._message: num = x + t; den = x t; den += 1; num / den */
-            double den = odds * t;
-            den += 1.0;
-            f[j] = (odds + t) / den;
+            o[j] = odds_of(*(const double *)(row + j * s1), odds_lo, odds_hi);
+            f[j] = message(o[j], t);
         }
     }
     double residual = 0.0;
@@ -349,15 +351,12 @@ static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, d
             const double *restrict md = msg[d];
             for (Py_ssize_t j = 0; j < w; j++) {
                 /* Messages.total: odds * north * south * west * east, in that order;
-                   then crf._message of the cavity total / m */
+                   then the message of the cavity total / m */
                 double x = o[j] * mn[j];
                 x *= ms[j];
                 x *= mw[j];
                 x *= me[j];
-                double y = x / md[j];
-                double den = y * t;
-                den += 1.0;
-                out[j] = (y + t) / den;
+                out[j] = message(x / md[j], t);
             }
             if (off != NULL) {
                 for (Py_ssize_t j = 0; j < w; j++) out[j] = off[j] ? 1.0 : out[j];

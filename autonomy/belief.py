@@ -12,7 +12,6 @@ import numpy as np
 
 from autonomy import kernels
 from autonomy.boxes import area, bounding_box
-from autonomy.kernels import COMPILED_METRICS
 from autonomy.scratch import Scratch
 from autonomy.sensor import binary_index
 
@@ -128,8 +127,8 @@ def _use_kernel(belief: np.ndarray, compiled: bool | None) -> bool:
     """Whether a RunningMetrics of ``belief`` refreshes with the compiled kernel."""
     readable = belief.ndim == 2 and kernels.readable(belief, np.float64)
     if compiled is None:
-        return COMPILED_METRICS and readable
-    if compiled and not COMPILED_METRICS:
+        return kernels.COMPILED_METRICS and readable
+    if compiled and not kernels.COMPILED_METRICS:
         raise ValueError(
             "RunningMetrics(compiled=True): the compiled kernel is not built here "
             "(it is on Linux x86-64); leave compiled unset to use numpy"
@@ -176,11 +175,11 @@ class RunningMetrics:
     1e-6 relative (3e-8 on the recorded golden missions) of the float64 value.
     Squared errors stay float64. Beliefs, and so every decision, stay float64.
 
-    Where the compiled kernel is built (:data:`autonomy.kernels.COMPILED_METRICS`: Linux x86-64), a
-    refresh is one pass over the box instead of numpy's fourteen, three to four times
-    faster. It differs from the numpy path only in the float32 logarithms' last bit
-    and in the order of the sums: a map's entropy moves by about 1e-9 relative, its
-    MSE by about 1e-15. No decision reads the metrics.
+    Where the compiled kernel is built (:data:`autonomy.kernels.COMPILED_METRICS`:
+    Linux x86-64), a refresh is one pass over the box instead of numpy's fourteen,
+    three to four times faster. It differs from the numpy path only in the float32
+    logarithms' last bit and in the order of the sums: a map's entropy moves by about
+    1e-9 relative, its MSE by about 1e-15. No decision reads the metrics.
 
     Parameters
     ----------
@@ -315,15 +314,12 @@ class RunningMetrics:
 
     def _refresh_compiled(self, rows: slice, cols: slice) -> bool:
         """The refresh in one pass (False for a strided box: numpy then does it)."""
-        n_rows, n_cols = self._belief.shape
-        r0, r1, r_step = rows.indices(n_rows)
-        c0, c1, c_step = cols.indices(n_cols)
-        if kernels.refresh is None or r_step != 1 or c_step != 1:
+        box = kernels.bounds(rows, cols, self._belief.shape)
+        if kernels.refresh is None or box is None:
             return False
         h_old, h_new, sq_old, sq_new = kernels.refresh(
-            self._belief, self._cell_h, self._truth, self._sq,
-            n_cols, r0, max(r0, r1), c0, max(c0, c1),
-        )  # fmt: skip
+            self._belief, self._cell_h, self._truth, self._sq, self._belief.shape[1], *box
+        )
         self._entropy += h_old - h_new  # the cells are stored negated
         if self._sq is not None:
             self._sq_sum += sq_new - sq_old

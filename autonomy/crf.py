@@ -306,8 +306,7 @@ def _iterate(
 def _compiled_loop(odds: np.ndarray, msgs: Messages, inactive: np.ndarray | None) -> bool:
     """Whether the compiled :func:`_iterate` can take these arrays as they are."""
     return (
-        kernels.lbp_solve is not None
-        and kernels.readable(odds, np.float64)
+        kernels.readable(odds, np.float64)
         and msgs.data.dtype == np.float64
         and msgs.data.strides[2] == msgs.data.itemsize
         and (inactive is None or kernels.readable(inactive, np.bool_))

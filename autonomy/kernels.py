@@ -27,6 +27,7 @@ __all__ = [
     "COMPILED_METRICS",
     "bayes_box",
     "bayes_update_box",
+    "bounds",
     "lbp_solve",
     "misalignment_tiles",
     "readable",
@@ -66,3 +67,13 @@ misalignment) run."""
 def readable(a: Any, dtype: Any) -> bool:
     """Whether a kernel can take ``a`` as it is: a C-contiguous array of ``dtype``."""
     return bool(getattr(a, "dtype", None) == dtype and a.flags.c_contiguous)
+
+
+def bounds(rows: slice, cols: slice, shape: tuple[int, int]) -> tuple[int, int, int, int] | None:
+    """A box of a map ``shape`` as the kernels take it, ``(r0, r1, c0, c1)`` with
+    ``r0 <= r1`` and ``c0 <= c1``; None for slices with a step (numpy takes those)."""
+    r0, r1, r_step = rows.indices(shape[0])
+    c0, c1, c_step = cols.indices(shape[1])
+    if r_step != 1 or c_step != 1:
+        return None
+    return r0, max(r0, r1), c0, max(c0, c1)

@@ -41,15 +41,14 @@ _DEFAULT_FUSION = FusionParams()  # built once: each exchange asks for its clip
 _MAX_UNCLIPPED = 64  # changed boxes kept apart before they merge into their bounding box
 
 
-def _compiled_box(news: NewsBelief) -> bool:
-    """Whether the compiled Bayes fusion can take this news box as it is."""
-    return (
-        kernels.bayes_box is not None
-        and news.rows.step in (None, 1)
-        and news.cols.step in (None, 1)
-        and kernels.readable(news.belief, np.float64)
-        and kernels.readable(news.carried, np.bool_)
-    )
+def _compiled_box(news: NewsBelief, shape: tuple[int, int]) -> tuple[int, int, int, int] | None:
+    """The news box as the compiled Bayes fusion takes it (:func:`kernels.bounds`), or
+    None where it cannot take the news as it is."""
+    if kernels.bayes_box is None or not kernels.readable(news.belief, np.float64):
+        return None
+    if not kernels.readable(news.carried, np.bool_):
+        return None
+    return kernels.bounds(news.rows, news.cols, shape)
 
 
 def refine_reference(
@@ -144,19 +143,16 @@ class BayesMapper:
         """:func:`update_belief` into the map, in one compiled pass (the same numbers);
         False where it cannot (numpy then does it)."""
         z = obs.z
-        if kernels.bayes_update_box is None or z.dtype not in _BYTE_BITS:
+        box = kernels.bounds(obs.rows, obs.cols, self.shape)
+        if kernels.bayes_update_box is None or box is None:
             return False
-        if not z.flags.c_contiguous or obs.rows.step not in (None, 1):
-            return False
-        if obs.cols.step not in (None, 1):
+        if z.dtype not in _BYTE_BITS or not z.flags.c_contiguous:
             return False
         fp, fn = self.sensor.rates(obs.altitude_m)
         if fp in (0.0, 1.0):  # numpy's infinite ratio (and its warning) then
             return False
-        r0, r1, _ = obs.rows.indices(self.shape[0])
-        c0, c1, _ = obs.cols.indices(self.shape[1])
         kernels.bayes_update_box(
-            self.belief, z, self.shape[1], r0, max(r0, r1), c0, max(c0, c1),
+            self.belief, z, self.shape[1], *box,
             fn / (1.0 - fp), (1.0 - fn) / fp, BELIEF_EPS, 1.0 - BELIEF_EPS,
         )  # fmt: skip
         return True
@@ -220,8 +216,10 @@ class BayesMapper:
             Cells this map had no information on before.
         """
         eps = (params or _DEFAULT_FUSION).eps
-        if rule == "bayes" and not masked and self._FUSES_BELIEF and _compiled_box(news):
-            return self._fuse_bayes_box(news, eps)
+        if rule == "bayes" and not masked and self._FUSES_BELIEF:
+            bounds = _compiled_box(news, self.shape)
+            if bounds is not None:
+                return self._fuse_bayes_box(news, bounds, eps)
         rates = error_rates(self.sensor, rule, local_altitude_m, news.sender_altitude_m)
         # A whole-map fusion goes straight into the belief when nothing is left for
         # _write_fused to do (its clip is within BELIEF_EPS).
@@ -244,18 +242,19 @@ class BayesMapper:
             self._left_clip(region)
         return region, newly
 
-    def _fuse_bayes_box(self, news: NewsBelief, eps: float) -> tuple[Box, int]:
-        """:meth:`fuse` by the Bayes rule, unmasked, in one compiled pass: the same
-        numbers (fusion.fuse's clips and rule, then the clip into BELIEF_EPS, which
-        changes nothing for eps >= BELIEF_EPS)."""
+    def _fuse_bayes_box(
+        self, news: NewsBelief, bounds: tuple[int, int, int, int], eps: float
+    ) -> tuple[Box, int]:
+        """:meth:`fuse` by the Bayes rule, unmasked, in one compiled pass over the news
+        box (``bounds``, from :func:`_compiled_box`): the same numbers (fusion.fuse's
+        clips and rule, then the clip into BELIEF_EPS, which changes nothing for
+        eps >= BELIEF_EPS)."""
         assert kernels.bayes_box is not None  # _compiled_box said so
-        box = (news.rows, news.cols)
-        r0, r1, _ = news.rows.indices(self.shape[0])
-        c0, c1, _ = news.cols.indices(self.shape[1])
         newly = kernels.bayes_box(
             self.belief, self.observed, news.belief, news.carried, self.shape[1],
-            r0, max(r0, r1), c0, max(c0, c1), eps, 1.0 - eps, BELIEF_EPS, 1.0 - BELIEF_EPS,
+            *bounds, eps, 1.0 - eps, BELIEF_EPS, 1.0 - BELIEF_EPS,
         )  # fmt: skip
+        box = (news.rows, news.cols)
         self._left_clip(box)
         return box, newly
 

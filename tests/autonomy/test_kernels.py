@@ -10,7 +10,9 @@ from autonomy.belief import BELIEF_EPS, RunningMetrics
 from autonomy.kernels import COMPILED_EXACT, COMPILED_METRICS
 
 BUILT_HERE = sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")
-needs_kernel = pytest.mark.skipif(not COMPILED_METRICS, reason="compiled only on Linux x86-64")
+# Only where setup.py builds the kernels: there a missing kernel fails these tests
+# (and the first one says why), it is not skipped.
+needs_kernel = pytest.mark.skipif(not BUILT_HERE, reason="compiled only on Linux x86-64")
 
 
 def test_the_kernels_are_built_exactly_where_setup_builds_them():
@@ -190,9 +192,9 @@ def test_compiled_bayes_fusion_runs_where_it_can():
 
     carried = np.ones((4, 6), dtype=bool)
     news = NewsBelief(slice(1, 5), slice(2, 8), np.full((4, 6), 0.7), carried, 0, 10.0)
-    assert kernels.bayes_box is not None and _compiled_box(news)
+    assert kernels.bayes_box is not None and _compiled_box(news, (6, 9)) == (1, 5, 2, 8)
     strided = NewsBelief(slice(1, 5), slice(2, 8), np.full((4, 12), 0.7)[:, ::2], carried, 0, 10.0)
-    assert not _compiled_box(strided)  # numpy fuses it
+    assert _compiled_box(strided, (6, 9)) is None  # numpy fuses it
 
 
 @needs_kernel
@@ -387,3 +389,11 @@ def test_compiled_evidence_mode_is_the_numpy_path_to_the_bit(monkeypatch):
             run(use, m.integrate, obs)
         np.testing.assert_array_equal(maps[0].belief, maps[1].belief)
         np.testing.assert_array_equal(maps[0].messages.data, maps[1].messages.data)
+
+
+def test_bounds_are_a_box_as_the_kernels_take_it():
+    from autonomy.kernels import bounds
+
+    assert bounds(slice(2, 5), slice(None, 4), (10, 8)) == (2, 5, 0, 4)
+    assert bounds(slice(3, 20), slice(6, 2), (10, 8)) == (3, 10, 6, 6)  # clipped, empty
+    assert bounds(slice(0, 6, 2), slice(0, 4), (10, 8)) is None  # a step: numpy's
