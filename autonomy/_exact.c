@@ -13,6 +13,8 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
   and the shrinking box; numpy: about twenty passes and temporaries an iteration).
 - misalignment_tiles: a team's per-tile sums of |B_i - B_j| (numpy: two passes and
   two reductions a pair), added in numpy's order (pairwise within a tile's row).
+- quantise_changes: a recorded box of belief_steps.bin, its bytes and their changes
+  (numpy: a buffered cast, a subtraction and a copy).
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -524,6 +526,54 @@ done:
     return result;
 }
 
+/* belief_writer's record of a belief box: each cell's byte q = (uint8)(256 p), as
+   numpy's unsafe cast of the product (exact: 256 is a power of two), truncated through
+   a 32-bit integer as numpy's cast is on x86-64 (a p of 1 comes out as 0); q - held
+   (mod 256) into changes, row after row; q into held. */
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+static void quantise_rows(const double *b, uint8_t *held, Py_ssize_t cols, Py_ssize_t r0,
+                          Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, uint8_t *changes) {
+    Py_ssize_t width = c1 - c0;
+    for (Py_ssize_t r = r0; r < r1; r++) {
+        const double *restrict row = b + r * cols + c0;
+        uint8_t *restrict h = held + r * cols + c0;
+        uint8_t *restrict out = changes + (r - r0) * width;
+        for (Py_ssize_t j = 0; j < width; j++) {
+            uint8_t q = (uint8_t)(int32_t)(row[j] * 256.0);
+            out[j] = (uint8_t)(q - h[j]);
+            h[j] = q;
+        }
+    }
+}
+
+static PyObject *quantise_changes(PyObject *self, PyObject *args) {
+    (void)self;
+    Py_buffer belief, held, changes;
+    Py_ssize_t cols, r0, r1, c0, c1;
+    if (!PyArg_ParseTuple(args, "y*w*w*nnnnn", &belief, &held, &changes, &cols, &r0, &r1, &c0,
+                          &c1)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    if (!box_inside("quantise_changes", cols, r0, r1, c0, c1)) {
+        goto done;
+    }
+    if (!holds(&belief, "quantise_changes", "the belief", r1 * cols, sizeof(double)) ||
+        !holds(&held, "quantise_changes", "the held bytes", r1 * cols, 1) ||
+        !holds(&changes, "quantise_changes", "the changes", (r1 - r0) * (c1 - c0), 1)) {
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS;
+    quantise_rows(belief.buf, held.buf, cols, r0, r1, c0, c1, changes.buf);
+    Py_END_ALLOW_THREADS;
+    result = Py_NewRef(Py_None);
+done:
+    PyBuffer_Release(&belief);
+    PyBuffer_Release(&held);
+    PyBuffer_Release(&changes);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"bayes_box", bayes_box, METH_VARARGS,
      "bayes_box(belief, observed, news, carried, cols, r0, r1, c0, c1, lo, hi, map_lo, map_hi) "
@@ -552,6 +602,11 @@ static PyMethodDef methods[] = {
      "synchronous sweeps of the messages ((4, rows, cols) float64, contiguous rows, any "
      "strides otherwise), each after the first only over the cells that moved by more "
      "than tol (grown by margin), the marginals into p (C-contiguous, rows x cols)."},
+    {"quantise_changes", quantise_changes, METH_VARARGS,
+     "quantise_changes(belief, held, changes, cols, r0, r1, c0, c1)\n\nThe record of rows "
+     "r0:r1, columns c0:c1 of a C-contiguous float64 map `cols` wide, values in [0, 1): "
+     "each cell's byte q = (uint8)(256 p), q - held (mod 256) into changes (the box's "
+     "cells, row after row), q into held (uint8, the map's shape, C-contiguous)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -58,3 +58,14 @@ def lbp_solve(
     margin: int,
     /,
 ) -> tuple[float, bool, int, int]: ...
+def quantise_changes(
+    belief: np.ndarray,
+    held: np.ndarray,
+    changes: np.ndarray,
+    cols: int,
+    r0: int,
+    r1: int,
+    c0: int,
+    c1: int,
+    /,
+) -> None: ...

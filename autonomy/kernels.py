@@ -14,7 +14,8 @@ code runs.
   the Bayes update of a footprint, the reference refinement's LBP sweep, the general
   LBP loop (evidence mode's solves) and a team's misalignment sums, in IEEE
   arithmetic in numpy's order: the same numbers, and so the same decisions, to the
-  bit.
+  bit. ``quantise_changes``, in the same module, is the recording of a belief box
+  (``missions.belief_writer``): the same bytes as numpy's.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ __all__ = [
     "bounds",
     "lbp_solve",
     "misalignment_tiles",
+    "quantise_changes",
     "readable",
     "reference_sweep",
     "refresh",
@@ -41,6 +43,7 @@ bayes_update_box: Callable[..., None] | None
 reference_sweep: Callable[..., float] | None
 misalignment_tiles: Callable[..., None] | None
 lbp_solve: Callable[..., tuple[float, bool, int, int]] | None
+quantise_changes: Callable[..., None] | None
 
 try:
     from autonomy._refresh import refresh
@@ -52,16 +55,18 @@ try:
         bayes_update_box,
         lbp_solve,
         misalignment_tiles,
+        quantise_changes,
         reference_sweep,
     )
 except ImportError:  # pragma: no cover - depends on the platform
     bayes_box = bayes_update_box = lbp_solve = misalignment_tiles = reference_sweep = None
+    quantise_changes = None
 
 COMPILED_METRICS = refresh is not None
 """Whether :class:`~autonomy.belief.RunningMetrics` refreshes in C by default."""
 COMPILED_EXACT = bayes_box is not None
 """Whether the bit-identical kernels (fusion, Bayes update, the LBP sweeps,
-misalignment) run."""
+misalignment, the recording's bytes) run."""
 
 
 def readable(a: Any, dtype: Any) -> bool:

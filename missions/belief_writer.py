@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autonomy import kernels
 from autonomy.agent import Agent
 from autonomy.boxes import Box, whole
 from missions._belief_sink import HANDOVER
@@ -59,8 +60,8 @@ class BeliefStepsWriter:
     :meth:`step` quantises the changed boxes and takes each byte's change (about a
     nanosecond a cell), into shared memory; the recording process compresses and
     writes them. Steps are handed over every :data:`_BATCH_S` seconds; a mission
-    that crashes keeps every step handed over. :meth:`close` hands over the rest and
-    waits until everything is written. Should that process die (a full disk), the
+    that crashes keeps every step handed over. :meth:`end` hands over the rest,
+    :meth:`close` waits until everything is written. Should that process die (a full disk), the
     mission goes on unrecorded and :meth:`close` says what happened.
 
     Parameters
@@ -105,7 +106,7 @@ class BeliefStepsWriter:
         except BaseException:
             os.close(self._ring_fd)
             raise
-        self._record(-1, TRUTH, whole(self._shape), NO_FOOTPRINT, truth)
+        self._record(-1, TRUTH, whole(self._shape), NO_FOOTPRINT, np.asarray(truth))
         self._write(_end(-1))
         self._hand_over()
 
@@ -117,18 +118,26 @@ class BeliefStepsWriter:
             changed = agent.metrics.take_changed()
             fp = _footprint(agent)
             for box in ([whole(self._shape)] if step == 0 else changed) or [empty]:
-                self._record(step, agent.uav_id, box, fp, agent.mapper.belief[box])
+                self._record(step, agent.uav_id, box, fp, agent.mapper.belief)
         self._write(_end(step))
         if time.monotonic() - self._sent_s >= _BATCH_S:
             self._hand_over()
 
-    def close(self) -> str | None:
-        """Wait until everything sent is written; returns what went wrong (None if
-        nothing did: every step is in the file)."""
+    def end(self) -> None:
+        """Hand over the rest and tell the recording process that no more steps come:
+        it finishes the file while the caller does other work (the run folder's last
+        files), then :meth:`close` waits for it."""
         self._hand_over()
         with contextlib.suppress(OSError):
             if self._sink.stdin is not None:
                 self._sink.stdin.close()
+
+    def close(self) -> str | None:
+        """Wait until everything sent is written (after :meth:`end`, if not called
+        yet); returns what went wrong (None if nothing did: every step is in the
+        file)."""
+        if self._sink.stdin is not None and not self._sink.stdin.closed:
+            self.end()
         self._sink.wait()
         self._ring.close()
         os.close(self._ring_fd)
@@ -136,29 +145,45 @@ class BeliefStepsWriter:
             self._error = f"its writer process exited with code {self._sink.returncode}"
         return None if self._error is None else f"{self.path}: incomplete: {self._error}"
 
-    def _record(self, step: int, uav: int, box: Box, fp: Footprint, data: np.ndarray) -> None:
-        """One box: the change of its bytes into the ring, its head (with where that
-        is) down the pipe."""
+    def _record(self, step: int, uav: int, box: Box, fp: Footprint, plane: np.ndarray) -> None:
+        """One box of a map (``plane``, whole): the change of its bytes into the ring,
+        its head (with where that is) down the pipe."""
         if self._error is not None:
             return
-        n, start = data.size, 0
+        n, start = plane[box].size, 0
         if n:
             try:
                 start, room = self._ring.reserve(n, self._sink_waits)
             except OSError as exc:
                 self._error = str(exc)
                 return
-            q = self._q[:n].reshape(data.shape)
-            if uav == TRUTH:
-                quantise(data, q)
-            else:  # beliefs stay below 1 (BELIEF_EPS)
-                quantise_below_1(data, q)
-            held = self._previous[uav][box]
-            np.subtract(q, held, out=room.reshape(data.shape))  # uint8: modulo 256
-            held[...] = q
+            self._changes(uav, box, plane, room)
         rows, cols = box
         self._write(HANDOVER.pack(step, uav, rows.start, rows.stop, cols.start, cols.stop,
                                   *fp, n, start))  # fmt: skip
+
+    def _changes(self, uav: int, box: Box, plane: np.ndarray, room: np.ndarray) -> None:
+        """Quantise ``plane[box]`` and write the change of each byte from what a reader
+        holds (modulo 256) into ``room``; the reader then holds the new bytes."""
+        held = self._previous[uav]
+        bounds = kernels.bounds(*box, self._shape)
+        # Beliefs stay below 1 (BELIEF_EPS): one compiled pass, the same bytes.
+        if (
+            uav != TRUTH
+            and kernels.quantise_changes is not None
+            and bounds is not None
+            and kernels.readable(plane, np.float64)
+        ):
+            kernels.quantise_changes(plane, held, room, self._shape[1], *bounds)
+            return
+        data = plane[box]
+        q = self._q[: data.size].reshape(data.shape)
+        if uav == TRUTH:
+            quantise(data, q)
+        else:
+            quantise_below_1(data, q)
+        np.subtract(q, held[box], out=room.reshape(data.shape))  # uint8: modulo 256
+        held[box] = q
 
     def _sink_waits(self) -> bool:
         """The ring is full: hand over what waits, so that the process gets on;

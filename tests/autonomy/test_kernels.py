@@ -227,7 +227,15 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
         "reference_sweep: u must be a 2-D float64 array": lambda: kernels.reference_sweep(
             np.zeros((3, 3), np.float32), np.zeros((3, 3)), 0.5, 1e-30, 1e30
         ),
-    }
+        "quantise_changes: the held bytes holds 15 bytes, 16 are needed": (
+            lambda: kernels.quantise_changes(m, np.zeros(15, np.uint8), np.zeros(16, np.uint8),
+                                             4, 0, 4, 0, 4)
+        ),
+        "quantise_changes: the changes holds 5 bytes, 6 are needed": (
+            lambda: kernels.quantise_changes(m, np.zeros(16, np.uint8), np.zeros(5, np.uint8),
+                                             4, 1, 3, 1, 4)
+        ),
+    }  # fmt: skip
     for message, call in bad.items():
         with pytest.raises(ValueError, match=message):
             call()
@@ -397,3 +405,32 @@ def test_bounds_are_a_box_as_the_kernels_take_it():
     assert bounds(slice(2, 5), slice(None, 4), (10, 8)) == (2, 5, 0, 4)
     assert bounds(slice(3, 20), slice(6, 2), (10, 8)) == (3, 10, 6, 6)  # clipped, empty
     assert bounds(slice(0, 6, 2), slice(0, 4), (10, 8)) is None  # a step: numpy's
+
+
+@needs_kernel
+def test_compiled_recording_bytes_are_numpys():
+    from autonomy import kernels
+    from missions.belief_steps import quantise_below_1
+
+    rng = np.random.default_rng(5)
+    belief = rng.uniform(0.0, 1.0, (70, 90))
+    # Every byte's edges, one ulp either side, and the ends a belief can take.
+    edges = np.arange(256) / 256.0
+    special = np.concatenate(
+        [edges, np.nextafter(edges, 0.0), np.nextafter(edges, 1.0)[:-1], [0.0, BELIEF_EPS]]
+    )
+    special = np.concatenate([special, [1.0 - BELIEF_EPS, np.nextafter(1.0, 0.0)]])
+    belief.flat[rng.choice(belief.size, special.size, replace=False)] = special
+    held = rng.integers(0, 256, belief.shape, dtype=np.uint8)
+    boxes = [(0, 70, 0, 90), (3, 40, 7, 8), (69, 70, 0, 1), (10, 10, 2, 5), (5, 61, 1, 89)]
+    for r0, r1, c0, c1 in boxes:
+        box = (slice(r0, r1), slice(c0, c1))
+        expected_q = quantise_below_1(belief[box])
+        expected = expected_q - held[box]  # uint8: modulo 256
+        want_held = held.copy()
+        want_held[box] = expected_q
+        changes = np.full((r1 - r0) * (c1 - c0) + 3, 7, np.uint8)  # the 3 past the box stay
+        kernels.quantise_changes(belief, held, changes, 90, r0, r1, c0, c1)
+        np.testing.assert_array_equal(changes[: expected.size], expected.ravel())
+        np.testing.assert_array_equal(changes[expected.size :], 7)
+        np.testing.assert_array_equal(held, want_held)

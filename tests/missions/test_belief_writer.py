@@ -9,7 +9,9 @@ import signal
 from pathlib import Path
 
 import numpy as np
+import pytest
 
+from autonomy import kernels
 from missions import belief_ring, belief_steps, belief_writer
 from missions.belief_steps import BeliefHistory
 from missions.belief_writer import BeliefStepsWriter
@@ -18,9 +20,13 @@ from missions.config import parse_mission
 from tests.missions.view.conftest import SMALL_TEAM, record_run
 
 
-def test_a_ring_smaller_than_a_step_still_records_every_step(tmp_path, monkeypatch):
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_ring_smaller_than_a_step_still_records_every_step(tmp_path, monkeypatch, compiled):
     # Two maps per UAV and the truth, handed over only when the ring is full: the
-    # mission then waits for the process, again and again.
+    # mission then waits for the process, again and again. The bytes are the same
+    # with the compiled quantiser (where it is built) and with numpy's.
+    if not compiled:
+        monkeypatch.setattr(kernels, "quantise_changes", None)
     monkeypatch.setattr(belief_ring, "_MIN_BYTES", 0)
     monkeypatch.setattr(belief_writer, "_BATCH_S", 3600.0)
     waits = []
