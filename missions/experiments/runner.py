@@ -24,7 +24,12 @@ from missions.sim import run_sim
 
 __all__ = ["Progress", "RunResult", "finished_row", "run_tasks"]
 
-_TABLES_EVERY_S = 1.0  # rewriting the tables after every one of 1000 fast runs costs
+# The tables are rewritten at most once a second (after every one of a thousand fast
+# runs, that would cost more than the runs), and at most for 1/_TABLES_SHARE of the
+# time: Table II's thousand rows take 40 ms to write, a share of a core that the
+# sweep's workers would otherwise lose.
+_TABLES_EVERY_S = 1.0
+_TABLES_SHARE = 50
 
 
 @dataclass(frozen=True)
@@ -81,7 +86,8 @@ def _stream(
 
 
 class _Tables:
-    """The rows of each experiment, and its tables rewritten at most once a second."""
+    """The rows of each experiment, and its tables rewritten at most once a second (and
+    for at most 1/_TABLES_SHARE of the time)."""
 
     def __init__(self, out: Path, tasks: Sequence[Task]) -> None:
         self.out = out
@@ -89,6 +95,7 @@ class _Tables:
         self.rows: dict[str, list[dict[str, Any]]] = {e: [] for e in self.order}
         self._dirty: set[str] = set()
         self._written = 0.0
+        self._every_s = _TABLES_EVERY_S
 
     def add(self, task: Task, row: dict[str, Any]) -> dict[str, Any]:
         full = {
@@ -99,17 +106,19 @@ class _Tables:
         }
         self.rows[task.experiment].append(full)
         self._dirty.add(task.experiment)
-        if time.monotonic() - self._written >= _TABLES_EVERY_S:
+        if time.monotonic() - self._written >= self._every_s:
             self.flush()
         return full
 
     def flush(self) -> None:
+        started = time.monotonic()
         for exp in sorted(self._dirty):
             folder = self.out / exp
             folder.mkdir(parents=True, exist_ok=True)
             write_tables(folder, self.rows[exp], self.order[exp])
         self._dirty.clear()
         self._written = time.monotonic()
+        self._every_s = max(_TABLES_EVERY_S, _TABLES_SHARE * (self._written - started))
 
 
 def run_tasks(

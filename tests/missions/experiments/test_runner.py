@@ -154,3 +154,28 @@ def test_the_tables_do_not_depend_on_the_order_runs_finish_in():
     # 0.1 + 0.2 + 0.7 and 0.7 + 0.2 + 0.1 differ in the last bit.
     assert (0.1 + 0.2 + 0.7) != (0.7 + 0.2 + 0.1)
     assert repr(forward) == repr(backward)
+
+
+def test_slow_tables_are_rewritten_less_often(monkeypatch, tmp_path):
+    import time
+    from pathlib import Path
+
+    from missions.experiments import runner
+    from missions.experiments.tasks import Task
+
+    writes = []
+
+    def slow_write(folder, rows, order):
+        writes.append(len(rows))
+        time.sleep(0.02)
+
+    monkeypatch.setattr(runner, "write_tables", slow_write)
+    monkeypatch.setattr(runner, "_TABLES_EVERY_S", 0.0)  # else: after every run
+    task = Task("", "c", 0, None, Path("c/seed0"))  # the config is not read
+    tables = runner._Tables(tmp_path, [task])
+    for _ in range(30):
+        tables.add(task, {"mse": 0.1})
+    # The first rewrite took 20 ms: the next waits at least 50 times as long.
+    assert writes == [1]
+    tables.flush()
+    assert writes == [1, 30]
