@@ -328,6 +328,49 @@ done:
     return result;
 }
 
+/* Messages.total over a row: odds * north * south * west * east, in that order. (The
+   row helpers take restrict arguments: GCC vectorises their loops only then.) */
+static inline void total_row(const double *restrict o, const double *restrict mn,
+                             const double *restrict ms, const double *restrict mw,
+                             const double *restrict me, double *restrict total, Py_ssize_t w) {
+    for (Py_ssize_t j = 0; j < w; j++) {
+        double x = o[j] * mn[j];
+        x *= ms[j];
+        x *= mw[j];
+        x *= me[j];
+        total[j] = x;
+    }
+}
+
+/* What a row's cells send opposite to the direction of m: the message of the cavity
+   total / m, 1 from the inactive cells (off, if not NULL). */
+static inline void messages_row(const double *restrict total, const double *restrict m,
+                                const uint8_t *restrict off, double t, double *restrict out,
+                                Py_ssize_t w) {
+    for (Py_ssize_t j = 0; j < w; j++) out[j] = message(total[j] / m[j], t);
+    if (off != NULL) {
+        for (Py_ssize_t j = 0; j < w; j++) out[j] = off[j] ? 1.0 : out[j];
+    }
+}
+
+/* A row's new marginals x / (x + 1) of x = odds * north * south * west * east (in that
+   order) into q, and how far each moved into moves. (Without restrict arguments GCC
+   would need more run-time alias checks than it makes, and leave it scalar.) */
+static inline void marginal_row(const double *restrict o, const double *restrict mn,
+                                const double *restrict ms, const double *restrict mw,
+                                const double *restrict me, double *restrict q,
+                                double *restrict moves, Py_ssize_t w) {
+    for (Py_ssize_t j = 0; j < w; j++) {
+        double x = o[j] * mn[j];
+        x *= ms[j];
+        x *= mw[j];
+        x *= me[j];
+        double pn = x / (x + 1.0);
+        moves[j] = fabs(pn - q[j]);
+        q[j] = pn;
+    }
+}
+
 /* One iteration of crf.loopy_bp's general loop over the box r0:r1, c0:c1 of a
    window: the synchronous (Jacobi) sweep of crf._sweep on the messages, the new
    marginals into p, the largest change; `moved` gets the bounding box of the cells
@@ -344,62 +387,36 @@ static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, d
     for (Py_ssize_t i = 0; i < h; i++) {
         Py_ssize_t r = r0 + i;
         const double *o = odds + r * cols + c0;
-        const double *restrict mn = ROW(0, r), *restrict ms = ROW(1, r);
-        const double *restrict mw = ROW(2, r), *restrict me = ROW(3, r);
+        const double *mn = ROW(0, r), *ms = ROW(1, r), *mw = ROW(2, r), *me = ROW(3, r);
         const double *msg[4] = {mn, ms, mw, me};
         const uint8_t *off = inactive != NULL ? inactive + r * cols + c0 : NULL;
+        double *total = diff; /* a row's Messages.total, before the sweep */
+        total_row(o, mn, ms, mw, me, total, w);
         for (int d = 0; d < 4; d++) {
-            double *restrict out = nw + d * n + i * w;
-            const double *restrict md = msg[d];
-            for (Py_ssize_t j = 0; j < w; j++) {
-                /* Messages.total: odds * north * south * west * east, in that order;
-                   then the message of the cavity total / m */
-                double x = o[j] * mn[j];
-                x *= ms[j];
-                x *= mw[j];
-                x *= me[j];
-                out[j] = message(x / md[j], t);
-            }
-            if (off != NULL) {
-                for (Py_ssize_t j = 0; j < w; j++) out[j] = off[j] ? 1.0 : out[j];
-            }
+            double *out = nw + d * n + i * w;
+            messages_row(total, msg[d], off, t, out, w);
         }
-    }
-    /* what each cell sends opposite to d arrives at its neighbour from d */
-    for (Py_ssize_t i = 1; i < h; i++) {
-        double *dst = ROW(0, r0 + i);
-        const double *src = nw + 1 * n + (i - 1) * w;
-        for (Py_ssize_t j = 0; j < w; j++) dst[j] = src[j];
-    }
-    for (Py_ssize_t i = 0; i < h - 1; i++) {
-        double *dst = ROW(1, r0 + i);
-        const double *src = nw + 0 * n + (i + 1) * w;
-        for (Py_ssize_t j = 0; j < w; j++) dst[j] = src[j];
-    }
-    for (Py_ssize_t i = 0; i < h; i++) {
-        double *west = ROW(2, r0 + i), *east = ROW(3, r0 + i);
-        const double *from_w = nw + 3 * n + i * w, *from_e = nw + 2 * n + i * w;
-        for (Py_ssize_t j = 1; j < w; j++) west[j] = from_w[j - 1];
-        for (Py_ssize_t j = 0; j < w - 1; j++) east[j] = from_e[j + 1];
     }
     double residual = 0.0;
     int nan = 0;
     moved[0] = -1;
     for (Py_ssize_t i = 0; i < h; i++) {
         Py_ssize_t r = r0 + i;
-        const double *restrict o = odds + r * cols + c0;
-        const double *restrict mn = ROW(0, r), *restrict ms = ROW(1, r);
-        const double *restrict mw = ROW(2, r), *restrict me = ROW(3, r);
-        double *restrict q = p + r * cols + c0, *restrict moves = diff;
-        for (Py_ssize_t j = 0; j < w; j++) {
-            double x = o[j] * mn[j];
-            x *= ms[j];
-            x *= mw[j];
-            x *= me[j];
-            double pn = x / (x + 1.0);
-            moves[j] = fabs(pn - q[j]);
-            q[j] = pn;
+        /* What each cell sent opposite to d arrives at its neighbour from d: a row's
+           new messages, then (while they are in the cache) its marginals. */
+        double *north = ROW(0, r), *south = ROW(1, r), *west = ROW(2, r), *east = ROW(3, r);
+        if (i > 0) {
+            const double *from_n = nw + 1 * n + (i - 1) * w;
+            for (Py_ssize_t j = 0; j < w; j++) north[j] = from_n[j];
         }
+        if (i < h - 1) {
+            const double *from_s = nw + 0 * n + (i + 1) * w;
+            for (Py_ssize_t j = 0; j < w; j++) south[j] = from_s[j];
+        }
+        const double *from_w = nw + 3 * n + i * w, *from_e = nw + 2 * n + i * w;
+        for (Py_ssize_t j = 1; j < w; j++) west[j] = from_w[j - 1];
+        for (Py_ssize_t j = 0; j < w - 1; j++) east[j] = from_e[j + 1];
+        marginal_row(odds + r * cols + c0, north, south, west, east, p + r * cols + c0, diff, w);
         Py_ssize_t first = -1, last = -1;
         for (Py_ssize_t j = 0; j < w; j++) {
             double d = diff[j];
