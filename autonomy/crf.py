@@ -106,10 +106,18 @@ def block_correlation(observation: np.ndarray) -> float:
     c = blocks[:, 1, :, 1].ravel()
     n = (blocks[:, 0, :, 1] + blocks[:, 2, :, 1] + blocks[:, 1, :, 0] + blocks[:, 1, :, 2]).ravel()
     dc, dn = c - c.mean(), n - n.mean()
-    sc, sn = float(np.dot(dc, dc)), float(np.dot(dn, dn))
+    sc, sn = _dot(dc, dc), _dot(dn, dn)
     if sc <= 0.0 or sn <= 0.0:
         return 0.0
-    return float(np.clip(np.dot(dc, dn) / math.sqrt(sc * sn), -1.0, 1.0))
+    return float(np.clip(_dot(dc, dn) / math.sqrt(sc * sn), -1.0, 1.0))
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """``a · b`` by numpy's pairwise sum, which adds in the same order on every
+    processor: BLAS's dot picks its kernel, and with it the order of the sum, by the
+    processor (OpenBLAS's Zen and SkylakeX kernels differ in the last bit), and an
+    adaptive weight one ulp apart moves the beliefs."""
+    return float(np.add.reduce(a * b))
 
 
 def adaptive_weight(observation: np.ndarray, normalisation: str, *, k: float = _SOFT_K) -> float:
