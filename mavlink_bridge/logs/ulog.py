@@ -59,15 +59,59 @@ _NAV_STATES = {
 }  # fmt: skip
 
 
+# What pyulog may read of a file before it is taken to be going round in circles. Read
+# whole, it takes each byte about twice, in two calls a message; stepping over a
+# damaged stretch byte by byte, two calls and up to 64 KiB a byte.
+_READS_PER_BYTE = 8
+_READ_SLACK = 100_000
+_BYTES_PER_BYTE = 64 << 10
+
+
+class _GoingRound(Exception):
+    """pyulog read far more than the file holds: it is looping over a damaged part."""
+
+
+class _BoundedFile:
+    """The log file as pyulog reads it (``read``, ``seek``, ``tell``, ``close``), with a
+    cap on the reads. pyulog 1.3 steps back over a message it finds damaged by the size
+    its header claims, also when the file ended before that many bytes: a damaged
+    header near the end can send it back to where it started, for ever."""
+
+    def __init__(self, path: Path) -> None:
+        size = path.stat().st_size
+        self._reads_left = _READS_PER_BYTE * size + _READ_SLACK
+        self._bytes_left = _BYTES_PER_BYTE * (size + _READ_SLACK)
+        self._file = open(path, "rb")  # closed by pyulog, or by _ulog when it raises
+
+    def read(self, n: int = -1) -> bytes:
+        data = self._file.read(n)
+        self._reads_left -= 1
+        self._bytes_left -= len(data)
+        if self._reads_left < 0 or self._bytes_left < 0:
+            raise _GoingRound("it read far more than the file holds, and went on")
+        return data
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._file.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._file.tell()
+
+    def close(self) -> None:
+        self._file.close()
+
+
 def _ulog(path: Path) -> Any:
     from pyulog import ULog  # here, not at import: most runs read no .ulg
 
+    source = _BoundedFile(path)
     try:
         with contextlib.redirect_stdout(io.StringIO()):  # pyulog prints what it finds odd
-            return ULog(str(path), message_name_filter_list=_TOPICS)
+            return ULog(source, message_name_filter_list=_TOPICS)
     # pyulog meets a damaged file with whatever its parsing hits (a seek before the
     # start, a short struct, a bad index, undecodable names): all mean the same here.
     except Exception as exc:
+        source.close()
         raise refused(path, "is a ULog that pyulog cannot read", exc) from None
 
 

@@ -1,10 +1,13 @@
 """PX4 ULog: whichever position topic the PX4 version logs, in degrees and metres."""
 
 import math
+import struct
+import time
 
 import numpy as np
 import pytest
 
+from mavlink_bridge.errors import LogError
 from mavlink_bridge.logs import open_log
 from mavlink_bridge.logs.records import VehicleSample
 from mavlink_bridge.logs.ulog import _euler_deg, _geodetic
@@ -43,3 +46,18 @@ def test_quaternions_give_roll_pitch_and_a_yaw_in_0_360():
     half = math.sqrt(0.5)
     q = np.array([[1.0, 0, 0, 0], [half, 0, 0, -half], [half, half, 0, 0]])  # level, yaw -90
     assert _euler_deg(q) == pytest.approx(np.array([[0, 0, 0], [0, 0, 270], [90, 0, 0]]))
+
+
+def test_a_log_that_sends_pyulog_round_in_circles_is_refused(tmp_path):
+    # A ULog header, 100 messages of a type pyulog skips, then a damaged header (type
+    # 0) claiming exactly the size that steps pyulog back to the first message when
+    # the file ends 10 bytes later: pyulog 1.3 alone reads it for ever.
+    head = b"ULog\x01\x12\x35\x01" + bytes(8)
+    skipped = b"".join(struct.pack("<HB", 5, ord("Q")) + bytes(5) for _ in range(100))
+    claimed = len(head) + len(skipped) + 3 + 10 - (len(head) + 2)
+    path = tmp_path / "circles.ulg"
+    path.write_bytes(head + skipped + struct.pack("<HB", claimed, 0) + bytes(10))
+    t0 = time.monotonic()
+    with pytest.raises(LogError, match=r"pyulog cannot read.*far more than the file holds"):
+        list(open_log(path).records())
+    assert time.monotonic() - t0 < 5.0
