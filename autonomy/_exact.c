@@ -353,6 +353,12 @@ static inline void messages_row(const double *restrict total, const double *rest
     }
 }
 
+/* A row's marginals before the first sweep, x / (x + 1) of the total x (into q). */
+static inline void first_marginals_row(const double *restrict total, double *restrict q,
+                                       Py_ssize_t w) {
+    for (Py_ssize_t j = 0; j < w; j++) q[j] = total[j] / (total[j] + 1.0);
+}
+
 /* A row's new marginals x / (x + 1) of x = odds * north * south * west * east (in that
    order) into q, and how far each moved into moves. (Without restrict arguments GCC
    would need more run-time alias checks than it makes, and leave it scalar.) */
@@ -442,10 +448,12 @@ static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, d
 #undef ROW
 }
 
-/* crf._iterate: loopy_bp's loop from the first sweep over the whole window; each
-   sweep next only over the cells that moved by more than tol, grown by `margin`
-   (or the whole window again when none did), until a sweep over the whole window
-   moves none by more than tol or max_iterations are done. */
+/* crf.loopy_bp on a window, from its first marginals (of the messages as they are;
+   into p) to its last (the inactive cells' own odds' at the end): crf._iterate's loop
+   from the first sweep over the whole window; each sweep next only over the cells
+   that moved by more than tol, grown by `margin` (or the whole window again when none
+   did), until a sweep over the whole window moves none by more than tol or
+   max_iterations are done. */
 static double lbp_loop(const double *odds, char *const plane[4], Py_ssize_t sr, double *p,
                        const uint8_t *inactive, Py_ssize_t rows, Py_ssize_t cols, double t,
                        double tol, Py_ssize_t max_iterations, Py_ssize_t margin, double *work,
@@ -455,6 +463,13 @@ static double lbp_loop(const double *odds, char *const plane[4], Py_ssize_t sr, 
     *converged = 0;
     *iterations = 0;
     *swept = 0;
+    for (Py_ssize_t r = 0; r < rows; r++) { /* _odds_to_p(msgs.total(odds)) */
+        const double *o = odds + r * cols;
+        total_row(o, (const double *)(plane[0] + r * sr), (const double *)(plane[1] + r * sr),
+                  (const double *)(plane[2] + r * sr), (const double *)(plane[3] + r * sr),
+                  work, cols);
+        first_marginals_row(work, p + r * cols, cols);
+    }
     while (*iterations < max_iterations) {
         residual = lbp_box(odds, plane, sr, p, inactive, cols, r0, r1, c0, c1, t, tol, work,
                            moved);
@@ -474,6 +489,11 @@ static double lbp_loop(const double *odds, char *const plane[4], Py_ssize_t sr, 
             r1 = bottom + margin < rows ? bottom + margin : rows;
             c0 = left - margin > 0 ? left - margin : 0;
             c1 = right + margin < cols ? right + margin : cols;
+        }
+    }
+    if (inactive != NULL) { /* np.where(active, p, _odds_to_p(odds)) */
+        for (Py_ssize_t k = 0; k < rows * cols; k++) {
+            p[k] = inactive[k] ? odds[k] / (odds[k] + 1.0) : p[k];
         }
     }
     return residual;
@@ -618,7 +638,8 @@ static PyMethodDef methods[] = {
      "converged, iterations, cells swept)\n\ncrf.loopy_bp's general loop on a window: "
      "synchronous sweeps of the messages ((4, rows, cols) float64, contiguous rows, any "
      "strides otherwise), each after the first only over the cells that moved by more "
-     "than tol (grown by margin), the marginals into p (C-contiguous, rows x cols)."},
+     "than tol (grown by margin), the marginals into p (C-contiguous, rows x cols; what "
+     "it holds is not read), the inactive cells' from their odds alone."},
     {"quantise_changes", quantise_changes, METH_VARARGS,
      "quantise_changes(belief, held, changes, cols, r0, r1, c0, c1)\n\nThe record of rows "
      "r0:r1, columns c0:c1 of a C-contiguous float64 map `cols` wide, values in [0, 1): "

@@ -380,14 +380,16 @@ def loopy_bp(
         return _one_sweep_from_uniform(odds, t, tol)
     msgs = Messages.uniform(u.shape) if messages is None else messages
     inactive = None if active is None else ~np.asarray(active, dtype=bool)
-    p = _odds_to_p(msgs.total(odds))
     if kernels.lbp_solve is not None and _compiled_loop(odds, msgs, inactive):
-        # The same loop in one compiled call: the same numbers.
+        # The same solve in one compiled call, the first marginals and the inactive
+        # cells' last ones included: the same numbers.
+        p = np.empty(u.shape)
         residual, converged, iterations, _ = kernels.lbp_solve(
             odds, msgs.data, p, inactive, t, tol, max_iterations, _BOX_MARGIN
         )
-    else:
-        residual, converged, iterations = _iterate(odds, msgs, p, inactive, t, tol, max_iterations)
+        return LBPResult(p, converged, iterations, residual)
+    p = _odds_to_p(msgs.total(odds))
+    residual, converged, iterations = _iterate(odds, msgs, p, inactive, t, tol, max_iterations)
     if active is not None:
         p = np.where(active, p, _odds_to_p(odds))
     return LBPResult(p, converged, iterations, residual)
