@@ -57,12 +57,13 @@ def _end(step: int) -> bytes:
 class BeliefStepsWriter:
     """Writes ``belief_steps.bin`` as a mission goes.
 
-    :meth:`step` quantises the changed boxes and takes each byte's change (about a
-    nanosecond a cell), into shared memory; the recording process compresses and
-    writes them. Steps are handed over every :data:`_BATCH_S` seconds; a mission
-    that crashes keeps every step handed over. :meth:`end` hands over the rest,
-    :meth:`close` waits until everything is written. Should that process die (a full disk), the
-    mission goes on unrecorded and :meth:`close` says what happened.
+    :meth:`step` quantises the changed boxes and takes each byte's change (one
+    compiled pass where the kernels are built), into shared memory; the recording
+    process compresses and writes them. Steps are handed over every :data:`_BATCH_S`
+    seconds; a mission that crashes keeps every step handed over. :meth:`end` hands
+    over the rest, :meth:`close` waits until everything is written. Should that
+    process die (a full disk), the mission goes on unrecorded and :meth:`close` says
+    what happened.
 
     Parameters
     ----------

@@ -253,10 +253,12 @@ class RunFolder:
             # leaves it a tenth of a second behind) while the final files are written.
             if self._beliefs is not None:
                 self._beliefs.end()
-            self._write_beliefs()
-            if plots and self.steps:
-                self._plot()
-            recording_error = None if self._beliefs is None else self._beliefs.close()
+            try:
+                self._write_beliefs()
+                if plots and self.steps:
+                    self._plot()
+            finally:  # the process is waited for (and the ring closed) whatever happens
+                recording_error = None if self._beliefs is None else self._beliefs.close()
             summary = self._summary(loop_s, wall_s, interrupted) | (extra or {})
             if recording_error is not None:
                 summary["belief_steps_error"] = recording_error

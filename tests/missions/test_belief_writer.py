@@ -84,3 +84,29 @@ def test_a_run_leaves_no_recording_process_behind(tmp_path):
     history = BeliefHistory(tmp_path / "run" / belief_steps.FILE_NAME)
     assert history.steps_done == 12
     history.close()
+
+
+def test_a_failure_writing_the_final_files_still_waits_for_the_recording(tmp_path, monkeypatch):
+    from missions.run_folder import RunFolder
+
+    writers = []
+    real_init = BeliefStepsWriter.__init__
+
+    def kept(self, *args):
+        real_init(self, *args)
+        writers.append(self)
+
+    def full_disk(self):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(BeliefStepsWriter, "__init__", kept)
+    monkeypatch.setattr(RunFolder, "_write_beliefs", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        record_run(tmp_path / "run", SMALL_TEAM)
+    (writer,) = writers
+    assert writer._sink.returncode == 0  # waited for: it finished its file
+    with pytest.raises(OSError):  # and its shared memory is let go
+        os.fstat(writer._ring_fd)
+    history = BeliefHistory(tmp_path / "run" / belief_steps.FILE_NAME)
+    assert history.steps_done == 12  # every step written before the failure
+    history.close()
