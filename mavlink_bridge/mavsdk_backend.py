@@ -91,7 +91,15 @@ RAW_COMPONENT = mav.MAV_COMP_ID_PATHPLANNER
 _T = TypeVar("_T")
 _START_TRIES = 3
 _FENCE_UPLOAD_S = 30.0
-_OFFBOARD_AGAIN = (OffboardResult.COMMAND_DENIED, OffboardResult.TIMEOUT)
+# Offboard refusals that the next try (the setpoint set again, then start) can mend.
+# NO_SETPOINT_SET is MAVSDK's own: it stops streaming the setpoint when a heartbeat
+# shows another mode more than 3 s after the last start, which on a lossy link can
+# fall between our set_position_ned and the next start.
+_OFFBOARD_AGAIN = (
+    OffboardResult.COMMAND_DENIED,
+    OffboardResult.TIMEOUT,
+    OffboardResult.NO_SETPOINT_SET,
+)
 
 
 class MavsdkVehicle(Vehicle):
@@ -230,8 +238,9 @@ class MavsdkVehicle(Vehicle):
                 return
             except OffboardError as exc:
                 # On a lossy link the first setpoints may not have arrived yet (PX4
-                # refuses OFFBOARD without them), or every ACK of the mode change was
-                # lost although it happened: look, wait for the stream, ask again.
+                # refuses OFFBOARD without them), MAVSDK may have stopped streaming
+                # them (_OFFBOARD_AGAIN), or every ACK of the mode change was lost
+                # although it happened: look, wait for the stream, ask again.
                 if exc.result not in _OFFBOARD_AGAIN or attempt == _START_TRIES - 1:
                     raise CommandRejected("offboard position", exc.result.name) from None
             if await self._shows(guided):

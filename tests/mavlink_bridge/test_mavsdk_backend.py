@@ -40,3 +40,33 @@ def test_mavsdk_lines_become_log_records_and_are_not_printed(caplog):
         ("mavlink_bridge.mavsdk", logging.WARNING, "Vehicle type changed"),
         ("mavlink_bridge.mavsdk", logging.DEBUG, "MAVLink: info"),
     ]
+
+
+def test_offboard_is_asked_again_when_mavsdk_dropped_the_setpoint_stream():
+    # MAVSDK stops streaming the setpoint when a heartbeat shows another mode more than
+    # 3 s after the last start; on a lossy link that can fall between our setpoint and
+    # the next start, which MAVSDK then refuses with NO_SETPOINT_SET.
+    from mavsdk.asyncio.plugins.offboard import OffboardError, OffboardResult
+
+    vehicle = MavsdkVehicle("udpin://127.0.0.1:9")
+    vehicle.state.mode = "HOLD"
+    calls = []
+
+    class Offboard:
+        async def set_position_ned(self, target):
+            calls.append("set")
+
+        async def start(self):
+            calls.append("start")
+            if calls.count("start") == 1:
+                raise OffboardError(OffboardResult.NO_SETPOINT_SET, "start()")
+            vehicle.state.mode = "OFFBOARD"
+
+    async def shows(effect):
+        return effect()
+
+    vehicle._off = Offboard()
+    vehicle._shows = shows
+    asyncio.run(vehicle._goto_local((10.0, 5.0, -20.0), 90.0))
+    assert calls == ["set", "start", "set", "start"]
+    assert vehicle._offboard and vehicle.state.mode == "OFFBOARD"
