@@ -342,14 +342,47 @@ static inline void total_row(const double *restrict o, const double *restrict mn
     }
 }
 
-/* What a row's cells send opposite to the direction of m: the message of the cavity
-   total / m, 1 from the inactive cells (off, if not NULL). */
-static inline void messages_row(const double *restrict total, const double *restrict m,
-                                const uint8_t *restrict off, double t, double *restrict out,
-                                Py_ssize_t w) {
-    for (Py_ssize_t j = 0; j < w; j++) out[j] = message(total[j] / m[j], t);
-    if (off != NULL) {
-        for (Py_ssize_t j = 0; j < w; j++) out[j] = off[j] ? 1.0 : out[j];
+/* 1 from the inactive cells (off) of a row of messages they send. */
+static inline void silence(const uint8_t *restrict off, double *restrict out, Py_ssize_t w) {
+    for (Py_ssize_t j = 0; j < w; j++) out[j] = off[j] ? 1.0 : out[j];
+}
+
+/* Row i's new north messages: what row i - 1 (its total, its old south messages and
+   inactive flags, NULL if none) sends south: the message of its cavity total / south. */
+static inline void from_above(const double *restrict total, const double *restrict south_old,
+                              const uint8_t *restrict off, double t, double *restrict north,
+                              Py_ssize_t w) {
+    for (Py_ssize_t j = 0; j < w; j++) north[j] = message(total[j] / south_old[j], t);
+    if (off != NULL) silence(off, north, w);
+}
+
+/* Row i's new south messages: what row i + 1 (its total, its still old north messages
+   and inactive flags) sends north; row i's old south messages go into keep, for row
+   i + 1's from_above. */
+static inline void from_below(const double *restrict total, const double *restrict north_below,
+                              const uint8_t *restrict off, double t, double *restrict south,
+                              double *restrict keep, Py_ssize_t w) {
+    for (Py_ssize_t j = 0; j < w; j++) {
+        keep[j] = south[j];
+        south[j] = message(total[j] / north_below[j], t);
+    }
+    if (off != NULL) silence(off, south, w);
+}
+
+/* A row's new west and east messages, in place: cell j - 1 sends east what arrives at
+   cell j from the west, and cell j sends west what arrives at j - 1 from the east (each
+   iteration reads the old messages it replaces before it writes them). */
+static inline void sideways(const double *restrict total, const uint8_t *restrict off, double t,
+                            double *restrict west, double *restrict east, Py_ssize_t w) {
+    for (Py_ssize_t j = 1; j < w; j++) {
+        double to_east = message(total[j - 1] / east[j - 1], t);
+        double to_west = message(total[j] / west[j], t);
+        west[j] = to_east;
+        east[j - 1] = to_west;
+    }
+    if (off != NULL && w > 1) {
+        silence(off, west + 1, w - 1);
+        silence(off + 1, east, w - 1);
     }
 }
 
@@ -359,81 +392,88 @@ static inline void first_marginals_row(const double *restrict total, double *res
     for (Py_ssize_t j = 0; j < w; j++) q[j] = total[j] / (total[j] + 1.0);
 }
 
+/* The bits of a double that is not negative: their order as integers is the numbers'
+   order, with NaN (its sign cleared) above infinity; integer maxima vectorise where
+   the comparison of doubles does not (it must skip NaN). */
+#define INF_BITS 0x7FF0000000000000ull
+static inline uint64_t bits_of(double x) {
+    uint64_t b;
+    memcpy(&b, &x, sizeof b);
+    return b;
+}
+static inline double of_bits(uint64_t b) {
+    double x;
+    memcpy(&x, &b, sizeof x);
+    return x;
+}
+
 /* A row's new marginals x / (x + 1) of x = odds * north * south * west * east (in that
-   order) into q, and how far each moved into moves. (Without restrict arguments GCC
-   would need more run-time alias checks than it makes, and leave it scalar.) */
-static inline void marginal_row(const double *restrict o, const double *restrict mn,
-                                const double *restrict ms, const double *restrict mw,
-                                const double *restrict me, double *restrict q,
-                                double *restrict moves, Py_ssize_t w) {
+   order) into q, and how far each moved into moves; returns the bits of the largest
+   move (above INF_BITS if one is NaN). (Without restrict arguments GCC would need more
+   run-time alias checks than it makes, and leave it scalar.) */
+static inline uint64_t marginal_row(const double *restrict o, const double *restrict mn,
+                                    const double *restrict ms, const double *restrict mw,
+                                    const double *restrict me, double *restrict q,
+                                    double *restrict moves, Py_ssize_t w) {
+    uint64_t top = 0;
     for (Py_ssize_t j = 0; j < w; j++) {
         double x = o[j] * mn[j];
         x *= ms[j];
         x *= mw[j];
         x *= me[j];
         double pn = x / (x + 1.0);
-        moves[j] = fabs(pn - q[j]);
+        double d = fabs(pn - q[j]);
+        moves[j] = d;
         q[j] = pn;
+        uint64_t b = bits_of(d);
+        top = b > top ? b : top;
     }
+    return top;
 }
 
 /* One iteration of crf.loopy_bp's general loop over the box r0:r1, c0:c1 of a
    window: the synchronous (Jacobi) sweep of crf._sweep on the messages, the new
    marginals into p, the largest change; `moved` gets the bounding box of the cells
    that moved by more than tol (r0 = -1: none). Message plane d's row r starts at
-   plane[d] + r * sr (bytes), its cells contiguous. `work` holds 5 box-sized planes. */
+   plane[d] + r * sr (bytes), its cells contiguous. One pass over the rows, in place:
+   every new message is made from old ones only, as in the sweep, so row i keeps the
+   totals of rows i - 1, i and i + 1 and row i - 1's old south messages. `work` holds
+   6 box rows; any[r] says whether row r of the window has an inactive cell. */
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, double *p,
-                      const uint8_t *inactive, Py_ssize_t cols, Py_ssize_t r0, Py_ssize_t r1,
-                      Py_ssize_t c0, Py_ssize_t c1, double t, double tol, double *work,
-                      Py_ssize_t moved[4]) {
+                      const uint8_t *inactive, const uint8_t *any, Py_ssize_t cols,
+                      Py_ssize_t r0, Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, double t,
+                      double tol, double *work, Py_ssize_t moved[4]) {
 #define ROW(d, r) ((double *)(plane[d] + (r) * sr) + c0)
-    Py_ssize_t h = r1 - r0, w = c1 - c0, n = h * w;
-    double *nw = work, *diff = work + 4 * n; /* nw: four planes, N S W E */
-    for (Py_ssize_t i = 0; i < h; i++) {
-        Py_ssize_t r = r0 + i;
-        const double *o = odds + r * cols + c0;
-        const double *mn = ROW(0, r), *ms = ROW(1, r), *mw = ROW(2, r), *me = ROW(3, r);
-        const double *msg[4] = {mn, ms, mw, me};
-        const uint8_t *off = inactive != NULL ? inactive + r * cols + c0 : NULL;
-        double *total = diff; /* a row's Messages.total, before the sweep */
-        total_row(o, mn, ms, mw, me, total, w);
-        for (int d = 0; d < 4; d++) {
-            double *out = nw + d * n + i * w;
-            messages_row(total, msg[d], off, t, out, w);
-        }
-    }
-    double residual = 0.0;
-    int nan = 0;
+#define OFF(r) (inactive != NULL && any[r] ? inactive + (r) * cols + c0 : NULL)
+    Py_ssize_t h = r1 - r0, w = c1 - c0;
+    double *total[3] = {work, work + w, work + 2 * w}; /* rows i - 1, i, i + 1 */
+    double *keep = work + 3 * w, *kept = work + 4 * w, *diff = work + 5 * w;
     moved[0] = -1;
+    if (h <= 0 || w <= 0) return 0.0;
+    total_row(odds + r0 * cols + c0, ROW(0, r0), ROW(1, r0), ROW(2, r0), ROW(3, r0), total[1], w);
+    uint64_t residual = 0; /* the bits of the largest move, NaN above INF_BITS */
     for (Py_ssize_t i = 0; i < h; i++) {
         Py_ssize_t r = r0 + i;
-        /* What each cell sent opposite to d arrives at its neighbour from d: a row's
-           new messages, then (while they are in the cache) its marginals. */
         double *north = ROW(0, r), *south = ROW(1, r), *west = ROW(2, r), *east = ROW(3, r);
-        if (i > 0) {
-            const double *from_n = nw + 1 * n + (i - 1) * w;
-            for (Py_ssize_t j = 0; j < w; j++) north[j] = from_n[j];
+        if (i < h - 1) { /* row i + 1's total, while its messages are old */
+            total_row(odds + (r + 1) * cols + c0, ROW(0, r + 1), ROW(1, r + 1), ROW(2, r + 1),
+                      ROW(3, r + 1), total[2], w);
         }
-        if (i < h - 1) {
-            const double *from_s = nw + 0 * n + (i + 1) * w;
-            for (Py_ssize_t j = 0; j < w; j++) south[j] = from_s[j];
+        if (i > 0) from_above(total[0], kept, OFF(r - 1), t, north, w);
+        if (i < h - 1) from_below(total[2], ROW(0, r + 1), OFF(r + 1), t, south, keep, w);
+        sideways(total[1], OFF(r), t, west, east, w);
+        uint64_t top = marginal_row(odds + r * cols + c0, north, south, west, east,
+                                    p + r * cols + c0, diff, w);
+        residual = top > residual ? top : residual;
+        Py_ssize_t first = 0, last = w - 1; /* the row's first and last cells that moved */
+        if (top > INF_BITS || of_bits(top) > tol) { /* by more than tol (NaN does not) */
+            while (first < w && !(diff[first] > tol)) first++;
+            while (last > first && !(diff[last] > tol)) last--;
+        } else {
+            first = w;
         }
-        const double *from_w = nw + 3 * n + i * w, *from_e = nw + 2 * n + i * w;
-        for (Py_ssize_t j = 1; j < w; j++) west[j] = from_w[j - 1];
-        for (Py_ssize_t j = 0; j < w - 1; j++) east[j] = from_e[j + 1];
-        marginal_row(odds + r * cols + c0, north, south, west, east, p + r * cols + c0, diff, w);
-        Py_ssize_t first = -1, last = -1;
-        for (Py_ssize_t j = 0; j < w; j++) {
-            double d = diff[j];
-            nan |= d != d;
-            residual = d > residual ? d : residual;
-            if (d > tol) {
-                if (first < 0) first = j;
-                last = j;
-            }
-        }
-        if (first >= 0) {
+        if (first < w) {
             if (moved[0] < 0) {
                 moved[0] = i;
                 moved[2] = first;
@@ -443,8 +483,16 @@ static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, d
             if (first < moved[2]) moved[2] = first;
             if (last > moved[3]) moved[3] = last;
         }
+        double *spent = total[0]; /* roll the totals and the kept row down one row */
+        total[0] = total[1];
+        total[1] = total[2];
+        total[2] = spent;
+        double *swap = kept;
+        kept = keep;
+        keep = swap;
     }
-    return nan ? NAN : residual;
+    return residual > INF_BITS ? NAN : of_bits(residual);
+#undef OFF
 #undef ROW
 }
 
@@ -457,7 +505,7 @@ static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, d
 static double lbp_loop(const double *odds, char *const plane[4], Py_ssize_t sr, double *p,
                        const uint8_t *inactive, Py_ssize_t rows, Py_ssize_t cols, double t,
                        double tol, Py_ssize_t max_iterations, Py_ssize_t margin, double *work,
-                       int *converged, Py_ssize_t *iterations, Py_ssize_t *swept) {
+                       uint8_t *any, int *converged, Py_ssize_t *iterations, Py_ssize_t *swept) {
     Py_ssize_t r0 = 0, r1 = rows, c0 = 0, c1 = cols, moved[4];
     double residual = INFINITY;
     *converged = 0;
@@ -469,9 +517,14 @@ static double lbp_loop(const double *odds, char *const plane[4], Py_ssize_t sr, 
                   (const double *)(plane[2] + r * sr), (const double *)(plane[3] + r * sr),
                   work, cols);
         first_marginals_row(work, p + r * cols, cols);
+        if (inactive != NULL) { /* whether lbp_box must silence cells of the row */
+            uint8_t some = 0;
+            for (Py_ssize_t j = 0; j < cols; j++) some |= inactive[r * cols + j];
+            any[r] = some != 0;
+        }
     }
     while (*iterations < max_iterations) {
-        residual = lbp_box(odds, plane, sr, p, inactive, cols, r0, r1, c0, c1, t, tol, work,
+        residual = lbp_box(odds, plane, sr, p, inactive, any, cols, r0, r1, c0, c1, t, tol, work,
                            moved);
         *iterations += 1;
         *swept += (r1 - r0) * (c1 - c0);
@@ -538,7 +591,8 @@ static PyObject *lbp_solve(PyObject *self, PyObject *args) {
          !holds(&inactive, "lbp_solve", "the inactive mask", rows * cols, 1))) {
         goto done;
     }
-    work = PyMem_Malloc((size_t)(4 * rows * cols + cols + 1) * sizeof(double));
+    /* lbp_box's 6 rows, and a flag a row (lbp_loop's any) after them */
+    work = PyMem_Malloc((size_t)(6 * cols + 1) * sizeof(double) + (size_t)rows);
     if (work == NULL) {
         PyErr_NoMemory();
         goto done;
@@ -551,7 +605,8 @@ static PyObject *lbp_solve(PyObject *self, PyObject *args) {
                             (char *)m.buf + 2 * m.strides[0], (char *)m.buf + 3 * m.strides[0]};
     residual = lbp_loop(odds.buf, plane, m.strides[1], p.buf,
                         inactive.obj != NULL ? inactive.buf : NULL, rows, cols, t, tol,
-                        max_iterations, margin, work, &converged, &iterations, &swept);
+                        max_iterations, margin, work, (uint8_t *)(work + 6 * cols + 1),
+                        &converged, &iterations, &swept);
     Py_END_ALLOW_THREADS;
     result = Py_BuildValue("(dNnn)", residual, PyBool_FromLong(converged), iterations, swept);
 done:

@@ -349,7 +349,21 @@ def test_compiled_misalignment_sums_are_the_numpy_path_to_the_bit(shape, monkeyp
         np.testing.assert_array_equal(compiled._sums, plain._sums)
 
 
-@pytest.mark.parametrize("with_active", [False, True])
+def _active_cells(kind: str, shape: tuple[int, int], rng: np.random.Generator):
+    """None (all active), inactive cells scattered over every row, or inactive bands of
+    rows and columns with whole rows active between them (the kernel silences only the
+    rows that hold an inactive cell)."""
+    if kind == "none":
+        return None
+    if kind == "scattered":
+        return rng.random(shape) < 0.8
+    active = np.ones(shape, bool)
+    active[rng.random(shape[0]) < 0.3] = False
+    active[:, rng.random(shape[1]) < 0.1] = False
+    return active
+
+
+@pytest.mark.parametrize("with_active", ["none", "scattered", "bands"])
 def test_compiled_lbp_iterations_are_the_numpy_path_to_the_bit(with_active, monkeypatch):
     from autonomy import crf
 
@@ -362,7 +376,7 @@ def test_compiled_lbp_iterations_are_the_numpy_path_to_the_bit(with_active, monk
         # Warm-started messages in a window of a larger array, as a mapper's.
         big = 1.0 + rng.uniform(-0.5, 2.0, (4, shape[0] + 6, shape[1] + 4))
         window = (slice(3, 3 + shape[0]), slice(1, 1 + shape[1]))
-        active = rng.random(shape) < 0.8 if with_active else None
+        active = _active_cells(with_active, shape, rng)
         w_same = float(rng.uniform(0.55, 0.95))
         iterations = int(rng.integers(2, 60))
         tol = float(rng.choice([0.0, 1e-9, 1e-4]))
