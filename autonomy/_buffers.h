@@ -5,7 +5,7 @@
 #include <Python.h>
 
 /* Whether `buf` holds `cells` items of `itemsize` bytes (else ValueError). */
-static int holds(Py_buffer *buf, const char *kernel, const char *name, Py_ssize_t cells,
+static inline int holds(Py_buffer *buf, const char *kernel, const char *name, Py_ssize_t cells,
                  Py_ssize_t itemsize) {
     if (buf->len < cells * itemsize) {
         PyErr_Format(PyExc_ValueError, "%s: %s holds %zd bytes, %zd are needed", kernel, name,
@@ -16,7 +16,7 @@ static int holds(Py_buffer *buf, const char *kernel, const char *name, Py_ssize_
 }
 
 /* Whether rows r0:r1, columns c0:c1 lie in a map `cols` wide (else ValueError). */
-static int box_inside(const char *kernel, Py_ssize_t cols, Py_ssize_t r0, Py_ssize_t r1,
+static inline int box_inside(const char *kernel, Py_ssize_t cols, Py_ssize_t r0, Py_ssize_t r1,
                       Py_ssize_t c0, Py_ssize_t c1) {
     if (cols <= 0 || r0 < 0 || c0 < 0 || r1 < r0 || c1 < c0 || c1 > cols) {
         PyErr_Format(PyExc_ValueError, "%s: the box is outside the map", kernel);

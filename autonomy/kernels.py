@@ -10,7 +10,8 @@ code runs.
   math library, which rounds the last float32 bit otherwise than numpy: entropies
   move by about 1e-9 relative. No decision reads them.
 - ``bayes_box``, ``bayes_update_box``, ``reference_sweep``, ``lbp_solve``,
-  ``misalignment_tiles`` (``autonomy/_exact.c``): a team's Bayes fusion of a news box,
+  ``misalignment_tiles`` (``autonomy/_exact.c``, the LBP kernels in
+  ``autonomy/_exact_lbp.c``): a team's Bayes fusion of a news box,
   the Bayes update of a footprint, the reference refinement's LBP sweep, the general
   LBP loop (evidence mode's solves) and a team's misalignment sums, in IEEE
   arithmetic in numpy's order: the same numbers, and so the same decisions, to the

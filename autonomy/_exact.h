@@ -1,0 +1,17 @@
+/* What the two files of autonomy._exact share: numpy's clip, and the LBP kernels
+   (_exact_lbp.c) that _exact.c's module lists. */
+#ifndef UAVSENSE_EXACT_H
+#define UAVSENSE_EXACT_H
+#include <Python.h>
+
+/* np.maximum then np.minimum: NaN goes through, as numpy's. */
+static inline double clip(double x, double lo, double hi) {
+    double m = x < lo ? lo : x;
+    return m > hi ? hi : m;
+}
+
+/* The LBP kernels of _exact_lbp.c, in _exact.c's module (hidden: not the .so's API). */
+__attribute__((visibility("hidden"))) PyObject *exact_reference_sweep(PyObject *self,
+                                                                     PyObject *args);
+__attribute__((visibility("hidden"))) PyObject *exact_lbp_solve(PyObject *self, PyObject *args);
+#endif
