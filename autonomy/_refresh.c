@@ -1,4 +1,5 @@
-/* autonomy._refresh: the metric refresh of autonomy.belief.RunningMetrics in one pass.
+/* autonomy._refresh: the metric refresh of autonomy.belief.RunningMetrics in one pass,
+and the IG planner's float32 screen.
 
 numpy needs about 14 passes over a changed box to refresh its entropy and squared
 errors (two logarithms, their products, the casts, four sums); on a team fusing whole
@@ -12,12 +13,19 @@ The arithmetic is the numpy path's (m = min(p, 1 - p) in double, rounded to floa
 m ln m + (1 - m) ln(1 - m) in float; sums in double); only the logarithms' last bit
 and the order of the sums differ, which moves a map's entropy by about 1e-9
 relative. Nothing any decision reads comes from here.
+
+ig_screen is autonomy.screening.negative_gain in one pass (numpy: fourteen, and a
+call each on a few thousand cells): its float32 gains are within the screen's bound
+of the float64 ones as numpy's are (the bound holds for any logarithm within a few
+ulps; fused multiply-adds only round less), and the screen proves every decision it
+takes from them, so decisions stay the float64 gains' to the bit.
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
 #include "_buffers.h"
 #include <math.h>
+#include <string.h>
 
 typedef struct {
     double h_old, h_new, sq_old, sq_new;
@@ -134,12 +142,71 @@ done:
     return result;
 }
 
+/* One row of negative_gain: x = p k + fp, y = (1 - p) k + fn (p and 1 - p rounded to
+   float from double), x ln x + y ln y + h_fp + p dh, at most 0. */
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+static void screen_row(const double *restrict b, float *restrict out, Py_ssize_t n, float k,
+                       float fp, float fn, float h_fp, float dh) {
+    for (Py_ssize_t i = 0; i < n; i++) {
+        float p = (float)b[i];
+        float x = p * k + fp;
+        float y = (float)(1.0 - b[i]) * k + fn;
+        float g = x * logf(x) + y * logf(y) + h_fp + p * dh;
+        out[i] = g < 0.0f ? g : 0.0f;
+    }
+}
+
+static PyObject *ig_screen(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *b_obj;
+    Py_buffer b = {0}, out;
+    double k, fp, fn, h_fp, dh;
+    if (!PyArg_ParseTuple(args, "Ow*ddddd", &b_obj, &out, &k, &fp, &fn, &h_fp, &dh)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    if (PyObject_GetBuffer(b_obj, &b, PyBUF_STRIDES | PyBUF_FORMAT) < 0) {
+        goto done;
+    }
+    if (b.ndim != 2 || b.itemsize != 8 || b.format == NULL || strcmp(b.format, "d") != 0 ||
+        b.strides[1] != (Py_ssize_t)sizeof(double)) {
+        PyErr_SetString(PyExc_ValueError,
+                        "ig_screen: the belief must be a 2-D float64 array with contiguous rows");
+        goto done;
+    }
+    Py_ssize_t rows = b.shape[0], cols = b.shape[1];
+    if (!holds(&out, "ig_screen", "the gains", rows * cols, sizeof(float))) {
+        goto done;
+    }
+    const char *base = b.buf;
+    float *o = out.buf;
+    Py_BEGIN_ALLOW_THREADS;
+    for (Py_ssize_t r = 0; r < rows; r++) {
+        screen_row((const double *)(base + r * b.strides[0]), o + r * cols, cols, (float)k,
+                   (float)fp, (float)fn, (float)h_fp, (float)dh);
+    }
+    Py_END_ALLOW_THREADS;
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    if (b.obj != NULL) {
+        PyBuffer_Release(&b);
+    }
+    PyBuffer_Release(&out);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"refresh", refresh, METH_VARARGS,
      "refresh(belief, cell_h, truth, sq, cols, r0, r1, c0, c1) -> (h_old, h_new, sq_old, "
      "sq_new)\n\nRecompute the stored negated entropies (float32) and squared errors "
      "(float64) of rows r0:r1, columns c0:c1 of C-contiguous maps `cols` wide; the sums of "
      "the old and the new cells. `truth` and `sq` may be None (no squared errors)."},
+    {"ig_screen", ig_screen, METH_VARARGS,
+     "ig_screen(belief, out, k, fp, fn, h_fp, dh)\n\nautonomy.screening.negative_gain: into "
+     "out (float32, C-contiguous, belief's shape) the float32 -IG of each cell of belief "
+     "(2-D float64 with contiguous rows, values in (0, 1)), k = 1 - fp - fn, h_fp the "
+     "entropy of fp, dh = H(fn) - H(fp)."},
     {NULL, NULL, 0, NULL},
 };
 

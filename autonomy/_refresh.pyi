@@ -12,3 +12,14 @@ def refresh(
     c1: int,
     /,
 ) -> tuple[float, float, float, float]: ...
+
+def ig_screen(
+    belief: np.ndarray,
+    out: np.ndarray,
+    k: float,
+    fp: float,
+    fn: float,
+    h_fp: float,
+    dh: float,
+    /,
+) -> None: ...

@@ -247,6 +247,7 @@ def loopy_bp(
     max_iterations: int = 1000,
     tol: float = 1e-9,
     unary_is_odds: bool = False,
+    odds_in_range: bool = False,
 ) -> LBPResult:
     """Sum-product loopy BP on a 4-connected binary grid CRF, synchronous schedule.
 
@@ -267,6 +268,9 @@ def loopy_bp(
         Cap on synchronous sweeps; ``1`` is the reference simulator's scheme.
     tol : float
         Stop once a sweep changes no marginal by more than this.
+    odds_in_range : bool
+        With ``unary_is_odds``: the odds are within ``[1e-30, 1e30]`` already, where
+        they would be clipped (the clip, which would change nothing, is left out).
 
     Returns
     -------
@@ -288,7 +292,7 @@ def loopy_bp(
         residual = kernels.reference_sweep(u, p, t, 1.0 / _ODDS_MAX, _ODDS_MAX)
         return LBPResult(p, residual <= tol, 1, residual)
     if unary_is_odds:
-        odds = clip(u, 1.0 / _ODDS_MAX, _ODDS_MAX)
+        odds = u if odds_in_range else clip(u, 1.0 / _ODDS_MAX, _ODDS_MAX)
     else:
         with np.errstate(divide="ignore"):
             ratio = u / (1.0 - u)

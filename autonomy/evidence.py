@@ -46,6 +46,7 @@ def solve_evidence(
     active: np.ndarray,
     tol: float,
     max_iterations: int,
+    out: np.ndarray | None = None,
 ) -> tuple[np.ndarray, crf.LBPResult]:
     """Marginals of a window from its evidence and warm-started messages.
 
@@ -60,11 +61,13 @@ def solve_evidence(
         Cells that take part.
     tol, max_iterations
         Convergence: largest marginal change, cap on sweeps.
+    out : ndarray, shape (rows, cols), optional
+        Where to write the marginals (a window of the belief).
 
     Returns
     -------
     marginals : ndarray, shape (rows, cols)
-        Clipped to ``[BELIEF_EPS, 1 − BELIEF_EPS]``.
+        Clipped to ``[BELIEF_EPS, 1 − BELIEF_EPS]`` (``out`` if given).
     result : crf.LBPResult
     """
     odds = clip(evidence, -EVIDENCE_CLIP, EVIDENCE_CLIP)
@@ -77,8 +80,9 @@ def solve_evidence(
         max_iterations=max_iterations,
         tol=tol,
         unary_is_odds=True,
+        odds_in_range=True,  # e^±40 is well inside loopy_bp's odds clip, 1e±30
     )
-    return clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS), res
+    return clip(res.marginals, BELIEF_EPS, 1.0 - BELIEF_EPS, out=out), res
 
 
 class EvidenceMapper(BayesMapper):
@@ -145,13 +149,14 @@ class EvidenceMapper(BayesMapper):
         win = self._window(rows, cols)
         if win is None:
             return slice(0, 0), slice(0, 0)
-        self.belief[win], self.last_solve = solve_evidence(
+        _, self.last_solve = solve_evidence(
             self.evidence[win],
             w_same,
             messages=self.messages.window(*win),
             active=self.active[win],
             tol=self.config.tol,
             max_iterations=self.config.max_iterations,
+            out=self.belief[win],
         )
         return win
 

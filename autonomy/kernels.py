@@ -9,6 +9,10 @@ code runs.
   :class:`~autonomy.belief.RunningMetrics`. Its logarithms come from glibc's vector
   math library, which rounds the last float32 bit otherwise than numpy: entropies
   move by about 1e-9 relative. No decision reads them.
+- ``ig_screen`` (the same module): the IG planner's float32 screen
+  (:func:`autonomy.screening.negative_gain`) in one pass, with the same logarithms:
+  its gains keep within the screen's bound of the float64 ones, and the decisions
+  the screen proves stay the float64 gains' to the bit.
 - ``bayes_box``, ``bayes_update_box``, ``reference_sweep``, ``lbp_solve``,
   ``misalignment_tiles`` (``autonomy/_exact.c``, the LBP kernels in
   ``autonomy/_exact_lbp.c``): a team's Bayes fusion of a news box,
@@ -30,6 +34,7 @@ __all__ = [
     "bayes_box",
     "bayes_update_box",
     "bounds",
+    "ig_screen",
     "lbp_solve",
     "misalignment_tiles",
     "quantise_changes",
@@ -39,6 +44,7 @@ __all__ = [
 ]
 
 refresh: Callable[..., tuple[float, float, float, float]] | None
+ig_screen: Callable[..., None] | None
 bayes_box: Callable[..., int] | None
 bayes_update_box: Callable[..., None] | None
 reference_sweep: Callable[..., float] | None
@@ -47,9 +53,9 @@ lbp_solve: Callable[..., tuple[float, bool, int, int]] | None
 quantise_changes: Callable[..., None] | None
 
 try:
-    from autonomy._refresh import refresh
+    from autonomy._refresh import ig_screen, refresh
 except ImportError:  # pragma: no cover - depends on the platform
-    refresh = None
+    refresh = ig_screen = None
 try:
     from autonomy._exact import (
         bayes_box,

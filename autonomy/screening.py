@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from autonomy import kernels
 from autonomy.lattice import Action
 from autonomy.scratch import Scratch
 
@@ -51,14 +52,27 @@ def negative_gain(belief: np.ndarray, fp: float, fn: float, scratch: Scratch) ->
     are formed from float32 copies of ``p`` and of ``1 − p`` (taken in float64), so
     both keep float32's relative precision near 0 and 1.
 
+    Where the kernels are built, a 2-D float64 box with contiguous rows (a box of a
+    map) goes through ``kernels.ig_screen``, one pass with the same arithmetic but for
+    the logarithms' last bits and fused multiply-adds: within the same bound.
+
     Returns
     -------
     ndarray of float32, shape of ``belief``
         A work array of ``scratch``, which the next call overwrites.
     """
     x, y, out = scratch.planes("ig-screen", np.float32, 3, belief.shape)
-    (d,) = scratch.planes("ig-screen", np.float64, 1, belief.shape)
     k = 1.0 - fp - fn
+    h_fp, h_fn = rate_entropy(fp), rate_entropy(fn)
+    if (
+        kernels.ig_screen is not None
+        and belief.ndim == 2
+        and belief.dtype == np.float64
+        and belief.strides[1] == belief.itemsize
+    ):
+        kernels.ig_screen(belief, out, k, fp, fn, h_fp, h_fn - h_fp)
+        return out
+    (d,) = scratch.planes("ig-screen", np.float64, 1, belief.shape)
     # Mixed-precision ufuncs go through numpy's slow buffered casting: copy first.
     np.copyto(x, belief, casting="same_kind")
     np.subtract(1.0, belief, out=d)
@@ -72,7 +86,6 @@ def negative_gain(belief: np.ndarray, fp: float, fn: float, scratch: Scratch) ->
     np.log(y, out=x)
     x *= y
     out += x  # −H(z)
-    h_fp, h_fn = rate_entropy(fp), rate_entropy(fn)
     out += h_fp  # −(H(z) − H(z | m)) for a symmetric sensor
     if h_fn != h_fp:
         np.copyto(x, belief, casting="same_kind")

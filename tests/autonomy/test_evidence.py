@@ -112,3 +112,13 @@ def test_evidence_mode_fuses_into_the_evidence_and_keeps_it_after_new_photos():
     np.testing.assert_allclose(local.belief[13:17, 13:17], both, atol=1e-9)
     np.testing.assert_allclose(local.belief[9:13, 9:17], expect[:4], atol=1e-9)
     assert local.active[9:17, 9:17].all()
+
+
+def test_evidence_odds_stay_inside_loopy_bps_odds_clip():
+    # solve_evidence tells loopy_bp to leave out its odds clip: with the evidence
+    # clipped to ±EVIDENCE_CLIP, e^E must lie strictly inside it, at both ends.
+    from autonomy import crf
+    from autonomy.evidence import EVIDENCE_CLIP
+
+    odds = np.exp(np.array([-EVIDENCE_CLIP, EVIDENCE_CLIP]))
+    assert 1.0 / crf._ODDS_MAX < odds[0] and odds[1] < crf._ODDS_MAX

@@ -257,6 +257,31 @@ def _with_and_without(monkeypatch, name):
     return run
 
 
+def test_compiled_ig_screen_is_numpys_float32_screen_but_for_last_bits(monkeypatch):
+    # Decisions rest on the screen's bound (test_screening checks both paths keep
+    # within a quarter of it); this checks the kernel's cells in every box geometry.
+    from autonomy.planners import information_gain
+    from autonomy.scratch import Scratch
+    from autonomy.screening import CELL_ERROR_NATS, negative_gain
+
+    run = _with_and_without(monkeypatch, "ig_screen")
+    rng = np.random.default_rng(21)
+    belief = rng.uniform(0.0, 1.0, (96, 96))
+    belief[rng.random(belief.shape) < 0.2] = 0.5
+    belief[rng.random(belief.shape) < 0.1] = 1e-6
+    for box in _boxes(rng, 96, 60):
+        fp = float(rng.choice([1e-6, 0.05, 0.3, 0.4999]))
+        fn = float(rng.choice([fp, 0.02, 0.45]))
+        got = run(True, negative_gain, belief[box], fp, fn, Scratch()).copy()
+        want = run(False, negative_gain, belief[box], fp, fn, Scratch())
+        assert got.dtype == np.float32 and got.shape == want.shape
+        assert np.all(got <= 0.0)
+        exact = information_gain(belief[box], false_positive=fp, false_negative=fn)
+        assert np.max(np.abs(exact + got), initial=0.0) < CELL_ERROR_NATS / 4
+        # Each float32 screen is within 1.8e-7 nats of the float64 gain (test_screening).
+        np.testing.assert_allclose(got, want, rtol=0.0, atol=4e-7)
+
+
 @pytest.mark.parametrize("w_same", [0.7, 0.5, 0.95, 0.0, 1.0])
 def test_compiled_reference_sweep_is_the_numpy_path_to_the_bit(w_same, monkeypatch):
     from autonomy import crf

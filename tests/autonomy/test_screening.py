@@ -25,9 +25,21 @@ def _beliefs(rng: np.random.Generator) -> np.ndarray:
     )
 
 
+def _in_a_map(p: np.ndarray) -> np.ndarray:
+    """``p`` (5 n cells) as a box of a larger map, the planner's case: the compiled
+    screen takes it where the kernels are built."""
+    cols = p.size // 5
+    field = np.full((7, cols + 9), 0.5)
+    field[1:6, 2 : cols + 2] = p.reshape(5, cols)
+    return field[1:6, 2 : cols + 2]
+
+
+@pytest.mark.parametrize("as_box", [False, True], ids=["numpy", "box of a map"])
 @pytest.mark.parametrize("fp", RATES)
-def test_float32_gain_is_within_a_quarter_of_its_bound_of_float64(fp):
+def test_float32_gain_is_within_a_quarter_of_its_bound_of_float64(fp, as_box):
     p = _beliefs(np.random.default_rng(0))
+    if as_box:
+        p = _in_a_map(p)
     for fn in (fp, min(1.6 * fp, 0.4999), 0.3 * fp):
         approx = -negative_gain(p, fp, fn, Scratch()).astype(np.float64)
         exact = information_gain(p, false_positive=fp, false_negative=fn)
