@@ -12,7 +12,6 @@ def refresh(
     c1: int,
     /,
 ) -> tuple[float, float, float, float]: ...
-
 def ig_screen(
     belief: np.ndarray,
     out: np.ndarray,
