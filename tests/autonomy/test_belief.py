@@ -195,3 +195,11 @@ def test_clip_is_np_clip_to_the_bit():
     assert clip(box, 0.2, 0.7, out=box) is box
     np.testing.assert_array_equal(box, expected)
     assert clip(np.float64(3.0), 0.0, 1.0) == 1.0
+    # Signed zeros at zero bounds as np.clip keeps them; into a window of another map.
+    edges = np.array([0.0, -0.0, 5e-7, 1e-300, -40.0, 41.0, np.nan])
+    for lo, hi in [(0.0, 1.0), (-0.0, 0.0), (-40.0, 40.0)]:
+        field = np.zeros((3, 12))
+        got = clip(edges, lo, hi, out=field[1, 2:9])
+        np.testing.assert_array_equal(got, np.clip(edges, lo, hi))
+        assert np.array_equal(np.signbit(field[1, 2:9]), np.signbit(np.clip(edges, lo, hi)))
+
