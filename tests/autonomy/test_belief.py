@@ -202,4 +202,3 @@ def test_clip_is_np_clip_to_the_bit():
         got = clip(edges, lo, hi, out=field[1, 2:9])
         np.testing.assert_array_equal(got, np.clip(edges, lo, hi))
         assert np.array_equal(np.signbit(field[1, 2:9]), np.signbit(np.clip(edges, lo, hi)))
-
