@@ -219,6 +219,25 @@ static inline uint64_t marginal_row(const double *restrict o, const double *rest
     return top;
 }
 
+/* Row i of the box has a cell that moved by more than tol (or a NaN move): grow the
+   box of moved cells, `moved` (r0 = -1: none yet), by its first and last such cells
+   (a NaN is not more than tol). */
+static inline void note_moved(const double *diff, Py_ssize_t w, double tol, Py_ssize_t i,
+                              Py_ssize_t moved[4]) {
+    Py_ssize_t first = 0, last = w - 1;
+    while (first < w && !(diff[first] > tol)) first++;
+    if (first == w) return; /* only NaN moves */
+    while (!(diff[last] > tol)) last--;
+    if (moved[0] < 0) {
+        moved[0] = i;
+        moved[2] = first;
+        moved[3] = last;
+    }
+    moved[1] = i;
+    if (first < moved[2]) moved[2] = first;
+    if (last > moved[3]) moved[3] = last;
+}
+
 /* One iteration of crf.loopy_bp's general loop over the box r0:r1, c0:c1 of a
    window: the synchronous (Jacobi) sweep of crf._sweep on the messages, the new
    marginals into p, the largest change; `moved` gets the bounding box of the cells
@@ -254,23 +273,7 @@ static double lbp_box(const double *odds, char *const plane[4], Py_ssize_t sr, d
         uint64_t top = marginal_row(odds + r * cols + c0, north, south, west, east,
                                     p + r * cols + c0, diff, w);
         residual = top > residual ? top : residual;
-        Py_ssize_t first = 0, last = w - 1; /* the row's first and last cells that moved */
-        if (top > INF_BITS || of_bits(top) > tol) { /* by more than tol (NaN does not) */
-            while (first < w && !(diff[first] > tol)) first++;
-            while (last > first && !(diff[last] > tol)) last--;
-        } else {
-            first = w;
-        }
-        if (first < w) {
-            if (moved[0] < 0) {
-                moved[0] = i;
-                moved[2] = first;
-                moved[3] = last;
-            }
-            moved[1] = i;
-            if (first < moved[2]) moved[2] = first;
-            if (last > moved[3]) moved[3] = last;
-        }
+        if (top > INF_BITS || of_bits(top) > tol) note_moved(diff, w, tol, i, moved);
         double *spent = total[0]; /* roll the totals and the kept row down one row */
         total[0] = total[1];
         total[1] = total[2];

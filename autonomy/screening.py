@@ -61,7 +61,6 @@ def negative_gain(belief: np.ndarray, fp: float, fn: float, scratch: Scratch) ->
     ndarray of float32, shape of ``belief``
         A work array of ``scratch``, which the next call overwrites.
     """
-    x, y, out = scratch.planes("ig-screen", np.float32, 3, belief.shape)
     k = 1.0 - fp - fn
     h_fp, h_fn = rate_entropy(fp), rate_entropy(fn)
     if (
@@ -70,8 +69,10 @@ def negative_gain(belief: np.ndarray, fp: float, fn: float, scratch: Scratch) ->
         and belief.dtype == np.float64
         and belief.strides[1] == belief.itemsize
     ):
+        (out,) = scratch.planes("ig-screen-compiled", np.float32, 1, belief.shape)
         kernels.ig_screen(belief, out, k, fp, fn, h_fp, h_fn - h_fp)
         return out
+    x, y, out = scratch.planes("ig-screen", np.float32, 3, belief.shape)
     (d,) = scratch.planes("ig-screen", np.float64, 1, belief.shape)
     # Mixed-precision ufuncs go through numpy's slow buffered casting: copy first.
     np.copyto(x, belief, casting="same_kind")
