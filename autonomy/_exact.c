@@ -13,8 +13,12 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
   and the shrinking box; numpy: about twenty passes and temporaries an iteration).
 - misalignment_tiles: a team's per-tile sums of |B_i - B_j| (numpy: two passes and
   two reductions a pair), added in numpy's order (pairwise within a tile's row).
-- quantise_changes: a recorded box of belief_steps.bin, its bytes and their changes
-  (numpy: a buffered cast, a subtraction and a copy).
+- fuse_scalar: an averaging rule's whole-map fusion with news of one value (0.5: the
+  map outside the news box, every exchange), clip included (numpy: two to four passes
+  and a temporary).
+- quantise_changes: a recorded box of belief_steps.bin, its bytes and their changes,
+  cut to the box of the nonzero ones (numpy: a buffered cast, a subtraction, a copy
+  and two reductions).
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -219,20 +223,64 @@ done:
 /* belief_writer's record of a belief box: each cell's byte q = (uint8)(256 p), as
    numpy's unsafe cast of the product (exact: 256 is a power of two), truncated through
    a 32-bit integer as numpy's cast is on x86-64 (a p of 1 comes out as 0); q - held
-   (mod 256) into changes, row after row; q into held. */
+   (mod 256) into changes, row after row; q into held. Each row's changes are OR-ed as
+   they are made (a vector reduction): rows[r - r0] says whether any is nonzero. */
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 static void quantise_rows(const double *b, uint8_t *held, Py_ssize_t cols, Py_ssize_t r0,
-                          Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, uint8_t *changes) {
+                          Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, uint8_t *changes,
+                          uint8_t *rows) {
     Py_ssize_t width = c1 - c0;
     for (Py_ssize_t r = r0; r < r1; r++) {
         const double *restrict row = b + r * cols + c0;
         uint8_t *restrict h = held + r * cols + c0;
         uint8_t *restrict out = changes + (r - r0) * width;
+        uint8_t any = 0;
         for (Py_ssize_t j = 0; j < width; j++) {
             uint8_t q = (uint8_t)(int32_t)(row[j] * 256.0);
-            out[j] = (uint8_t)(q - h[j]);
+            uint8_t d = (uint8_t)(q - h[j]);
+            out[j] = d;
+            any |= d;
             h[j] = q;
         }
+        rows[r - r0] = any;
+    }
+}
+
+/* The box within rows r0:r1, columns c0:c1 whose cells' changes are not all zero
+   (empty: r0:r0, c0:c0), and its changes moved to the start of `changes`, row after
+   row. Each row moves to an earlier place (or stays), so rows in order never write
+   over one still to move. */
+static void tighten(uint8_t *changes, const uint8_t *rows, Py_ssize_t r0, Py_ssize_t r1,
+                    Py_ssize_t c0, Py_ssize_t c1, Py_ssize_t tight[4]) {
+    Py_ssize_t width = c1 - c0, first = r1, last = r0 - 1, lo = c1, hi = c0;
+    for (Py_ssize_t r = r0; r < r1; r++) {
+        if (!rows[r - r0]) {
+            continue;
+        }
+        const uint8_t *row = changes + (r - r0) * width;
+        Py_ssize_t a = 0, z = width - 1;
+        while (!row[a]) {
+            a++;
+        }
+        while (!row[z]) {
+            z--;
+        }
+        first = first < r ? first : r;
+        last = r;
+        lo = lo < c0 + a ? lo : c0 + a;
+        hi = hi > c0 + z + 1 ? hi : c0 + z + 1;
+    }
+    if (last < first) {
+        tight[0] = tight[1] = r0, tight[2] = tight[3] = c0;
+        return;
+    }
+    tight[0] = first, tight[1] = last + 1, tight[2] = lo, tight[3] = hi;
+    Py_ssize_t w = hi - lo;
+    if (w == width && first == r0) {
+        return;  // in place already
+    }
+    for (Py_ssize_t r = first; r <= last; r++) {
+        memmove(changes + (r - first) * w, changes + (r - r0) * width + (lo - c0), (size_t)w);
     }
 }
 
@@ -245,6 +293,8 @@ static PyObject *quantise_changes(PyObject *self, PyObject *args) {
         return NULL;
     }
     PyObject *result = NULL;
+    uint8_t *rows = NULL;
+    Py_ssize_t tight[4];
     if (!box_inside("quantise_changes", cols, r0, r1, c0, c1)) {
         goto done;
     }
@@ -253,11 +303,18 @@ static PyObject *quantise_changes(PyObject *self, PyObject *args) {
         !holds(&changes, "quantise_changes", "the changes", (r1 - r0) * (c1 - c0), 1)) {
         goto done;
     }
+    rows = PyMem_Malloc((size_t)(r1 - r0 + 1));
+    if (rows == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
     Py_BEGIN_ALLOW_THREADS;
-    quantise_rows(belief.buf, held.buf, cols, r0, r1, c0, c1, changes.buf);
+    quantise_rows(belief.buf, held.buf, cols, r0, r1, c0, c1, changes.buf, rows);
+    tighten(changes.buf, rows, r0, r1, c0, c1, tight);
     Py_END_ALLOW_THREADS;
-    result = Py_NewRef(Py_None);
+    result = Py_BuildValue("nnnn", tight[0], tight[1], tight[2], tight[3]);
 done:
+    PyMem_Free(rows);
     PyBuffer_Release(&belief);
     PyBuffer_Release(&held);
     PyBuffer_Release(&changes);
@@ -293,11 +350,18 @@ static PyMethodDef methods[] = {
      "strides otherwise), each after the first only over the cells that moved by more "
      "than tol (grown by margin), the marginals into p (C-contiguous, rows x cols; what "
      "it holds is not read), the inactive cells' from their odds alone."},
+    {"fuse_scalar", exact_fuse_scalar, METH_VARARGS,
+     "fuse_scalar(b, rule, x, y, z, lo, hi)\n\nautonomy.fusion's linear averaging rule "
+     "`rule` (0 weighted: b x + y; 1 consensus: b + (x - b) y; 2 confidence-weighted: "
+     "(b x + y) / z) in place over a C-contiguous float64 map with one news value, then "
+     "clipped to [lo, hi]: numpy's operations in numpy's order."},
     {"quantise_changes", quantise_changes, METH_VARARGS,
-     "quantise_changes(belief, held, changes, cols, r0, r1, c0, c1)\n\nThe record of rows "
-     "r0:r1, columns c0:c1 of a C-contiguous float64 map `cols` wide, values in [0, 1): "
-     "each cell's byte q = (uint8)(256 p), q - held (mod 256) into changes (the box's "
-     "cells, row after row), q into held (uint8, the map's shape, C-contiguous)."},
+     "quantise_changes(belief, held, changes, cols, r0, r1, c0, c1) -> (r0, r1, c0, c1)\n\n"
+     "The record of rows r0:r1, columns c0:c1 of a C-contiguous float64 map `cols` wide, "
+     "values in [0, 1): each cell's byte q = (uint8)(256 p), q - held (mod 256), q into "
+     "held (uint8, the map's shape, C-contiguous); returns the smallest box holding every "
+     "nonzero change (empty: r0:r0, c0:c0), whose changes are at the start of changes, "
+     "row after row (what follows them is not to be read)."},
     {NULL, NULL, 0, NULL},
 };
 

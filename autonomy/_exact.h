@@ -1,5 +1,5 @@
-/* What the two files of autonomy._exact share: numpy's clip, and the LBP kernels
-   (_exact_lbp.c) that _exact.c's module lists. */
+/* What the files of autonomy._exact share: numpy's clip, and the kernels of
+   _exact_lbp.c and _exact_fuse.c that _exact.c's module lists. */
 #ifndef UAVSENSE_EXACT_H
 #define UAVSENSE_EXACT_H
 #include <Python.h>
@@ -14,4 +14,7 @@ static inline double clip(double x, double lo, double hi) {
 __attribute__((visibility("hidden"))) PyObject *exact_reference_sweep(PyObject *self,
                                                                      PyObject *args);
 __attribute__((visibility("hidden"))) PyObject *exact_lbp_solve(PyObject *self, PyObject *args);
+/* The whole-map fusion of _exact_fuse.c, in the same module. */
+__attribute__((visibility("hidden"))) PyObject *exact_fuse_scalar(PyObject *self,
+                                                                 PyObject *args);
 #endif

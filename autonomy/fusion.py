@@ -18,6 +18,7 @@ from typing import TypedDict
 
 import numpy as np
 
+from autonomy import kernels
 from autonomy.belief import clip, logistic, logit
 from autonomy.params import check_settings, setting
 
@@ -82,7 +83,22 @@ def _log_odds(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:
 def _covariance_intersection(
     b: np.ndarray, n: np.ndarray, *, omega: float, **_: float
 ) -> np.ndarray:
-    return logistic(omega * logit(b) + (1.0 - omega) * logit(n))
+    news = (1.0 - omega) * logit(n)
+    if b.ndim == 0 or np.ndim(news) != 0 or news != 0.0:
+        return logistic(omega * logit(b) + news)
+    # News of 0.5 (log-odds 0: an averaging rule's whole map, every exchange): the
+    # same numbers in three passes fewer. Adding 0 changes nothing but a zero's sign,
+    # which tanh and then 1 + lose. Halving ω·x rounds as scaling x by ω/2 does while
+    # both are normal numbers; where they are not (ω below 2^-900), 1 + tanh of
+    # either is 1.
+    x = np.log(b)
+    q = np.negative(b)
+    x -= np.log1p(q, out=q)
+    x *= 0.5 * omega
+    np.tanh(x, out=x)
+    x += 1.0
+    x *= 0.5
+    return x
 
 
 def _dempster_shafer(b: np.ndarray, n: np.ndarray, **_: float) -> np.ndarray:
@@ -131,6 +147,19 @@ _IN_PLACE_RULES: dict[str, Callable[..., np.ndarray]] = {
     "weighted": _weighted_into,
     "consensus": _consensus_into,
     "confidence_weighted": _confidence_weighted_into,
+}
+# A whole map fused with one news value (0.5 outside the news box, every exchange
+# of an averaging rule), in one compiled pass: each rule's kernel code and its
+# constants (x, y, z) as fuse_scalar takes them, made by numpy's own operations on n.
+_SCALAR_RULES: dict[str, Callable[..., tuple[int, float, float, float]]] = {
+    "weighted": lambda n, *, alpha, **_: (0, alpha, float((1.0 - alpha) * n), 0.0),
+    "consensus": lambda n, *, consensus_rate, **_: (1, float(n), consensus_rate, 0.0),
+    "confidence_weighted": lambda n, *, local_error_rate, sender_error_rate, **_: (
+        2,
+        1.0 - local_error_rate,
+        float((1.0 - sender_error_rate) * n),
+        (1.0 - local_error_rate) + (1.0 - sender_error_rate),
+    ),
 }
 # Of those, the rules whose every operation is, for a fixed news value, a rounded
 # multiplication, addition or division by a non-negative constant of the local
@@ -242,6 +271,11 @@ def fuse(
     weights = {"alpha": p.alpha, "consensus_rate": p.consensus_rate, "omega": p.omega}
     # b is ours to write over: a fresh clipped copy of local, or out.
     if rule in _IN_PLACE_RULES and b.ndim and b.shape == np.broadcast_shapes(b.shape, n.shape):
+        if n.ndim == 0 and kernels.fuse_scalar is not None and kernels.readable(b, np.float64):
+            # The rule and its clip in one pass: the same numbers (the clip changes
+            # nothing where the numpy path below proves it may leave it out).
+            kernels.fuse_scalar(b, *_SCALAR_RULES[rule](n, **weights, **rates), lo, hi)
+            return b
         into = _IN_PLACE_RULES[rule]
         fused = into(b, n, **weights, **rates)
         if (
@@ -252,7 +286,6 @@ def fuse(
             return fused
     elif out is None:
         fused = f(b, n, **weights, **rates)
-    else:
-        out[...] = f(b, n, **weights, **rates)
-        fused = out
+    else:  # the rule's result clipped straight into out: one pass fewer than a copy
+        return clip(f(b, n, **weights, **rates), lo, hi, out=out)
     return clip(fused, lo, hi, out=fused)

@@ -4,8 +4,9 @@
 A mission changes only a box of each map per step (the footprint, the LBP window, the
 news fused), so the file holds, per step and UAV, the boxes changed since the step
 before, quantised to one byte a cell (``q = ⌊256 p⌋``: its level among 256 equal
-intervals, 255 for p = 1), as the change of each byte (modulo 256: most are 0, even
-in a box fused whole) and zlib-compressed; step 0 holds whole maps, and the ground
+intervals, 255 for p = 1), as the change of each byte (modulo 256) and
+zlib-compressed, each box cut to the smallest one whose bytes changed (a map fused
+whole moves most cells by less than a level); step 0 holds whole maps, and the ground
 truth comes first. A step ends with a marker record: a reader following a live run
 sees only whole steps. :class:`~missions.belief_writer.BeliefStepsWriter` is called
 by the run folder after every step; :class:`BeliefHistory` reads the file, also while

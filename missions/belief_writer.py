@@ -22,7 +22,7 @@ import numpy as np
 
 from autonomy import kernels
 from autonomy.agent import Agent
-from autonomy.boxes import Box, whole
+from autonomy.boxes import Box, area, whole
 from missions._belief_sink import HANDOVER
 from missions.belief_ring import BeliefRing, shared_file
 from missions.belief_steps import (
@@ -148,7 +148,9 @@ class BeliefStepsWriter:
 
     def _record(self, step: int, uav: int, box: Box, fp: Footprint, plane: np.ndarray) -> None:
         """One box of a map (``plane``, whole): the change of its bytes into the ring,
-        its head (with where that is) down the pipe."""
+        its head (with where that is) down the pipe. The record holds the smallest box
+        of nonzero changes within ``box``: a map fused whole changes the bytes of only
+        the cells that moved by a level, and the recording process compresses less."""
         if self._error is not None:
             return
         n, start = plane[box].size, 0
@@ -158,14 +160,17 @@ class BeliefStepsWriter:
             except OSError as exc:
                 self._error = str(exc)
                 return
-            self._changes(uav, box, plane, room)
+            box = self._changes(uav, box, plane, room)
+            n = self._ring.use(start, area(box))
         rows, cols = box
         self._write(HANDOVER.pack(step, uav, rows.start, rows.stop, cols.start, cols.stop,
                                   *fp, n, start))  # fmt: skip
 
-    def _changes(self, uav: int, box: Box, plane: np.ndarray, room: np.ndarray) -> None:
-        """Quantise ``plane[box]`` and write the change of each byte from what a reader
-        holds (modulo 256) into ``room``; the reader then holds the new bytes."""
+    def _changes(self, uav: int, box: Box, plane: np.ndarray, room: np.ndarray) -> Box:
+        """Quantise ``plane[box]`` and take the change of each byte from what a reader
+        holds (modulo 256); the reader then holds the new bytes. Returns the smallest
+        box within ``box`` holding every nonzero change, whose changes are then at the
+        start of ``room``, row after row."""
         held = self._previous[uav]
         bounds = kernels.bounds(*box, self._shape)
         # Beliefs stay below 1 (BELIEF_EPS): one compiled pass, the same bytes.
@@ -175,16 +180,18 @@ class BeliefStepsWriter:
             and bounds is not None
             and kernels.readable(plane, np.float64)
         ):
-            kernels.quantise_changes(plane, held, room, self._shape[1], *bounds)
-            return
+            r0, r1, c0, c1 = kernels.quantise_changes(plane, held, room, self._shape[1], *bounds)
+            return slice(r0, r1), slice(c0, c1)
         data = plane[box]
         q = self._q[: data.size].reshape(data.shape)
         if uav == TRUTH:
             quantise(data, q)
         else:
             quantise_below_1(data, q)
-        np.subtract(q, held[box], out=room.reshape(data.shape))  # uint8: modulo 256
+        changes = room.reshape(data.shape)
+        np.subtract(q, held[box], out=changes)  # uint8: modulo 256
         held[box] = q
+        return _tighten(changes, box)
 
     def _sink_waits(self) -> bool:
         """The ring is full: hand over what waits, so that the process gets on;
@@ -209,6 +216,24 @@ class BeliefStepsWriter:
             self._sink.stdin.flush()
         except OSError as exc:
             self._error = str(exc)
+
+
+def _tighten(changes: np.ndarray, box: Box) -> Box:
+    """The smallest box within ``box`` (whose changes, shape of ``box``, are given)
+    holding every nonzero change, its changes moved to the start of the buffer of
+    ``changes`` (C-contiguous), row after row; empty (its starts) if none is."""
+    rows = np.flatnonzero(changes.any(axis=1))
+    if not rows.size:
+        return slice(box[0].start, box[0].start), slice(box[1].start, box[1].start)
+    cols = np.flatnonzero(changes[rows[0] : rows[-1] + 1].any(axis=0))
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    if (r1 - r0, c1 - c0) != changes.shape:
+        tight = changes[r0:r1, c0:c1].copy()
+        changes.reshape(-1)[: tight.size] = tight.ravel()
+    return (
+        slice(box[0].start + int(r0), box[0].start + int(r1)),
+        slice(box[1].start + int(c0), box[1].start + int(c1)),
+    )
 
 
 def _file_header(rows: int, cols: int, uavs: int) -> bytes:

@@ -197,3 +197,26 @@ def test_a_local_belief_said_to_be_clipped_fuses_to_the_same_numbers(rule, into)
     np.testing.assert_array_equal(got, expected)
     if into != "itself":
         np.testing.assert_array_equal(work, local)  # the input is left alone
+
+
+def test_covariance_intersection_with_news_of_one_half_keeps_the_formula_s_numbers():
+    # A whole map fused with 0.5 takes a shorter path (no + 0, ω/2 folded in): the
+    # numbers must be the formula's, as a map of 0.5 news (the general path) gives
+    # them, for every ω (tiny ones included, where halving could round otherwise).
+    rng = np.random.default_rng(11)
+    local = rng.uniform(0.0, 1.0, (37, 41))
+    local[0, :8] = [0.0, 1.0, EPS, 1 - EPS, 0.5, np.nextafter(0.5, 1), np.nextafter(0.5, 0), 1e-9]
+    local[1] = 0.5 + rng.normal(0, 1e-14, local.shape[1])  # log-odds near 0
+    omegas = [0.0, 1.0, 0.5, 2.0**-950, 2.0**-900, 2.0**-899, 5e-324, *rng.uniform(0, 1, 40)]
+    for omega in omegas:
+        expected = fuse("covariance_intersection", local, np.full(local.shape, 0.5), omega=omega)
+        got = fuse("covariance_intersection", local, 0.5, omega=omega)
+        np.testing.assert_array_equal(got, expected, err_msg=f"omega={omega!r}")
+        work = fuse("covariance_intersection", local, 0.5)  # within [ε, 1 − ε]: clipped
+        into = work.copy()
+        fuse("covariance_intersection", into, 0.5, omega=omega, out=into, clipped=True)
+        np.testing.assert_array_equal(
+            into,
+            fuse("covariance_intersection", work, np.full(work.shape, 0.5), omega=omega),
+            err_msg=f"omega={omega!r}, in place",
+        )

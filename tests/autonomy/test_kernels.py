@@ -460,16 +460,65 @@ def test_compiled_recording_bytes_are_numpys():
     )
     special = np.concatenate([special, [1.0 - BELIEF_EPS, np.nextafter(1.0, 0.0)]])
     belief.flat[rng.choice(belief.size, special.size, replace=False)] = special
-    held = rng.integers(0, 256, belief.shape, dtype=np.uint8)
+    q = quantise_below_1(belief)
+    dense = rng.integers(0, 256, belief.shape, dtype=np.uint8)
+    sparse = q.copy()  # a reader holding the map but for a few cells: a tight box
+    sparse[[12, 30, 31], [44, 9, 60]] += 1
+    one = q.copy()
+    one[69, 89] -= 3
     boxes = [(0, 70, 0, 90), (3, 40, 7, 8), (69, 70, 0, 1), (10, 10, 2, 5), (5, 61, 1, 89)]
-    for r0, r1, c0, c1 in boxes:
-        box = (slice(r0, r1), slice(c0, c1))
-        expected_q = quantise_below_1(belief[box])
-        expected = expected_q - held[box]  # uint8: modulo 256
-        want_held = held.copy()
-        want_held[box] = expected_q
-        changes = np.full((r1 - r0) * (c1 - c0) + 3, 7, np.uint8)  # the 3 past the box stay
-        kernels.quantise_changes(belief, held, changes, 90, r0, r1, c0, c1)
-        np.testing.assert_array_equal(changes[: expected.size], expected.ravel())
-        np.testing.assert_array_equal(changes[expected.size :], 7)
-        np.testing.assert_array_equal(held, want_held)
+    for start in (dense, sparse, one, q):
+        for r0, r1, c0, c1 in boxes:
+            held = start.copy()
+            box = (slice(r0, r1), slice(c0, c1))
+            expected = q[box] - held[box]  # uint8: modulo 256
+            want_held = held.copy()
+            want_held[box] = q[box]
+            rows, cols = np.nonzero(expected)
+            if rows.size:
+                tight = (r0 + rows.min(), r0 + rows.max() + 1, c0 + cols.min(), c0 + cols.max() + 1)
+            else:
+                tight = (r0, r0, c0, c0)
+            t0, t1, u0, u1 = tight
+            n = (t1 - t0) * (u1 - u0)
+            changes = np.full((r1 - r0) * (c1 - c0) + 3, 7, np.uint8)  # the 3 past the box stay
+            got = kernels.quantise_changes(belief, held, changes, 90, r0, r1, c0, c1)
+            assert got == tight
+            np.testing.assert_array_equal(
+                changes[:n], expected[t0 - r0 : t1 - r0, u0 - c0 : u1 - c0].ravel()
+            )
+            np.testing.assert_array_equal(changes[expected.size :], 7)
+            np.testing.assert_array_equal(held, want_held)
+
+
+@needs_kernel
+@pytest.mark.parametrize("rule", ["weighted", "consensus", "confidence_weighted"])
+def test_compiled_whole_map_fusion_with_one_news_value_is_numpys(monkeypatch, rule):
+    # Every parameter, news values at and beyond the clip's ends, maps within and
+    # beyond it, and clips where numpy leaves its output clip out (a monotone rule it
+    # proves stays inside) and where it keeps it: the same numbers, to the bit.
+    from autonomy.fusion import fuse
+
+    run = _with_and_without(monkeypatch, "fuse_scalar")
+    rng = np.random.default_rng(21)
+    local = rng.uniform(0.0, 1.0, (31, 47))
+    local[0, :6] = [0.0, 1.0, 1e-9, BELIEF_EPS, 1 - BELIEF_EPS, 0.5]
+    for k in range(400):
+        eps = [1e-6, 1e-3, 0.25, 1e-12][k % 4]
+        news = [0.5, 0.0, 1.0, eps, 1 - eps, rng.uniform()][k % 6]
+        alpha, rate, s_local, s_sender = rng.uniform([0, 0, 0, 0], [1, 1, 0.5, 0.5])
+        if k % 7 == 0:
+            alpha, rate = float(k % 2), float(k % 3 == 0)
+        kw = {
+            "alpha": alpha,
+            "consensus_rate": rate,
+            "eps": eps,
+            "local_error_rate": s_local,
+            "sender_error_rate": s_sender,
+        }
+        expected = run(False, fuse, rule, local, news, **kw)
+        np.testing.assert_array_equal(run(True, fuse, rule, local, news, **kw), expected)
+        into = local.copy()
+        got = run(True, fuse, rule, into, news, out=into, **kw)
+        assert got is into
+        np.testing.assert_array_equal(into, expected)

@@ -5,7 +5,9 @@ so), and no process left behind."""
 from __future__ import annotations
 
 import os
+import platform
 import signal
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -110,3 +112,69 @@ def test_a_failure_writing_the_final_files_still_waits_for_the_recording(tmp_pat
     history = BeliefHistory(tmp_path / "run" / belief_steps.FILE_NAME)
     assert history.steps_done == 12  # every step written before the failure
     history.close()
+
+
+def _records(path: Path) -> list[tuple[tuple[int, ...], bytes]]:
+    """Every record of a belief_steps.bin: its head's fields and its payload."""
+    import json
+    import struct
+    import zlib
+
+    data = path.read_bytes()
+    (n,) = struct.unpack_from("<I", data, len(belief_steps.MAGIC))
+    json.loads(data[len(belief_steps.MAGIC) + 4 : len(belief_steps.MAGIC) + 4 + n])
+    pos, out = len(belief_steps.MAGIC) + 4 + n, []
+    while pos < len(data):
+        fields = belief_steps.RECORD.unpack_from(data, pos)
+        pos += belief_steps.RECORD.size
+        payload = data[pos : pos + fields[-1]]
+        pos += fields[-1]
+        out.append((fields, zlib.decompress(payload) if payload else b""))
+    return out
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_record_holds_only_the_box_of_the_bytes_that_changed(tmp_path, monkeypatch, compiled):
+    # A team fusing whole maps changes every cell a little each round, and most
+    # cells' bytes not at all: each record is the smallest box of changed bytes, the
+    # same with the compiled quantiser and with numpy's, and the steps read back.
+    if not compiled:
+        monkeypatch.setattr(kernels, "quantise_changes", None)
+    mission = SMALL_TEAM | {"mission": {"steps": 20, "seed": 4}}
+    mission["team"] = SMALL_TEAM["team"] | {"fusion": "weighted"}
+    maps, _ = record_run(tmp_path / "run", mission)
+    path = tmp_path / "run" / belief_steps.FILE_NAME
+    records = [(f, p) for f, p in _records(path) if f[1] >= 0 and f[0] > 0]
+    assert records
+    cells = 0
+    for fields, payload in records:
+        r0, r1, c0, c1 = fields[2:6]
+        if r1 <= r0 or c1 <= c0:
+            assert payload == b""
+            continue
+        change = np.frombuffer(payload, np.uint8).reshape(r1 - r0, c1 - c0)
+        for edge in (change[0], change[-1], change[:, 0], change[:, -1]):
+            assert edge.any(), f"record {fields}: an edge of its box has no change"
+        cells += change.size
+    # Without tightening each record would be a whole map (weighted fusion).
+    assert cells < 0.5 * len(records) * maps[0][0].size
+    history = BeliefHistory(path)
+    for k in range(21):
+        np.testing.assert_array_equal(history.beliefs_at(k), maps[k], err_msg=f"step {k}")
+    history.close()
+
+
+@pytest.mark.skipif(
+    not (sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")),
+    reason="compiled only on Linux x86-64",
+)
+def test_the_compiled_quantiser_writes_numpys_records(tmp_path, monkeypatch):
+    assert kernels.quantise_changes is not None  # built here: it must be
+    mission = SMALL_TEAM | {"mission": {"steps": 8, "seed": 5}}
+    mission["team"] = SMALL_TEAM["team"] | {"fusion": "consensus"}
+    record_run(tmp_path / "compiled", mission)
+    monkeypatch.setattr(kernels, "quantise_changes", None)
+    record_run(tmp_path / "numpy", mission)
+    assert _records(tmp_path / "compiled" / belief_steps.FILE_NAME) == _records(
+        tmp_path / "numpy" / belief_steps.FILE_NAME
+    )
