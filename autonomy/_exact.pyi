@@ -69,7 +69,6 @@ def quantise_changes(
     c1: int,
     /,
 ) -> tuple[int, int, int, int]: ...
-
 def fuse_scalar(
     b: np.ndarray, rule: int, x: float, y: float, z: float, lo: float, hi: float, /
 ) -> None: ...

@@ -206,6 +206,23 @@ IDENTITY_AT_HALF = frozenset({"bayes", "log_odds", "dempster_shafer"})
 """Rules for which a news belief of 0.5 changes nothing (beyond the ε clip)."""
 
 
+def _fuse_in_place(
+    rule: str, b: np.ndarray, n: np.ndarray, lo: float, hi: float, kw: dict[str, float]
+) -> np.ndarray:
+    """A linear rule written over ``b`` (``n`` broadcast to it), then clipped to
+    ``[lo, hi]`` where that could change a number."""
+    if n.ndim == 0 and kernels.fuse_scalar is not None and kernels.readable(b, np.float64):
+        # The rule and its clip in one pass: the same numbers (the clip changes
+        # nothing where the numpy path below proves it may leave it out).
+        kernels.fuse_scalar(b, *_SCALAR_RULES[rule](n, **kw), lo, hi)
+        return b
+    into = _IN_PLACE_RULES[rule]
+    fused = into(b, n, **kw)
+    if n.ndim == 0 and rule in _MONOTONE_IN_LOCAL and _stays_inside(into, n, lo, hi, kw):
+        return fused
+    return clip(fused, lo, hi, out=fused)
+
+
 def fuse(
     rule: str,
     local: np.ndarray,
@@ -271,20 +288,8 @@ def fuse(
     weights = {"alpha": p.alpha, "consensus_rate": p.consensus_rate, "omega": p.omega}
     # b is ours to write over: a fresh clipped copy of local, or out.
     if rule in _IN_PLACE_RULES and b.ndim and b.shape == np.broadcast_shapes(b.shape, n.shape):
-        if n.ndim == 0 and kernels.fuse_scalar is not None and kernels.readable(b, np.float64):
-            # The rule and its clip in one pass: the same numbers (the clip changes
-            # nothing where the numpy path below proves it may leave it out).
-            kernels.fuse_scalar(b, *_SCALAR_RULES[rule](n, **weights, **rates), lo, hi)
-            return b
-        into = _IN_PLACE_RULES[rule]
-        fused = into(b, n, **weights, **rates)
-        if (
-            n.ndim == 0
-            and rule in _MONOTONE_IN_LOCAL
-            and _stays_inside(into, n, lo, hi, {**weights, **rates})
-        ):
-            return fused
-    elif out is None:
+        return _fuse_in_place(rule, b, n, lo, hi, {**weights, **rates})
+    if out is None:
         fused = f(b, n, **weights, **rates)
     else:  # the rule's result clipped straight into out: one pass fewer than a copy
         return clip(f(b, n, **weights, **rates), lo, hi, out=out)

@@ -22,7 +22,7 @@ import numpy as np
 
 from autonomy import kernels
 from autonomy.agent import Agent
-from autonomy.boxes import Box, area, whole
+from autonomy.boxes import Box, whole
 from missions._belief_sink import HANDOVER
 from missions.belief_ring import BeliefRing, shared_file
 from missions.belief_steps import (
@@ -150,38 +150,46 @@ class BeliefStepsWriter:
         """One box of a map (``plane``, whole): the change of its bytes into the ring,
         its head (with where that is) down the pipe. The record holds the smallest box
         of nonzero changes within ``box``: a map fused whole changes the bytes of only
-        the cells that moved by a level, and the recording process compresses less."""
+        the cells that moved by a level, and the recording process compresses less.
+        (A team makes thousands of records a mission: this path is kept short.)"""
         if self._error is not None:
             return
-        n, start = plane[box].size, 0
+        bounds = kernels.bounds(*box, self._shape)
+        if bounds is None:  # a box with steps: none a mission makes; not recordable
+            self._error = f"a changed box with steps, {box}, cannot be recorded"
+            return
+        r0, r1, c0, c1 = bounds
+        n, start = (r1 - r0) * (c1 - c0), 0
         if n:
             try:
                 start, room = self._ring.reserve(n, self._sink_waits)
             except OSError as exc:
                 self._error = str(exc)
                 return
-            box = self._changes(uav, box, plane, room)
-            n = self._ring.use(start, area(box))
-        rows, cols = box
-        self._write(HANDOVER.pack(step, uav, rows.start, rows.stop, cols.start, cols.stop,
-                                  *fp, n, start))  # fmt: skip
+            # Beliefs stay below 1 (BELIEF_EPS): one compiled pass, the same bytes.
+            if uav != TRUTH and self._compiled(plane):
+                r0, r1, c0, c1 = kernels.quantise_changes(  # type: ignore[misc]
+                    plane, self._previous[uav], room, self._shape[1], *bounds
+                )
+            else:
+                r0, r1, c0, c1 = self._changes(uav, bounds, plane, room)
+            n = self._ring.use(start, (r1 - r0) * (c1 - c0))
+        self._write(HANDOVER.pack(step, uav, r0, r1, c0, c1, *fp, n, start))
 
-    def _changes(self, uav: int, box: Box, plane: np.ndarray, room: np.ndarray) -> Box:
-        """Quantise ``plane[box]`` and take the change of each byte from what a reader
-        holds (modulo 256); the reader then holds the new bytes. Returns the smallest
-        box within ``box`` holding every nonzero change, whose changes are then at the
-        start of ``room``, row after row."""
+    @staticmethod
+    def _compiled(plane: np.ndarray) -> bool:
+        return kernels.quantise_changes is not None and kernels.readable(plane, np.float64)
+
+    def _changes(
+        self, uav: int, bounds: tuple[int, int, int, int], plane: np.ndarray, room: np.ndarray
+    ) -> tuple[int, int, int, int]:
+        """numpy's record of a box (``(r0, r1, c0, c1)``): quantise its cells of
+        ``plane`` and take the change of each byte from what a reader holds (modulo
+        256); the reader then holds the new bytes. Returns the smallest box within it
+        holding every nonzero change, whose changes are then at the start of ``room``,
+        row after row."""
         held = self._previous[uav]
-        bounds = kernels.bounds(*box, self._shape)
-        # Beliefs stay below 1 (BELIEF_EPS): one compiled pass, the same bytes.
-        if (
-            uav != TRUTH
-            and kernels.quantise_changes is not None
-            and bounds is not None
-            and kernels.readable(plane, np.float64)
-        ):
-            r0, r1, c0, c1 = kernels.quantise_changes(plane, held, room, self._shape[1], *bounds)
-            return slice(r0, r1), slice(c0, c1)
+        box = (slice(bounds[0], bounds[1]), slice(bounds[2], bounds[3]))
         data = plane[box]
         q = self._q[: data.size].reshape(data.shape)
         if uav == TRUTH:
@@ -191,7 +199,7 @@ class BeliefStepsWriter:
         changes = room.reshape(data.shape)
         np.subtract(q, held[box], out=changes)  # uint8: modulo 256
         held[box] = q
-        return _tighten(changes, box)
+        return _tighten(changes, bounds[0], bounds[2])
 
     def _sink_waits(self) -> bool:
         """The ring is full: hand over what waits, so that the process gets on;
@@ -218,22 +226,20 @@ class BeliefStepsWriter:
             self._error = str(exc)
 
 
-def _tighten(changes: np.ndarray, box: Box) -> Box:
-    """The smallest box within ``box`` (whose changes, shape of ``box``, are given)
-    holding every nonzero change, its changes moved to the start of the buffer of
-    ``changes`` (C-contiguous), row after row; empty (its starts) if none is."""
+def _tighten(changes: np.ndarray, top: int, left: int) -> tuple[int, int, int, int]:
+    """The smallest box ``(r0, r1, c0, c1)`` holding every nonzero change of
+    ``changes`` (a box's, its top-left cell at ``(top, left)`` of the map), those
+    changes moved to the start of the buffer of ``changes`` (C-contiguous), row after
+    row; empty (at the top-left cell) if none is."""
     rows = np.flatnonzero(changes.any(axis=1))
     if not rows.size:
-        return slice(box[0].start, box[0].start), slice(box[1].start, box[1].start)
+        return top, top, left, left
     cols = np.flatnonzero(changes[rows[0] : rows[-1] + 1].any(axis=0))
-    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
     if (r1 - r0, c1 - c0) != changes.shape:
         tight = changes[r0:r1, c0:c1].copy()
         changes.reshape(-1)[: tight.size] = tight.ravel()
-    return (
-        slice(box[0].start + int(r0), box[0].start + int(r1)),
-        slice(box[1].start + int(c0), box[1].start + int(c1)),
-    )
+    return top + r0, top + r1, left + c0, left + c1
 
 
 def _file_header(rows: int, cols: int, uavs: int) -> bytes:
