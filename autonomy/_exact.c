@@ -248,8 +248,10 @@ static void quantise_rows(const double *b, uint8_t *held, Py_ssize_t cols, Py_ss
 
 /* The box within rows r0:r1, columns c0:c1 whose cells' changes are not all zero
    (empty: r0:r0, c0:c0), and its changes moved to the start of `changes`, row after
-   row. Each row moves to an earlier place (or stays), so rows in order never write
-   over one still to move. */
+   row; the whole box, unmoved, where the cut would keep more than three quarters of
+   its cells (the move would cost the mission more than the recording process saves).
+   Each row moves to an earlier place (or stays), so rows in order never write over
+   one still to move. */
 static void tighten(uint8_t *changes, const uint8_t *rows, Py_ssize_t r0, Py_ssize_t r1,
                     Py_ssize_t c0, Py_ssize_t c1, Py_ssize_t tight[4]) {
     Py_ssize_t width = c1 - c0, first = r1, last = r0 - 1, lo = c1, hi = c0;
@@ -274,11 +276,12 @@ static void tighten(uint8_t *changes, const uint8_t *rows, Py_ssize_t r0, Py_ssi
         tight[0] = tight[1] = r0, tight[2] = tight[3] = c0;
         return;
     }
-    tight[0] = first, tight[1] = last + 1, tight[2] = lo, tight[3] = hi;
     Py_ssize_t w = hi - lo;
-    if (w == width && first == r0) {
-        return;  // in place already
+    if (4 * w * (last + 1 - first) > 3 * width * (r1 - r0)) {
+        tight[0] = r0, tight[1] = r1, tight[2] = c0, tight[3] = c1;
+        return;
     }
+    tight[0] = first, tight[1] = last + 1, tight[2] = lo, tight[3] = hi;
     for (Py_ssize_t r = first; r <= last; r++) {
         memmove(changes + (r - first) * w, changes + (r - r0) * width + (lo - c0), (size_t)w);
     }
@@ -361,7 +364,8 @@ static PyMethodDef methods[] = {
      "values in [0, 1): each cell's byte q = (uint8)(256 p), q - held (mod 256), q into "
      "held (uint8, the map's shape, C-contiguous); returns the smallest box holding every "
      "nonzero change (empty: r0:r0, c0:c0), whose changes are at the start of changes, "
-     "row after row (what follows them is not to be read)."},
+     "row after row (what follows them is not to be read), or the whole box where that "
+     "would keep more than three quarters of its cells."},
     {NULL, NULL, 0, NULL},
 };
 

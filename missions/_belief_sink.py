@@ -1,17 +1,18 @@
 """The process that compresses and writes ``belief_steps.bin`` for a running mission.
 
-Run as a script (standard library only, without site: it starts in milliseconds), in
-a session of its own (a Ctrl-C meant for the mission does not cut it short)::
+Run as a script, without site (it starts in milliseconds: it needs only the standard
+library and ``zstandard``, from the folder given), in a session of its own (a Ctrl-C
+meant for the mission does not cut it short)::
 
-    python -I -S _belief_sink.py FILE RING_FD RING_BYTES
+    python -I -S _belief_sink.py FILE RING_FD RING_BYTES ZSTANDARD_FOLDER
 
 The mission writes each record's payload — the change of each cell's byte, raw —
 into a ring of shared memory (the file ``RING_FD``: :data:`RING_HEAD` bytes, then
 ``RING_BYTES`` of payloads) and sends its :data:`HANDOVER` head on stdin: the
 record's head (:data:`RECORD`, its last field the raw payload's length) and where the
-payload starts in the ring. This process compresses the payload, appends the record
-to FILE, flushing at every step's end marker, and marks the payload consumed (the
-ring's first u64), so that the mission may write over it.
+payload starts in the ring. This process compresses the payload (a zstd frame),
+appends the record to FILE, flushing at every step's end marker, and marks the
+payload consumed (the ring's first u64), so that the mission may write over it.
 
 At end of input (the mission closed the pipe, or died) it writes what it has and
 exits: a crashed mission keeps every step it handed over. The file's header is
@@ -24,20 +25,18 @@ import mmap
 import os
 import struct
 import sys
-import zlib
+from typing import Any
 
 # Kept equal to missions.belief_steps (a test checks).
 RECORD = struct.Struct("<iiHHHHHHHHI")
 STEP_END = -2
 HANDOVER = struct.Struct(RECORD.format + "Q")
 RING_HEAD = 64  # bytes before the payloads: the u64 count of bytes consumed
-LEVEL = 1
-# Run-length matching only: the byte changes are mostly runs of zeros, and a map's
-# cells change together. Against zlib's default matching at level 1 it compresses a
-# team's records 1.2-1.5x as fast and into files as small or smaller (a team fusing
-# whole maps: 8 % larger), which keeps this process up with a fast mission. The
-# output is a zlib stream all the same.
-STRATEGY = zlib.Z_RLE
+# zstd at level 1 compresses a team's byte changes three times as fast as zlib's
+# fastest (run-length matching at level 1: 370 against 120 MB/s on a 4-UAV team
+# fusing whole maps) into files as small, so that this process keeps up with the
+# fastest mission on the second core.
+ZSTD_LEVEL = 1
 _CONSUMED = struct.Struct("<Q")
 
 
@@ -46,8 +45,9 @@ def _read(stream: object, n: int) -> bytes | None:
     return data if len(data) == n else None
 
 
-def sink(path: str, ring_fd: int, ring_bytes: int) -> None:
-    """Turn the mission's hand-overs into records appended to ``path``."""
+def sink(path: str, ring_fd: int, ring_bytes: int, compressor: Any) -> None:
+    """Turn the mission's hand-overs into records appended to ``path``, each payload
+    compressed by ``compressor`` (a ``zstandard.ZstdCompressor``)."""
     source = sys.stdin.buffer
     ring = mmap.mmap(ring_fd, RING_HEAD + ring_bytes)
     payloads = memoryview(ring)[RING_HEAD:]
@@ -58,8 +58,7 @@ def sink(path: str, ring_fd: int, ring_bytes: int) -> None:
             payload = b""
             if n:
                 at = start % ring_bytes
-                z = zlib.compressobj(LEVEL, zlib.DEFLATED, zlib.MAX_WBITS, 8, STRATEGY)
-                payload = z.compress(payloads[at : at + n]) + z.flush()
+                payload = compressor.compress(payloads[at : at + n])
                 _CONSUMED.pack_into(ring, 0, start + n)  # the mission may write over it
             fields[-1] = len(payload)
             out.write(RECORD.pack(*fields) + payload)
@@ -68,8 +67,16 @@ def sink(path: str, ring_fd: int, ring_bytes: int) -> None:
 
 
 if __name__ == "__main__":
+    sys.path.insert(0, sys.argv[4])
+    import zstandard
+
     try:
-        sink(sys.argv[1], int(sys.argv[2]), int(sys.argv[3]))
+        sink(
+            sys.argv[1],
+            int(sys.argv[2]),
+            int(sys.argv[3]),
+            zstandard.ZstdCompressor(level=ZSTD_LEVEL),
+        )
     except OSError as exc:  # a full disk: the mission reports it (its summary says)
         print(f"belief_steps: {exc}", file=sys.stderr)
         sys.exit(1)

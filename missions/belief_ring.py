@@ -23,10 +23,10 @@ from missions._belief_sink import RING_HEAD
 
 __all__ = ["BeliefRing", "shared_file"]
 
-# Fresh pages of shared memory cost a VM several µs each on first write: a ring
-# no larger than a mission needs stays mapped, and in the cache. (It still holds
-# every map twice: BeliefStepsWriter asks for that.)
-_MIN_BYTES = 2 << 20
+# Room for a team fusing whole maps to fly on while the recording process catches up
+# (with 2 MiB it waited on the ring during the run). Each fresh page costs this VM
+# about 4 µs on its first write, so a mission that fills the ring pays 17 ms once.
+_MIN_BYTES = 16 << 20
 _WAIT_S = 0.0005
 
 
@@ -42,7 +42,7 @@ def shared_file() -> int:
 
 
 class BeliefRing:
-    """A ring of at least ``min_bytes`` bytes (2 MiB if more) in the file ``fd``
+    """A ring of at least ``min_bytes`` bytes (16 MiB if more) in the file ``fd``
     (from :func:`shared_file`; sized here, and not closed by :meth:`close`).
 
     Parameters

@@ -4,16 +4,17 @@
 A mission changes only a box of each map per step (the footprint, the LBP window, the
 news fused), so the file holds, per step and UAV, the boxes changed since the step
 before, quantised to one byte a cell (``q = ⌊256 p⌋``: its level among 256 equal
-intervals, 255 for p = 1), as the change of each byte (modulo 256) and
-zlib-compressed, each box cut to the smallest one whose bytes changed (a map fused
-whole moves most cells by less than a level); step 0 holds whole maps, and the ground
-truth comes first. A step ends with a marker record: a reader following a live run
-sees only whole steps. :class:`~missions.belief_writer.BeliefStepsWriter` is called
-by the run folder after every step; :class:`BeliefHistory` reads the file, also while
-it grows, and gives the maps of any step.
+intervals, 255 for p = 1), as the change of each byte (modulo 256) and compressed
+(a zstd frame; zlib in version 1 files, which are still read), each box cut to the
+smallest one whose bytes changed (a map fused whole moves most cells by less than a
+level); step 0 holds whole maps, and the ground truth comes first. A step ends with
+a marker record: a reader following a live run sees only whole steps.
+:class:`~missions.belief_writer.BeliefStepsWriter` is called by the run folder after
+every step; :class:`BeliefHistory` reads the file, also while it grows, and gives the
+maps of any step.
 
 Layout (little-endian): the magic ``UAVSBEL1``, a ``u32`` length and that many bytes of
-JSON header (``cells``, ``uavs``, ``encoding``), then records of a fixed head
+JSON header (``version``, ``cells``, ``uavs``, ``encoding``), then records of a fixed head
 (:data:`RECORD`: step, uav, the box's rows and columns, the UAV's latest footprint,
 the payload's length) and the payload. ``uav`` is −1 for the ground truth and −2 for
 a step's end marker.
@@ -24,11 +25,13 @@ from __future__ import annotations
 import json
 import struct
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
 import numpy as np
+import zstandard
 
 __all__ = [
     "FILE_NAME",
@@ -37,6 +40,7 @@ __all__ = [
     "RECORD",
     "STEP_END",
     "TRUTH",
+    "VERSION",
     "BeliefHistory",
     "Footprint",
     "quantise",
@@ -48,6 +52,13 @@ MAGIC = b"UAVSBEL1"
 # step, uav, box rows/cols (start, stop), footprint rows/cols (start, stop), payload bytes
 RECORD = struct.Struct("<iiHHHHHHHHI")
 TRUTH, STEP_END = -1, -2
+VERSION = 2
+"""The version written: payloads are zstd frames (version 1: zlib streams)."""
+# Each version's payload decompression (the readers of a file take its own).
+_DECOMPRESS: dict[int, Callable[[bytes], bytes]] = {
+    1: zlib.decompress,
+    2: zstandard.ZstdDecompressor().decompress,
+}
 _KEYFRAME_EVERY = 16  # steps between the whole-map copies a reader keeps
 
 Footprint = tuple[int, int, int, int]  # row start, row stop, col start, col stop
@@ -129,6 +140,14 @@ class BeliefHistory:
             raise ValueError(f"{path}: not a belief-steps file (no {MAGIC.decode()} header)")
         (n,) = struct.unpack("<I", start[len(MAGIC) :])
         header = json.loads(self._file.read(n))
+        version = header.get("version")
+        if version not in _DECOMPRESS:
+            self._file.close()
+            raise ValueError(
+                f"{path}: belief-steps version {version!r}, not one this uavsense reads "
+                f"({', '.join(map(str, _DECOMPRESS))}): upgrade uavsense to view it"
+            )
+        self._decompress = _DECOMPRESS[version]
         self.shape: tuple[int, int] = (int(header["cells"][0]), int(header["cells"][1]))
         self.uavs = int(header["uavs"])
         self._offset = len(start) + n
@@ -180,11 +199,10 @@ class BeliefHistory:
             self._pending.append((rec, payload))
             self._pending_fp[rec.uav] = (fp[0], fp[1], fp[2], fp[3])
 
-    @staticmethod
-    def _apply(target: np.ndarray, box: Footprint, payload: bytes) -> None:
+    def _apply(self, target: np.ndarray, box: Footprint, payload: bytes) -> None:
         r0, r1, c0, c1 = box
         if r1 > r0 and c1 > c0:
-            change = np.frombuffer(zlib.decompress(payload), np.uint8)
+            change = np.frombuffer(self._decompress(payload), np.uint8)
             target[r0:r1, c0:c1] += change.reshape(r1 - r0, c1 - c0)  # modulo 256
 
     def beliefs_at(self, step: int) -> np.ndarray:

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import zstandard
 
 from autonomy import kernels
 from autonomy.agent import Agent
@@ -30,12 +31,16 @@ from missions.belief_steps import (
     NO_FOOTPRINT,
     STEP_END,
     TRUTH,
+    VERSION,
     Footprint,
     quantise,
     quantise_below_1,
 )
 
 __all__ = ["BeliefStepsWriter"]
+
+# The recording process runs without site: it is given where zstandard is.
+_ZSTANDARD_FOLDER = str(Path(zstandard.__file__).parent.parent)
 
 # Steps are handed to the writer process at least this often (or once the buffer of
 # our end of the pipe is full: heads only, the cells go through the ring).
@@ -91,7 +96,7 @@ class BeliefStepsWriter:
             # Room for every map twice: a round of a team fusing whole maps never waits.
             self._ring = BeliefRing(self._ring_fd, 2 * (uavs + 1) * rows * cols)
             script = str(Path(__file__).with_name("_belief_sink.py"))
-            args = (path, self._ring_fd, self._ring.size)
+            args = (path, self._ring_fd, self._ring.size, _ZSTANDARD_FOLDER)
             self._sink = subprocess.Popen(
                 [sys.executable, "-I", "-S", script, *map(str, args)],
                 stdin=subprocess.PIPE,
@@ -149,8 +154,9 @@ class BeliefStepsWriter:
     def _record(self, step: int, uav: int, box: Box, fp: Footprint, plane: np.ndarray) -> None:
         """One box of a map (``plane``, whole): the change of its bytes into the ring,
         its head (with where that is) down the pipe. The record holds the smallest box
-        of nonzero changes within ``box``: a map fused whole changes the bytes of only
-        the cells that moved by a level, and the recording process compresses less.
+        of nonzero changes within ``box`` where that cuts a quarter of its cells: a
+        footprint's bytes may not change at all, and the recording process then
+        compresses less.
         (A team makes thousands of records a mission: this path is kept short.)"""
         if self._error is not None:
             return
@@ -230,26 +236,30 @@ def _tighten(changes: np.ndarray, top: int, left: int) -> tuple[int, int, int, i
     """The smallest box ``(r0, r1, c0, c1)`` holding every nonzero change of
     ``changes`` (a box's, its top-left cell at ``(top, left)`` of the map), those
     changes moved to the start of the buffer of ``changes`` (C-contiguous), row after
-    row; empty (at the top-left cell) if none is."""
+    row; empty (at the top-left cell) if none is. Where the cut would keep more than
+    three quarters of the cells, the whole box, unmoved: the move would cost the
+    mission more than the recording process saves (kernels.quantise_changes does the
+    same)."""
     rows = np.flatnonzero(changes.any(axis=1))
     if not rows.size:
         return top, top, left, left
     cols = np.flatnonzero(changes[rows[0] : rows[-1] + 1].any(axis=0))
     r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-    if (r1 - r0, c1 - c0) != changes.shape:
-        tight = changes[r0:r1, c0:c1].copy()
-        changes.reshape(-1)[: tight.size] = tight.ravel()
+    if 4 * (r1 - r0) * (c1 - c0) > 3 * changes.size:
+        return top, top + changes.shape[0], left, left + changes.shape[1]
+    tight = changes[r0:r1, c0:c1].copy()
+    changes.reshape(-1)[: tight.size] = tight.ravel()
     return top + r0, top + r1, left + c0, left + c1
 
 
 def _file_header(rows: int, cols: int, uavs: int) -> bytes:
     header = json.dumps(
         {
-            "version": 1,
+            "version": VERSION,
             "cells": [rows, cols],
             "uavs": uavs,
-            "encoding": "uint8 q = floor(256 p), 255 for p = 1; payload: zlib of "
-            "q - previous q (mod 256)",
+            "encoding": "uint8 q = floor(256 p), 255 for p = 1; payload: a zstd frame "
+            "of q - previous q (mod 256)",
         }
     ).encode()
     return MAGIC + struct.pack("<I", len(header)) + header

@@ -477,6 +477,8 @@ def test_compiled_recording_bytes_are_numpys():
             rows, cols = np.nonzero(expected)
             if rows.size:
                 tight = (r0 + rows.min(), r0 + rows.max() + 1, c0 + cols.min(), c0 + cols.max() + 1)
+                if 4 * (tight[1] - tight[0]) * (tight[3] - tight[2]) > 3 * expected.size:
+                    tight = (r0, r1, c0, c1)  # not worth the move
             else:
                 tight = (r0, r0, c0, c0)
             t0, t1, u0, u1 = tight

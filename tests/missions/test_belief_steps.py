@@ -139,3 +139,49 @@ def test_not_a_belief_steps_file(tmp_path):
     bad.write_bytes(b"PK\x03\x04" + struct.pack("<I", 7))
     with pytest.raises(ValueError, match="not a belief-steps file"):
         BeliefHistory(bad)
+
+
+def _rewritten(path, out, version, recompress):
+    """``path`` as a file of another version: its header's version and every payload
+    recompressed (``recompress(raw) -> payload``)."""
+    import json
+
+    import zstandard
+
+    data = path.read_bytes()
+    m = len(belief_steps.MAGIC)
+    (n,) = struct.unpack_from("<I", data, m)
+    header = json.loads(data[m + 4 : m + 4 + n]) | {"version": version}
+    head = json.dumps(header).encode()
+    parts = [belief_steps.MAGIC, struct.pack("<I", len(head)), head]
+    pos = m + 4 + n
+    while pos < len(data):
+        fields = list(belief_steps.RECORD.unpack_from(data, pos))
+        pos += belief_steps.RECORD.size
+        payload = data[pos : pos + fields[-1]]
+        pos += fields[-1]
+        if payload:
+            payload = recompress(zstandard.ZstdDecompressor().decompress(payload))
+        fields[-1] = len(payload)
+        parts += [belief_steps.RECORD.pack(*fields), payload]
+    out.write_bytes(b"".join(parts))
+    return out
+
+
+def test_a_version_1_file_of_zlib_payloads_still_reads(recorded, tmp_path):
+    import zlib
+
+    path, maps, _ = recorded
+    old = _rewritten(path, tmp_path / "v1.bin", 1, zlib.compress)
+    history = BeliefHistory(old)
+    assert history.steps_done == len(maps) - 1
+    for k in range(len(maps)):
+        np.testing.assert_array_equal(history.beliefs_at(k), maps[k], err_msg=f"step {k}")
+    history.close()
+
+
+def test_a_file_of_a_newer_version_is_refused_with_what_to_do(recorded, tmp_path):
+    path, _, _ = recorded
+    newer = _rewritten(path, tmp_path / "v3.bin", 3, lambda raw: raw)
+    with pytest.raises(ValueError, match=r"version 3, not one this uavsense reads \(1, 2\)"):
+        BeliefHistory(newer)

@@ -118,26 +118,30 @@ def _records(path: Path) -> list[tuple[tuple[int, ...], bytes]]:
     """Every record of a belief_steps.bin: its head's fields and its payload."""
     import json
     import struct
-    import zlib
+
+    import zstandard
 
     data = path.read_bytes()
     (n,) = struct.unpack_from("<I", data, len(belief_steps.MAGIC))
-    json.loads(data[len(belief_steps.MAGIC) + 4 : len(belief_steps.MAGIC) + 4 + n])
+    header = json.loads(data[len(belief_steps.MAGIC) + 4 : len(belief_steps.MAGIC) + 4 + n])
+    assert header["version"] == belief_steps.VERSION == 2
     pos, out = len(belief_steps.MAGIC) + 4 + n, []
     while pos < len(data):
         fields = belief_steps.RECORD.unpack_from(data, pos)
         pos += belief_steps.RECORD.size
         payload = data[pos : pos + fields[-1]]
         pos += fields[-1]
-        out.append((fields, zlib.decompress(payload) if payload else b""))
+        raw = zstandard.ZstdDecompressor().decompress(payload) if payload else b""
+        out.append((fields, raw))
     return out
 
 
 @pytest.mark.parametrize("compiled", [True, False])
 def test_a_record_holds_only_the_box_of_the_bytes_that_changed(tmp_path, monkeypatch, compiled):
-    # A team fusing whole maps changes every cell a little each round, and most
-    # cells' bytes not at all: each record is the smallest box of changed bytes, the
-    # same with the compiled quantiser and with numpy's, and the steps read back.
+    # A team fusing whole maps changes every cell a little each round, and many
+    # cells' bytes not at all: each record is the smallest box of changed bytes (or
+    # its box, where that would cut less than a quarter), the same with the compiled
+    # quantiser and with numpy's, and the steps read back.
     if not compiled:
         monkeypatch.setattr(kernels, "quantise_changes", None)
     mission = SMALL_TEAM | {"mission": {"steps": 20, "seed": 4}}
@@ -153,8 +157,10 @@ def test_a_record_holds_only_the_box_of_the_bytes_that_changed(tmp_path, monkeyp
             assert payload == b""
             continue
         change = np.frombuffer(payload, np.uint8).reshape(r1 - r0, c1 - c0)
-        for edge in (change[0], change[-1], change[:, 0], change[:, -1]):
-            assert edge.any(), f"record {fields}: an edge of its box has no change"
+        rows, cols = np.nonzero(change)
+        tight = (np.ptp(rows) + 1) * (np.ptp(cols) + 1) if rows.size else 0
+        # Tight, or cut by less than a quarter (not worth moving the bytes).
+        assert tight == change.size or 4 * tight > 3 * change.size, f"record {fields}"
         cells += change.size
     # Without tightening each record would be a whole map (weighted fusion).
     assert cells < 0.5 * len(records) * maps[0][0].size
