@@ -54,10 +54,11 @@ RECORD = struct.Struct("<iiHHHHHHHHI")
 TRUTH, STEP_END = -1, -2
 VERSION = 2
 """The version written: payloads are zstd frames (version 1: zlib streams)."""
-# Each version's payload decompression (the readers of a file take its own).
-_DECOMPRESS: dict[int, Callable[[bytes], bytes]] = {
-    1: zlib.decompress,
-    2: zstandard.ZstdDecompressor().decompress,
+# Each version's payload decompression, made for each reader: a zstd decompressor
+# must not be used by two threads at once (a view serves one run to many pages).
+_DECOMPRESS: dict[int, Callable[[], Callable[[bytes], bytes]]] = {
+    1: lambda: zlib.decompress,
+    2: lambda: zstandard.ZstdDecompressor().decompress,
 }
 _KEYFRAME_EVERY = 16  # steps between the whole-map copies a reader keeps
 
@@ -147,7 +148,7 @@ class BeliefHistory:
                 f"{path}: belief-steps version {version!r}, not one this uavsense reads "
                 f"({', '.join(map(str, _DECOMPRESS))}): upgrade uavsense to view it"
             )
-        self._decompress = _DECOMPRESS[version]
+        self._decompress = _DECOMPRESS[version]()
         self.shape: tuple[int, int] = (int(header["cells"][0]), int(header["cells"][1]))
         self.uavs = int(header["uavs"])
         self._offset = len(start) + n
