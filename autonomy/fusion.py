@@ -91,9 +91,7 @@ def _covariance_intersection(
     # which tanh and then 1 + lose. Halving ω·x rounds as scaling x by ω/2 does while
     # both are normal numbers; where they are not (ω below 2^-900), 1 + tanh of
     # either is 1.
-    x = np.log(b)
-    q = np.negative(b)
-    x -= np.log1p(q, out=q)
+    x = logit(b)
     x *= 0.5 * omega
     np.tanh(x, out=x)
     x += 1.0

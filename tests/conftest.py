@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -21,6 +22,11 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 
 ROOT = Path(__file__).resolve().parents[1]
+
+KERNELS_BUILT_HERE = sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")
+"""Whether setup.py builds the compiled kernels here: there a missing kernel fails
+the tests that compare it with numpy, it is not skipped."""
+needs_kernel = pytest.mark.skipif(not KERNELS_BUILT_HERE, reason="compiled only on Linux x86-64")
 
 RUN_FILES = frozenset(
     {

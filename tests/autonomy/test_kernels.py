@@ -1,18 +1,12 @@
 """The compiled kernels (autonomy.kernels) against the numpy paths."""
 
-import platform
-import sys
-
 import numpy as np
 import pytest
 
 from autonomy.belief import BELIEF_EPS, RunningMetrics
 from autonomy.kernels import COMPILED_EXACT, COMPILED_METRICS
-
-BUILT_HERE = sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")
-# Only where setup.py builds the kernels: there a missing kernel fails these tests
-# (and the first one says why), it is not skipped.
-needs_kernel = pytest.mark.skipif(not BUILT_HERE, reason="compiled only on Linux x86-64")
+from tests.conftest import KERNELS_BUILT_HERE as BUILT_HERE
+from tests.conftest import needs_kernel
 
 
 def test_the_kernels_are_built_exactly_where_setup_builds_them():

@@ -5,9 +5,7 @@ so), and no process left behind."""
 from __future__ import annotations
 
 import os
-import platform
 import signal
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +17,7 @@ from missions.belief_steps import BeliefHistory
 from missions.belief_writer import BeliefStepsWriter
 from missions.build import build_world
 from missions.config import parse_mission
+from tests.conftest import needs_kernel
 from tests.missions.view.conftest import SMALL_TEAM, record_run
 
 
@@ -170,10 +169,7 @@ def test_a_record_holds_only_the_box_of_the_bytes_that_changed(tmp_path, monkeyp
     history.close()
 
 
-@pytest.mark.skipif(
-    not (sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")),
-    reason="compiled only on Linux x86-64",
-)
+@needs_kernel
 def test_the_compiled_quantiser_writes_numpys_records(tmp_path, monkeypatch):
     assert kernels.quantise_changes is not None  # built here: it must be
     mission = SMALL_TEAM | {"mission": {"steps": 8, "seed": 5}}
