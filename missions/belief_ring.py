@@ -24,9 +24,12 @@ from missions._belief_sink import RING_HEAD
 __all__ = ["BeliefRing", "shared_file"]
 
 # Room for a team fusing whole maps to fly on while the recording process catches up
-# (with 2 MiB it waited on the ring during the run). Each fresh page costs this VM
-# about 4 µs on its first write, so a mission that fills the ring pays 17 ms once.
-_MIN_BYTES = 16 << 20
+# (with 2 MiB it waited on the ring during the run; with 4 MiB it did not). Each
+# fresh page of shared memory costs this VM about 3.4 µs on its first write (mapping
+# them ahead costs about as much), and a larger ring is more of them: a 4-UAV Bayes
+# team's recording cost +30–35 ms with 4 MiB against +76–78 ms with 16 MiB (two
+# rounds of nine alternated runs).
+_MIN_BYTES = 4 << 20
 _WAIT_S = 0.0005
 
 
@@ -42,7 +45,7 @@ def shared_file() -> int:
 
 
 class BeliefRing:
-    """A ring of at least ``min_bytes`` bytes (16 MiB if more) in the file ``fd``
+    """A ring of at least ``min_bytes`` bytes (4 MiB if more) in the file ``fd``
     (from :func:`shared_file`; sized here, and not closed by :meth:`close`).
 
     Parameters

@@ -199,6 +199,23 @@ def test_a_local_belief_said_to_be_clipped_fuses_to_the_same_numbers(rule, into)
         np.testing.assert_array_equal(work, local)  # the input is left alone
 
 
+@pytest.mark.parametrize("news", [0.5, 0.7, 1e-9])
+@pytest.mark.parametrize("into", [None, "itself", "buffer"])
+def test_covariance_intersection_with_one_news_value_keeps_the_formula_s_numbers(news, into):
+    # One news value for a whole map (0.5 or not) gives what a map of it gives, into
+    # a fresh array, the local map itself or a buffer.
+    rng = np.random.default_rng(5)
+    local = rng.uniform(EPS, 1 - EPS, (97, 203))
+    expected = fuse("covariance_intersection", local, np.full(local.shape, news), omega=0.3)
+    work = local.copy()
+    out = {None: None, "itself": work, "buffer": np.full_like(local, np.nan)}[into]
+    got = fuse("covariance_intersection", work, news, omega=0.3, out=out, clipped=True)
+    np.testing.assert_array_equal(got, expected)
+    assert into is None or got is out
+    if into != "itself":
+        np.testing.assert_array_equal(work, local)  # the input is left alone
+
+
 def test_covariance_intersection_with_news_of_one_half_keeps_the_formula_s_numbers():
     # A whole map fused with 0.5 takes a shorter path (no + 0, ω/2 folded in): the
     # numbers must be the formula's, as a map of 0.5 news (the general path) gives
