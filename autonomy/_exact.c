@@ -13,9 +13,10 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
   and the shrinking box; numpy: about twenty passes and temporaries an iteration).
 - misalignment_tiles: a team's per-tile sums of |B_i - B_j| (numpy: two passes and
   two reductions a pair), added in numpy's order (pairwise within a tile's row).
-- fuse_scalar: an averaging rule's whole-map fusion with news of one value (0.5: the
-  map outside the news box, every exchange), clip included (numpy: two to four passes
-  and a temporary).
+- fuse_scalar: an averaging rule's whole-map fusion with news of one value, clip
+  included (numpy: two to four passes and a temporary); fuse_box: a team's exchange by
+  such a rule, the news box with its news and 0.5 everywhere else, observed cells
+  marked (numpy: two fusions, the box's clips and copies, a count).
 - quantise_changes: a recorded box of belief_steps.bin, its bytes and their changes,
   cut to the box of the nonzero ones (numpy: a buffered cast, a subtraction, a copy
   and two reductions).
@@ -358,6 +359,15 @@ static PyMethodDef methods[] = {
      "`rule` (0 weighted: b x + y; 1 consensus: b + (x - b) y; 2 confidence-weighted: "
      "(b x + y) / z) in place over a C-contiguous float64 map with one news value, then "
      "clipped to [lo, hi]: numpy's operations in numpy's order."},
+    {"fuse_box", exact_fuse_box, METH_VARARGS,
+     "fuse_box(belief, observed, news, carried, cols, r0, r1, c0, c1, rule, x, y, z, xn, kn, zn, "
+     "lo, hi) -> newly\n\nAn exchange by a linear averaging rule `rule` (as fuse_scalar's) "
+     "into a C-contiguous float64 map `cols` wide, within [lo, hi] already: the news box (rows "
+     "r0:r1, columns c0:c1; news and carried C-contiguous, its shape) fused with the news, "
+     "clipped to [lo, hi] (weighted: b xn + kn n; consensus: b + (n - b) kn; "
+     "confidence-weighted: (b xn + kn n) / zn), every other cell with one news value as "
+     "fuse_scalar(x, y, z) fuses it; the carried cells marked observed; returns how many of "
+     "them were not before."},
     {"quantise_changes", quantise_changes, METH_VARARGS,
      "quantise_changes(belief, held, changes, cols, r0, r1, c0, c1) -> (r0, r1, c0, c1)\n\n"
      "The record of rows r0:r1, columns c0:c1 of a C-contiguous float64 map `cols` wide, "

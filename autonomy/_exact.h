@@ -14,7 +14,8 @@ static inline double clip(double x, double lo, double hi) {
 __attribute__((visibility("hidden"))) PyObject *exact_reference_sweep(PyObject *self,
                                                                      PyObject *args);
 __attribute__((visibility("hidden"))) PyObject *exact_lbp_solve(PyObject *self, PyObject *args);
-/* The whole-map fusion of _exact_fuse.c, in the same module. */
+/* The whole-map fusions of _exact_fuse.c, in the same module. */
 __attribute__((visibility("hidden"))) PyObject *exact_fuse_scalar(PyObject *self,
                                                                  PyObject *args);
+__attribute__((visibility("hidden"))) PyObject *exact_fuse_box(PyObject *self, PyObject *args);
 #endif

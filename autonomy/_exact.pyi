@@ -72,3 +72,24 @@ def quantise_changes(
 def fuse_scalar(
     b: np.ndarray, rule: int, x: float, y: float, z: float, lo: float, hi: float, /
 ) -> None: ...
+def fuse_box(
+    belief: np.ndarray,
+    observed: np.ndarray,
+    news: np.ndarray,
+    carried: np.ndarray,
+    cols: int,
+    r0: int,
+    r1: int,
+    c0: int,
+    c1: int,
+    rule: int,
+    x: float,
+    y: float,
+    z: float,
+    xn: float,
+    kn: float,
+    zn: float,
+    lo: float,
+    hi: float,
+    /,
+) -> int: ...

@@ -22,7 +22,14 @@ from autonomy import kernels
 from autonomy.belief import clip, logistic, logit
 from autonomy.params import check_settings, setting
 
-__all__ = ["FUSION_RULES", "IDENTITY_AT_HALF", "ErrorRates", "FusionParams", "fuse"]
+__all__ = [
+    "FUSION_RULES",
+    "IDENTITY_AT_HALF",
+    "ErrorRates",
+    "FusionParams",
+    "exchange_constants",
+    "fuse",
+]
 
 _EPS = 1e-6
 
@@ -159,6 +166,17 @@ _SCALAR_RULES: dict[str, Callable[..., tuple[int, float, float, float]]] = {
         (1.0 - local_error_rate) + (1.0 - sender_error_rate),
     ),
 }
+# And for an exchange, kernels.fuse_box's constants for the news box, (x, k, z) of
+# b x + k n, b + (n − b) k and (b x + k n) / z: the same operations as the rules'.
+_NEWS_BOX_RULES: dict[str, Callable[..., tuple[float, float, float]]] = {
+    "weighted": lambda *, alpha, **_: (alpha, 1.0 - alpha, 0.0),
+    "consensus": lambda *, consensus_rate, **_: (0.0, consensus_rate, 0.0),
+    "confidence_weighted": lambda *, local_error_rate, sender_error_rate, **_: (
+        1.0 - local_error_rate,
+        1.0 - sender_error_rate,
+        (1.0 - local_error_rate) + (1.0 - sender_error_rate),
+    ),
+}
 # Of those, the rules whose every operation is, for a fixed news value, a rounded
 # multiplication, addition or division by a non-negative constant of the local
 # value: the result never decreases as it grows (consensus's n − b does not qualify).
@@ -219,6 +237,32 @@ def _fuse_in_place(
     if n.ndim == 0 and rule in _MONOTONE_IN_LOCAL and _stays_inside(into, n, lo, hi, kw):
         return fused
     return clip(fused, lo, hi, out=fused)
+
+
+def exchange_constants(
+    rule: str,
+    params: FusionParams | None = None,
+    *,
+    local_error_rate: float = 0.0,
+    sender_error_rate: float = 0.0,
+) -> tuple[int, tuple[float, float, float], tuple[float, float, float]] | None:
+    """What ``kernels.fuse_box`` takes to fuse a news box, and 0.5 around it, by a
+    linear averaging rule as :func:`fuse` does: the rule's code, its constants for
+    the news of 0.5 (``x, y, z``) and for the box (``x, k, z``); None for the other
+    rules. The arguments are :func:`fuse`'s."""
+    box = _NEWS_BOX_RULES.get(rule)
+    if box is None:
+        return None
+    p = params or FusionParams()
+    kw = {
+        "alpha": p.alpha,
+        "consensus_rate": p.consensus_rate,
+        "local_error_rate": local_error_rate,
+        "sender_error_rate": sender_error_rate,
+    }
+    half = clip(np.asarray(0.5, dtype=np.float64), p.eps, 1.0 - p.eps)  # as fuse() clips it
+    code, x, y, z = _SCALAR_RULES[rule](half, **kw)
+    return code, (x, y, z), box(**kw)
 
 
 def fuse(

@@ -14,11 +14,12 @@ code runs.
   its gains keep within the screen's bound of the float64 ones, and the decisions
   the screen proves stay the float64 gains' to the bit.
 - ``bayes_box``, ``bayes_update_box``, ``reference_sweep``, ``lbp_solve``,
-  ``misalignment_tiles``, ``fuse_scalar`` (``autonomy/_exact.c``, the LBP kernels in
-  ``autonomy/_exact_lbp.c``, the last in ``autonomy/_exact_fuse.c``): a team's Bayes
-  fusion of a news box, the Bayes update of a footprint, the reference refinement's
-  LBP sweep, the general LBP loop (evidence mode's solves), a team's misalignment
-  sums and an averaging rule's whole-map fusion with one news value, in IEEE
+  ``misalignment_tiles``, ``fuse_scalar``, ``fuse_box`` (``autonomy/_exact.c``, the
+  LBP kernels in ``autonomy/_exact_lbp.c``, the fusions in ``autonomy/_exact_fuse.c``):
+  a team's Bayes fusion of a news box, the Bayes update of a footprint, the reference
+  refinement's LBP sweep, the general LBP loop (evidence mode's solves), a team's
+  misalignment sums, an averaging rule's whole-map fusion with one news value and
+  its exchange (the news box, and 0.5 around it), in IEEE
   arithmetic in numpy's order: the same numbers, and so the same decisions, to the
   bit. ``quantise_changes``, in the same module, is the recording of a belief box
   (``missions.belief_writer``): the same bytes, and the same box of changed ones, as
@@ -36,6 +37,7 @@ __all__ = [
     "bayes_box",
     "bayes_update_box",
     "bounds",
+    "fuse_box",
     "fuse_scalar",
     "ig_screen",
     "lbp_solve",
@@ -54,6 +56,7 @@ reference_sweep: Callable[..., float] | None
 misalignment_tiles: Callable[..., None] | None
 lbp_solve: Callable[..., tuple[float, bool, int, int]] | None
 fuse_scalar: Callable[..., None] | None
+fuse_box: Callable[..., int] | None
 quantise_changes: Callable[..., tuple[int, int, int, int]] | None
 
 try:
@@ -64,6 +67,7 @@ try:
     from autonomy._exact import (
         bayes_box,
         bayes_update_box,
+        fuse_box,
         fuse_scalar,
         lbp_solve,
         misalignment_tiles,
@@ -72,7 +76,7 @@ try:
     )
 except ImportError:  # pragma: no cover - depends on the platform
     bayes_box = bayes_update_box = lbp_solve = misalignment_tiles = reference_sweep = None
-    fuse_scalar = quantise_changes = None
+    fuse_box = fuse_scalar = quantise_changes = None
 
 COMPILED_METRICS = refresh is not None
 """Whether :class:`~autonomy.belief.RunningMetrics` refreshes in C by default."""

@@ -20,7 +20,7 @@ import numpy as np
 from autonomy import crf, kernels
 from autonomy.belief import BELIEF_EPS, clip, logistic
 from autonomy.boxes import Box, bounding_box, grow, relative, shape_of, whole
-from autonomy.fusion import IDENTITY_AT_HALF, FusionParams
+from autonomy.fusion import IDENTITY_AT_HALF, FusionParams, exchange_constants
 from autonomy.mapping import (
     MappingConfig,
     error_rates,
@@ -216,10 +216,10 @@ class BayesMapper:
             Cells this map had no information on before.
         """
         eps = (params or _DEFAULT_FUSION).eps
-        if rule == "bayes" and not masked and self._FUSES_BELIEF:
-            bounds = _compiled_box(news, self.shape)
-            if bounds is not None:
-                return self._fuse_bayes_box(news, bounds, eps)
+        if not masked and self._FUSES_BELIEF:
+            done = self._fuse_compiled(news, rule, params, local_altitude_m, eps)
+            if done is not None:
+                return done
         rates = error_rates(self.sensor, rule, local_altitude_m, news.sender_altitude_m)
         # A whole-map fusion goes straight into the belief when nothing is left for
         # _write_fused to do (its clip is within BELIEF_EPS).
@@ -241,6 +241,38 @@ class BayesMapper:
         else:
             self._left_clip(region)
         return region, newly
+
+    def _fuse_compiled(
+        self,
+        news: NewsBelief,
+        rule: str,
+        params: FusionParams | None,
+        local_altitude_m: float | None,
+        eps: float,
+    ) -> tuple[Box, int] | None:
+        """:meth:`fuse` of an unmasked exchange in one compiled pass, by the Bayes rule
+        (the news box) or a linear averaging rule (the whole map): the same numbers;
+        None where no kernel takes it (numpy then fuses)."""
+        bounds = _compiled_box(news, self.shape)
+        if bounds is None:
+            return None
+        if rule == "bayes":
+            return self._fuse_bayes_box(news, bounds, eps)
+        # The map must be within the clip (as fuse() would make it) and need no other
+        # (_write_fused's BELIEF_EPS is within eps).
+        if kernels.fuse_box is None or eps < BELIEF_EPS or rule in IDENTITY_AT_HALF:
+            return None
+        rates = error_rates(self.sensor, rule, local_altitude_m, news.sender_altitude_m)
+        constants = exchange_constants(rule, params, **rates)
+        if constants is None or not self._clip_for_fusion(eps):
+            return None
+        code, half, at_news = constants
+        newly = kernels.fuse_box(
+            self.belief, self.observed, news.belief, news.carried, self.shape[1],
+            *bounds, code, *half, *at_news, eps, 1.0 - eps,
+        )  # fmt: skip
+        self._clip_eps, self._unclipped = eps, []  # the whole map is within eps
+        return whole(self.shape), newly
 
     def _fuse_bayes_box(
         self, news: NewsBelief, bounds: tuple[int, int, int, int], eps: float

@@ -178,6 +178,53 @@ def test_compiled_bayes_fusion_is_the_numpy_path_to_the_bit(eps, monkeypatch):
     assert len(calls) == (60 if COMPILED_EXACT else 0)
 
 
+@pytest.mark.parametrize("rule", ["weighted", "consensus", "confidence_weighted"])
+@pytest.mark.parametrize("eps", [1e-6, 1e-3, 1e-13])
+def test_compiled_exchange_of_an_averaging_rule_is_the_numpy_path_to_the_bit(
+    rule, eps, monkeypatch
+):
+    # A map beyond every clip at first (fusion clips it), news boxes of every shape
+    # with values beyond the clip, certain ones and a NaN in the map; a clip below
+    # BELIEF_EPS, where numpy fuses (its map clip is needed then).
+    from autonomy import kernels
+    from autonomy.fusion import FusionParams
+    from autonomy.mapping import MappingConfig
+    from autonomy.reference import BayesMapper
+    from autonomy.sensor import SensorModel
+
+    rng = np.random.default_rng(9)
+    compiled = BayesMapper((37, 53), SensorModel(), MappingConfig(lbp="none"))
+    plain = BayesMapper((37, 53), SensorModel(), MappingConfig(lbp="none"))
+    start = rng.uniform(-0.05, 1.05, compiled.shape)
+    start[0, :4] = [0.0, 1.0, 1e-14, np.nan]
+    compiled.belief[...] = plain.belief[...] = start
+    params = FusionParams(eps=eps, alpha=float(rng.uniform()), consensus_rate=0.3)
+    calls = []
+
+    def fuse_box(*args):
+        calls.append(args[5:9])
+        return compiled_fuse(*args)
+
+    compiled_fuse = kernels.fuse_box or (lambda *args: pytest.fail("no compiled exchange"))
+    for k in range(40):
+        news = _random_news(rng, compiled.shape)
+        altitude = float(rng.uniform(5, 30))
+        if k % 9 == 0:  # a box the map changed since the last exchange (not clipped)
+            compiled.belief[3:9, 4:20] = plain.belief[3:9, 4:20] = rng.uniform(-0.1, 1.1, (6, 16))
+            compiled._left_clip(np.s_[3:9, 4:20])
+            plain._left_clip(np.s_[3:9, 4:20])
+        monkeypatch.setattr(kernels, "fuse_box", fuse_box if COMPILED_EXACT else None)
+        got = compiled.fuse(news, rule, params=params, local_altitude_m=altitude)
+        monkeypatch.setattr(kernels, "fuse_box", None)
+        expected = plain.fuse(news, rule, params=params, local_altitude_m=altitude)
+        assert got == expected
+        np.testing.assert_array_equal(compiled.belief, plain.belief)  # NaN == NaN here
+        np.testing.assert_array_equal(compiled.observed, plain.observed)
+        assert (compiled._clip_eps, compiled._unclipped) == (plain._clip_eps, plain._unclipped)
+    assert np.isnan(compiled.belief[0, 3])  # the NaN went through
+    assert len(calls) == (40 if COMPILED_EXACT and eps >= BELIEF_EPS else 0)
+
+
 @needs_kernel
 def test_compiled_bayes_fusion_runs_where_it_can():
     from autonomy import kernels
@@ -228,6 +275,18 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
         "quantise_changes: the changes holds 5 bytes, 6 are needed": (
             lambda: kernels.quantise_changes(m, np.zeros(16, np.uint8), np.zeros(5, np.uint8),
                                              4, 1, 3, 1, 4)
+        ),
+        "fuse_box: the box is outside the map": lambda: kernels.fuse_box(
+            m, seen, np.zeros(8), np.zeros(8, bool), 4, 0, 2, 3, 7, 0, *[0.5] * 6, 0.1, 0.9
+        ),
+        "fuse_box: the news's carried mask holds 4 bytes, 6 are needed": lambda: kernels.fuse_box(
+            m, seen, np.zeros(6), np.zeros(4, bool), 4, 1, 3, 1, 4, 0, *[0.5] * 6, 0.1, 0.9
+        ),
+        "fuse_box: the map holds 96 bytes, not rows of 5 doubles": lambda: kernels.fuse_box(
+            np.zeros(12), seen, np.zeros(1), np.zeros(1, bool), 5, 0, 1, 0, 1, 0, *[0.5] * 6, 0, 1
+        ),
+        "fuse_box: no rule 3": lambda: kernels.fuse_box(
+            m, seen, np.zeros(1), np.zeros(1, bool), 4, 0, 1, 0, 1, 3, *[0.5] * 6, 0.1, 0.9
         ),
     }  # fmt: skip
     for message, call in bad.items():
