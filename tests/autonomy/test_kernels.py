@@ -141,21 +141,28 @@ def _random_news(rng, shape):
     return NewsBelief(slice(r0, r1), slice(c0, c1), belief, carried, 1, 12.0)
 
 
-@pytest.mark.parametrize("eps", [1e-6, 1e-13, 0.2])
-def test_compiled_bayes_fusion_is_the_numpy_path_to_the_bit(eps, monkeypatch):
-    from autonomy import kernels
-    from autonomy.fusion import FusionParams
+def _twin_mappers(rng):
+    """Two Bayes mappers holding the same map, with values beyond every clip, certain
+    cells and a NaN, as a map may hold them: one to fuse compiled, one by numpy."""
     from autonomy.mapping import MappingConfig
     from autonomy.reference import BayesMapper
     from autonomy.sensor import SensorModel
 
-    rng = np.random.default_rng(8)
     compiled = BayesMapper((37, 53), SensorModel(), MappingConfig(lbp="none"))
     plain = BayesMapper((37, 53), SensorModel(), MappingConfig(lbp="none"))
-    # Values beyond every clip, certain cells and a NaN, as a map may hold them.
     start = rng.uniform(-0.05, 1.05, compiled.shape)
     start[0, :4] = [0.0, 1.0, 1e-14, np.nan]
     compiled.belief[...] = plain.belief[...] = start
+    return compiled, plain
+
+
+@pytest.mark.parametrize("eps", [1e-6, 1e-13, 0.2])
+def test_compiled_bayes_fusion_is_the_numpy_path_to_the_bit(eps, monkeypatch):
+    from autonomy import kernels
+    from autonomy.fusion import FusionParams
+
+    rng = np.random.default_rng(8)
+    compiled, plain = _twin_mappers(rng)
     params = FusionParams(eps=eps)
     calls = []
 
@@ -188,16 +195,9 @@ def test_compiled_exchange_of_an_averaging_rule_is_the_numpy_path_to_the_bit(
     # BELIEF_EPS, where numpy fuses (its map clip is needed then).
     from autonomy import kernels
     from autonomy.fusion import FusionParams
-    from autonomy.mapping import MappingConfig
-    from autonomy.reference import BayesMapper
-    from autonomy.sensor import SensorModel
 
     rng = np.random.default_rng(9)
-    compiled = BayesMapper((37, 53), SensorModel(), MappingConfig(lbp="none"))
-    plain = BayesMapper((37, 53), SensorModel(), MappingConfig(lbp="none"))
-    start = rng.uniform(-0.05, 1.05, compiled.shape)
-    start[0, :4] = [0.0, 1.0, 1e-14, np.nan]
-    compiled.belief[...] = plain.belief[...] = start
+    compiled, plain = _twin_mappers(rng)
     params = FusionParams(eps=eps, alpha=float(rng.uniform()), consensus_rate=0.3)
     calls = []
 
