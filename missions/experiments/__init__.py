@@ -12,6 +12,7 @@ finished runs; ``--resume`` runs only the missing ones.
 from __future__ import annotations
 
 import json
+import os
 import shlex
 import time
 from collections.abc import Sequence
@@ -171,6 +172,9 @@ def run_spec(
                 f"{len(tasks)} runs on {where}; this invocation took {runs_s:.0f} s "
                 "for its runs (resumed runs cost nothing)."
             ],
+            # On this machine's cores, as many as ran the runs (a cluster's cores are
+            # not this process's to use).
+            workers=min(workers or os.cpu_count() or 1, os.cpu_count() or 1),
         )
     return rows
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from missions import atomic
 from missions.experiments.report import sections
+from missions.experiments.report.figures import Painter
 from missions.experiments.spec import ExperimentSpec
 from missions.experiments.tables import aggregate
 from missions.experiments.tasks import Task
@@ -39,7 +40,12 @@ def _rows(out: Path, tasks: Sequence[Task]) -> list[dict[str, Any]]:
 
 
 def _leaf(
-    leaf: ExperimentSpec, tasks: Sequence[Task], out: Path, base: Path, figures: Path
+    leaf: ExperimentSpec,
+    tasks: Sequence[Task],
+    out: Path,
+    base: Path,
+    figures: Path,
+    painter: Painter,
 ) -> list[str]:
     """The section of one experiment."""
     rows = _rows(out, tasks)
@@ -48,7 +54,7 @@ def _leaf(
     if leaf.notes:
         lines += [" ".join(leaf.notes.split()), ""]
     if leaf.report == "sensing":
-        return lines + sections.sensing(leaf, figures, out)
+        return lines + sections.sensing(leaf, figures, out, painter=painter)
     if not table:
         return [*lines, "No finished runs yet.", ""]
     seeds = sorted({r["seed"] for r in rows})
@@ -60,10 +66,10 @@ def _leaf(
     lines += sections.comparison(leaf, table)
     curves = sections.load_curves(out, tasks)
     if leaf.report == "fusion":
-        lines += sections.fusion(leaf, table, curves, tasks, figures, out)
+        lines += sections.fusion(leaf, table, curves, tasks, figures, out, painter=painter)
     else:
-        lines += sections.curves(leaf, table, curves, figures, out)
-    return lines + sections.trajectories(leaf, tasks, figures, out)
+        lines += sections.curves(leaf, table, curves, figures, out, painter=painter)
+    return lines + sections.trajectories(leaf, tasks, figures, out, painter=painter)
 
 
 def write_report(
@@ -73,12 +79,14 @@ def write_report(
     *,
     command: str = "",
     facts: Sequence[str] = (),
+    workers: int = 1,
 ) -> Path:
     """Write ``out/REPORT.md`` (and its figures under ``out/figures``); returns its path.
 
     ``command`` is the command that rewrites it (shown), ``facts`` lines shown under
-    the title (how long the runs took, on what). Only finished runs count; an
-    experiment with none yet says so."""
+    the title (how long the runs took, on what); ``workers`` figures are drawn at once
+    (in processes of their own when more than one). Only finished runs count; an
+    experiment with none yet says so. REPORT.md is written once every figure is."""
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     leaves = spec.leaves()
@@ -98,10 +106,11 @@ def write_report(
     if len(leaves) > 1:
         lines += ["Contents: " + " · ".join(f"[{leaf.title}](#{leaf.name})" for leaf in leaves)]
         lines.append("")
-    for leaf in leaves:
-        name = leaf.name if spec.include else ""
-        mine = [t for t in tasks if t.experiment == name]
-        lines += _leaf(leaf, mine, out, out / name, figures)
+    with Painter(workers) as painter:
+        for leaf in leaves:
+            name = leaf.name if spec.include else ""
+            mine = [t for t in tasks if t.experiment == name]
+            lines += _leaf(leaf, mine, out, out / name, figures, painter)
     path = out / "REPORT.md"
     atomic.write_text(path, "\n".join(lines).rstrip() + "\n")
     return path

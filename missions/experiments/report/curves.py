@@ -16,16 +16,36 @@ CURVE_METRICS = ("entropy", "mse", "coverage", "altitude_m", "misalignment")
 """Columns of ``metrics.csv`` the report plots (a team's row, or the one UAV's)."""
 
 
+def _rows_of(lines: Sequence[str], uav_column: int, uav: str) -> list[list[str]]:
+    """The rows of one UAV (``"-1"``: the team's), picked before they are parsed: an
+    ``all`` report reads 1.8 million rows and keeps a fifth (a DictReader took 4 s)."""
+
+    def is_theirs(line: str) -> bool:
+        fields = line.split(",", uav_column + 1)
+        return len(fields) > uav_column and fields[uav_column] == uav
+
+    return list(csv.reader(filter(is_theirs, lines)))
+
+
 def _run_curves(metrics_csv: Path) -> dict[str, np.ndarray] | None:
     """One run's curves, shape (steps + 1,) each; None when it has no file."""
     try:
         with open(metrics_csv, newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError:
+            header, *lines = fh.read().splitlines()
+    except (OSError, ValueError):  # no file, or not even a header
         return None
-    team = [r for r in rows if r["uav"] == "-1"]
-    rows = team or [r for r in rows if r["uav"] == "0"]
-    return {m: np.array([float(r[m]) if r.get(m) else np.nan for r in rows]) for m in CURVE_METRICS}
+    columns = next(csv.reader([header]))
+    if "uav" not in columns:
+        return None
+    uav = columns.index("uav")
+    rows = _rows_of(lines, uav, "-1") or _rows_of(lines, uav, "0")
+    at = {m: columns.index(m) for m in CURVE_METRICS if m in columns}
+    return {
+        m: np.array(
+            [float(r[at[m]]) if m in at and len(r) > at[m] and r[at[m]] else np.nan for r in rows]
+        )
+        for m in CURVE_METRICS
+    }
 
 
 def load_curves(out: Path, tasks: Sequence[Task]) -> dict[str, dict[str, np.ndarray]]:

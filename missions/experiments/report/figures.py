@@ -2,20 +2,24 @@
 
 Figures are made with :class:`matplotlib.figure.Figure` (Agg), never through pyplot;
 each is saved as PNG (embedded in REPORT.md) and PDF (for a paper), whole or not at
-all.
+all. A :class:`Painter` draws them in this process or on a pool of processes: their
+text layout is most of a report's time, and it holds the GIL.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
+from types import TracebackType
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from missions import atomic
 
-__all__ = ["YLABELS", "plot_band_panels", "plot_sensing", "plot_tracks", "save"]
+__all__ = ["YLABELS", "Painter", "plot_band_panels", "plot_sensing", "plot_tracks", "save"]
 
 YLABELS = {
     "entropy": "entropy (nats)",
@@ -24,6 +28,53 @@ YLABELS = {
     "altitude_m": "altitude (m)",
     "misalignment": "misalignment",
 }
+
+
+class Painter:
+    """Draws figures: one after another here (``workers`` 1), or ``workers`` at a time
+    in processes of their own (started at the first figure). Leaving the ``with`` block
+    waits for every figure; the first that failed raises there.
+
+    Parameters
+    ----------
+    workers : int
+        Figures drawn at once.
+    """
+
+    def __init__(self, workers: int = 1) -> None:
+        self.workers = max(int(workers), 1)
+        self._pool: ProcessPoolExecutor | None = None
+        self._drawing: list[Future[None]] = []
+
+    def draw(self, plot: Callable[..., None], *args: Any, **kwargs: Any) -> None:
+        """``plot(*args, **kwargs)``, now or on the pool (arguments must pickle)."""
+        if self.workers == 1:
+            plot(*args, **kwargs)
+            return
+        if self._pool is None:
+            # The platform's way of starting processes, as the experiment's local
+            # workers: spawning would run a caller's script again in each.
+            self._pool = ProcessPoolExecutor(self.workers)
+        self._drawing.append(self._pool.submit(plot, *args, **kwargs))
+
+    def __enter__(self) -> Painter:
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        trace: TracebackType | None,
+    ) -> None:
+        if self._pool is None:
+            return
+        try:
+            if kind is None:
+                for future in self._drawing:
+                    future.result()
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool, self._drawing = None, []
 
 
 def save(fig: Figure, path: Path) -> None:

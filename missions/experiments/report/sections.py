@@ -106,6 +106,8 @@ def curves(
     runs: dict[str, dict[str, np.ndarray]],
     folder: Path,
     out: Path,
+    *,
+    painter: figures.Painter,
 ) -> list[str]:
     """One figure per grid (or one for all, when each grid is one condition): the four
     metric curves, a band per condition."""
@@ -118,7 +120,7 @@ def curves(
     for grid, labels in groups:
         panels = [(m, m, {lab: runs[lab][m] for lab in labels if lab in runs}) for m in _PANELS]
         path = folder / f"{spec.name}{'-' + grid if grid else ''}-curves.png"
-        figures.plot_band_panels(path, panels, title=f"{spec.title} {grid}".strip())
+        painter.draw(figures.plot_band_panels, path, panels, title=f"{spec.title} {grid}".strip())
         lines += _image(path, out, f"{spec.name} {grid} curves")
     return lines
 
@@ -203,6 +205,7 @@ def _rule_panels(
     labels: Sequence[str],
     folder: Path,
     out: Path,
+    painter: figures.Painter,
 ) -> list[str]:
     """Figs. 5–7 for one grid: a figure per sharing and range, a row per planner, a
     line per rule, panels MSE, misalignment and altitude."""
@@ -217,7 +220,8 @@ def _rule_panels(
                 panels.append((f"{planner}, {sharing.upper()}, {rng}", m, band))
         tag = f"{grid}-{sharing}-{rng.replace('=', '').replace(' ', '')}"
         path = folder / f"{spec.name}-{tag}.png"
-        figures.plot_band_panels(path, panels, columns=3, title=f"{grid}: {sharing} {rng}")
+        title = f"{grid}: {sharing} {rng}"
+        painter.draw(figures.plot_band_panels, path, panels, columns=3, title=title)
         lines += _image(path, out, tag)
     return lines
 
@@ -229,6 +233,8 @@ def fusion(
     tasks: Sequence[Task],
     folder: Path,
     out: Path,
+    *,
+    painter: figures.Painter,
 ) -> list[str]:
     """Table II in the paper's layout per grid (meaning of R), a table per grid that
     varies the schedule, and the panels of Figs. 5–7; the grids that share nothing in
@@ -253,14 +259,21 @@ def fusion(
     if alone:
         panels = [(m, m, {lab: runs[lab][m] for lab in alone}) for m in _TEAM_PANELS]
         path = folder / f"{spec.name}-unshared.png"
-        figures.plot_band_panels(path, panels, columns=3, title="no sharing")
+        painter.draw(figures.plot_band_panels, path, panels, columns=3, title="no sharing")
         lines += _image(path, out, "no sharing")
     for grid in shared:
-        lines += _rule_panels(spec, runs, keys, grid, labels, folder, out)
+        lines += _rule_panels(spec, runs, keys, grid, labels, folder, out, painter)
     return lines
 
 
-def trajectories(spec: ExperimentSpec, tasks: Sequence[Task], folder: Path, out: Path) -> list[str]:
+def trajectories(
+    spec: ExperimentSpec,
+    tasks: Sequence[Task],
+    folder: Path,
+    out: Path,
+    *,
+    painter: figures.Painter,
+) -> list[str]:
     """The 3-D photo positions of the first finished run of each grid (IG's, where the
     grid varies the planner: its first condition), in one figure."""
     firsts: dict[str, Task] = {}
@@ -271,7 +284,8 @@ def trajectories(spec: ExperimentSpec, tasks: Sequence[Task], folder: Path, out:
         return []
     chosen = list(firsts.values())[:4]
     path = folder / f"{spec.name}-trajectories.png"
-    figures.plot_tracks(
+    painter.draw(
+        figures.plot_tracks,
         path,
         [(f"{t.condition}, seed {t.seed}", load_tracks(out / t.run_dir)) for t in chosen],
         chosen[0].config.field.size_m,
@@ -279,11 +293,15 @@ def trajectories(spec: ExperimentSpec, tasks: Sequence[Task], folder: Path, out:
     return _image(path, out, "3-D trajectories")
 
 
-def sensing(spec: ExperimentSpec, folder: Path, out: Path) -> list[str]:
+def sensing(
+    spec: ExperimentSpec, folder: Path, out: Path, *, painter: figures.Painter
+) -> list[str]:
     """Fig. 1 and a table of the best altitude per configuration."""
     c = sensing_curves(dict(spec.sensing))
     path = folder / f"{spec.name}-sensing.png"
-    figures.plot_sensing(path, c.altitude_m, c.error_rates, c.gains, c.best_altitude_m)
+    painter.draw(
+        figures.plot_sensing, path, c.altitude_m, c.error_rates, c.gains, c.best_altitude_m
+    )
     lines = _image(path, out, "sensing curves")
     lines += ["| configuration | best altitude (m) |", "|---|---|"]
     top = float(c.altitude_m[-1])

@@ -153,3 +153,52 @@ mse = 0.0011
     assert [line.split("|")[3].strip() for line in schedules] == ["sequential", "synchronous"]
     assert (out / "figures" / "team-unshared.png").is_file()
     assert (out / "figures" / "team-metres-bm-R25m.png").is_file()
+
+
+def test_a_run_s_curves_are_its_team_rows_or_its_one_uav_s(tmp_path):
+    from missions.experiments.report.curves import CURVE_METRICS, _run_curves
+
+    header = "step,uav,entropy,mse,coverage,altitude_m,x_m,y_m,misalignment"
+    team = tmp_path / "team.csv"
+    team.write_text(
+        f"{header}\n0,0,9.0,0.3,0.1,20,1,2,\n0,1,7.0,0.1,0.1,30,3,4,\n0,-1,8.0,0.2,0.1,25,,,0.5\n"
+        "1,0,5.0,0.2,0.2,20,1,2,\n1,1,3.0,0.1,0.2,30,3,4,\n1,-1,4.0,0.15,0.2,25,,,0.25\n2,0,1.",
+        encoding="utf-8",
+    )  # its last line cut off, as an interrupted run may leave it
+    curves = _run_curves(team)
+    assert set(curves) == set(CURVE_METRICS)
+    assert curves["entropy"].tolist() == [8.0, 4.0]
+    assert curves["misalignment"].tolist() == [0.5, 0.25]
+    assert curves["altitude_m"].tolist() == [25.0, 25.0]
+
+    alone = tmp_path / "alone.csv"
+    alone.write_text(f"{header}\n0,0,9.0,0.3,0.1,20,1,2,\n1,0,5.0,0.2,0.2,21,1,2,\n")
+    curves = _run_curves(alone)
+    assert curves["mse"].tolist() == [0.3, 0.2]
+    assert np.isnan(curves["misalignment"]).all() and curves["misalignment"].size == 2
+    assert _run_curves(tmp_path / "missing.csv") is None
+
+
+def _cannot_draw(path):
+    raise ValueError(f"no figure for {path.name}")
+
+
+def test_figures_drawn_on_two_processes_are_the_ones_drawn_here(tmp_path):
+    from missions.experiments.report.figures import Painter, plot_band_panels
+
+    curves = {"a": np.linspace(1.0, 2.0, 12).reshape(3, 4), "b": np.ones((3, 4))}
+    panels = [("mse", "mse", curves), ("coverage", "coverage", curves)]
+    with Painter(1) as here:
+        here.draw(plot_band_panels, tmp_path / "here.png", panels, title="t")
+    with Painter(2) as there:
+        for k in range(3):
+            there.draw(plot_band_panels, tmp_path / f"there{k}.png", panels, title="t")
+    drawn = (tmp_path / "here.png").read_bytes()
+    for k in range(3):
+        assert (tmp_path / f"there{k}.png").read_bytes() == drawn
+        assert (tmp_path / f"there{k}.pdf").stat().st_size > 0
+
+    with pytest.raises(ValueError, match=r"no figure for bad\.png"), Painter(2) as painter:
+        painter.draw(plot_band_panels, tmp_path / "good.png", panels)
+        painter.draw(_cannot_draw, tmp_path / "bad.png")
+    assert (tmp_path / "good.png").is_file()
