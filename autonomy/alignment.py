@@ -51,6 +51,11 @@ class Misalignment:
         if self._pairs:
             self._dirty[None] = {(0, rows, 0, cols)}
         self._buf = np.empty((0, 0))  # |B_i − B_j| over the box being summed
+        # Whether the compiled sums can read the maps as they are (an array's shape,
+        # type and layout never change): asked once, not at every box of every pair.
+        self._readable = all(
+            b.shape == self._shape and kernels.readable(b, np.float64) for b in self._beliefs
+        )
 
     def changed(self, rows: slice, cols: slice, *, of: int | None = None) -> None:
         """Cells ``[rows, cols]`` of map ``of`` changed (of any map, if None): only
@@ -84,7 +89,7 @@ class Misalignment:
         t = TILE_CELLS
         i, j = self._pairs[pair]
         a, b = self._beliefs[i], self._beliefs[j]
-        if kernels.misalignment_tiles is not None and _readable(a, b, self._shape):
+        if kernels.misalignment_tiles is not None and self._readable:
             n_rows, n_cols = self._shape
             kernels.misalignment_tiles(
                 a, b, self._sums[pair], n_rows, n_cols,
@@ -102,15 +107,6 @@ class Misalignment:
         np.subtract(a[box], b[box], out=d)
         np.abs(d, out=d)
         self._sums[pair, tiles[0], tiles[1]] = _col_tiles(_row_tiles(d))
-
-
-def _readable(a: np.ndarray, b: np.ndarray, shape: tuple[int, int]) -> bool:
-    """Whether the compiled sums can read two maps as they are."""
-    return (
-        a.shape == b.shape == shape
-        and kernels.readable(a, np.float64)
-        and kernels.readable(b, np.float64)
-    )
 
 
 def _boxes(dirty: set[_Box]) -> list[_Box]:

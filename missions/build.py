@@ -7,7 +7,10 @@ for its planner and one per UAV for its camera noise.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -83,6 +86,23 @@ class World:
         return self.config.sensor
 
 
+@functools.lru_cache(maxsize=4)
+def _image_terrain(
+    path: str, mtime_ns: int, size: int, cells: int, options: ImageTerrainOptions
+) -> np.ndarray:
+    """The terrain of an image, kept for the next run of this process: an experiment's
+    worker runs hundreds of missions on one image, and reading and resampling it took
+    13 ms a run. Keyed by the file's modification time and size too, so an image
+    changed on disk is read again; ``options.gsd_m`` None takes the file's own."""
+    del mtime_ns, size  # part of the key only
+    rgb, gsd = read_image(path)
+    if options.gsd_m is None:
+        options = dataclasses.replace(options, gsd_m=gsd)
+    terrain = terrain_from_image(rgb, cells, options)
+    terrain.flags.writeable = False  # callers get copies
+    return terrain
+
+
 def build_terrain(cfg: MissionConfig, rng: np.random.Generator) -> np.ndarray:
     """Ground truth of the mission's field, ``(cells, cells)`` uint8."""
     f = cfg.field
@@ -97,15 +117,21 @@ def build_terrain(cfg: MissionConfig, rng: np.random.Generator) -> np.ndarray:
                     f"field.cells is {f.cells} (resize the mask or set field.cells)"
                 )
             return mask
-        rgb, gsd = read_image(f.image)
-        opts = ImageTerrainOptions(
-            field_size_m=f.size_m,
-            gsd_m=f.image_gsd_m if f.image_gsd_m is not None else gsd,
-            background_threshold=f.background_threshold,
-            exg_threshold=f.exg_threshold,
-            smoothing_sigma_cells=f.smoothing_sigma_cells,
+        stat = Path(f.image).stat()
+        terrain = _image_terrain(
+            str(Path(f.image).resolve()),
+            stat.st_mtime_ns,
+            stat.st_size,
+            f.cells,
+            ImageTerrainOptions(
+                field_size_m=f.size_m,
+                gsd_m=f.image_gsd_m,
+                background_threshold=f.background_threshold,
+                exg_threshold=f.exg_threshold,
+                smoothing_sigma_cells=f.smoothing_sigma_cells,
+            ),
         )
-        return terrain_from_image(rgb, f.cells, opts)
+        return terrain.copy()
     except (OSError, ValueError) as exc:
         if isinstance(exc, MissionError):
             raise

@@ -59,6 +59,9 @@ TRAJECTORY_COLUMNS = (
 )
 
 
+_TEAM_MEANS = ("entropy", "mse", "coverage", "altitude_m")  # a team row's means over UAVs
+
+
 def _num(v: float | None) -> str:
     return "" if v is None or (isinstance(v, float) and math.isnan(v)) else repr(float(v))
 
@@ -223,10 +226,10 @@ class RunFolder:
                 )
             )
         if misalignment is not None:
-            means = (
-                _num(float(np.mean([getattr(s, k) for s in done.states])))
-                for k in ("entropy", "mse", "coverage", "altitude_m")
-            )
+            # One mean a row of a (metrics, UAVs) array: each row reduced as np.mean
+            # reduces a list of its values, in one call instead of four.
+            values = [[getattr(s, k) for s in done.states] for k in _TEAM_MEANS]
+            means = (_num(float(m)) for m in np.mean(values, axis=1))
             metrics.append((done.step, -1, *means, "", "", _num(misalignment)))
         self._metrics.write(metrics)
         self._trajectory.write(trajectory)
