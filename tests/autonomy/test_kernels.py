@@ -156,6 +156,21 @@ def _twin_mappers(rng):
     return compiled, plain
 
 
+def _spied(name):
+    """The boxes a compiled fusion kernel is called on (a list that fills as it is),
+    and the kernel that records them (one that fails where it is not built)."""
+    from autonomy import kernels
+
+    calls = []
+    kernel = getattr(kernels, name) or (lambda *args: pytest.fail(f"no compiled {name}"))
+
+    def spy(*args):
+        calls.append(args[5:9])
+        return kernel(*args)
+
+    return calls, spy
+
+
 @pytest.mark.parametrize("eps", [1e-6, 1e-13, 0.2])
 def test_compiled_bayes_fusion_is_the_numpy_path_to_the_bit(eps, monkeypatch):
     from autonomy import kernels
@@ -164,13 +179,7 @@ def test_compiled_bayes_fusion_is_the_numpy_path_to_the_bit(eps, monkeypatch):
     rng = np.random.default_rng(8)
     compiled, plain = _twin_mappers(rng)
     params = FusionParams(eps=eps)
-    calls = []
-
-    def bayes_box(*args):
-        calls.append(args[5:9])
-        return compiled_box(*args)
-
-    compiled_box = kernels.bayes_box or (lambda *args: pytest.fail("no compiled fusion"))
+    calls, bayes_box = _spied("bayes_box")
     for _ in range(60):
         news = _random_news(rng, compiled.shape)
         monkeypatch.setattr(kernels, "bayes_box", bayes_box if COMPILED_EXACT else None)
@@ -199,13 +208,7 @@ def test_compiled_exchange_of_an_averaging_rule_is_the_numpy_path_to_the_bit(
     rng = np.random.default_rng(9)
     compiled, plain = _twin_mappers(rng)
     params = FusionParams(eps=eps, alpha=float(rng.uniform()), consensus_rate=0.3)
-    calls = []
-
-    def fuse_box(*args):
-        calls.append(args[5:9])
-        return compiled_fuse(*args)
-
-    compiled_fuse = kernels.fuse_box or (lambda *args: pytest.fail("no compiled exchange"))
+    calls, fuse_box = _spied("fuse_box")
     for k in range(40):
         news = _random_news(rng, compiled.shape)
         altitude = float(rng.uniform(5, 30))
