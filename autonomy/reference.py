@@ -260,10 +260,10 @@ class BayesMapper:
             return self._fuse_bayes_box(news, bounds, eps)
         # The map must be within the clip (as fuse() would make it) and need no other
         # (_write_fused's BELIEF_EPS is within eps).
-        if kernels.fuse_box is None or eps < BELIEF_EPS or rule in IDENTITY_AT_HALF:
+        if kernels.fuse_box is None or eps < BELIEF_EPS:
             return None
         rates = error_rates(self.sensor, rule, local_altitude_m, news.sender_altitude_m)
-        constants = exchange_constants(rule, params, **rates)
+        constants = exchange_constants(rule, params, **rates)  # None: not a linear rule
         if constants is None or not self._clip_for_fusion(eps):
             return None
         code, half, at_news = constants

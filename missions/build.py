@@ -117,9 +117,10 @@ def build_terrain(cfg: MissionConfig, rng: np.random.Generator) -> np.ndarray:
                     f"field.cells is {f.cells} (resize the mask or set field.cells)"
                 )
             return mask
-        stat = Path(f.image).stat()
+        image = Path(f.image)
+        stat = image.stat()
         terrain = _image_terrain(
-            str(Path(f.image).resolve()),
+            str(image.resolve()),
             stat.st_mtime_ns,
             stat.st_size,
             f.cells,

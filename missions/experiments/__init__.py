@@ -162,6 +162,8 @@ def run_spec(
     if report:
         from missions.experiments.report import write_report  # matplotlib only here
 
+        cores = os.cpu_count() or 1
+
         runs_s = time.perf_counter() - t0
         write_report(
             spec,
@@ -174,7 +176,7 @@ def run_spec(
             ],
             # On this machine's cores, as many as ran the runs (a cluster's cores are
             # not this process's to use).
-            workers=min(workers or os.cpu_count() or 1, os.cpu_count() or 1),
+            workers=min(workers or cores, cores),
         )
     return rows
 

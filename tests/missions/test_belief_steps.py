@@ -13,7 +13,7 @@ import pytest
 
 from missions import _belief_sink, belief_steps
 from missions.belief_steps import BeliefHistory, quantise
-from tests.missions.view.conftest import SMALL_TEAM, record_run
+from tests.missions.view.conftest import SMALL_TEAM, file_records, record_run
 
 
 @pytest.fixture(scope="module")
@@ -148,22 +148,13 @@ def _rewritten(path, out, version, recompress):
 
     import zstandard
 
-    data = path.read_bytes()
-    m = len(belief_steps.MAGIC)
-    (n,) = struct.unpack_from("<I", data, m)
-    header = json.loads(data[m + 4 : m + 4 + n]) | {"version": version}
-    head = json.dumps(header).encode()
+    header, records = file_records(path)
+    head = json.dumps(header | {"version": version}).encode()
     parts = [belief_steps.MAGIC, struct.pack("<I", len(head)), head]
-    pos = m + 4 + n
-    while pos < len(data):
-        fields = list(belief_steps.RECORD.unpack_from(data, pos))
-        pos += belief_steps.RECORD.size
-        payload = data[pos : pos + fields[-1]]
-        pos += fields[-1]
+    for fields, payload in records:
         if payload:
             payload = recompress(zstandard.ZstdDecompressor().decompress(payload))
-        fields[-1] = len(payload)
-        parts += [belief_steps.RECORD.pack(*fields), payload]
+        parts += [belief_steps.RECORD.pack(*fields[:-1], len(payload)), payload]
     out.write_bytes(b"".join(parts))
     return out
 

@@ -18,7 +18,7 @@ from missions.belief_writer import BeliefStepsWriter
 from missions.build import build_world
 from missions.config import parse_mission
 from tests.conftest import needs_kernel
-from tests.missions.view.conftest import SMALL_TEAM, record_run
+from tests.missions.view.conftest import SMALL_TEAM, file_records, record_run
 
 
 @pytest.mark.parametrize("compiled", [True, False])
@@ -115,24 +115,12 @@ def test_a_failure_writing_the_final_files_still_waits_for_the_recording(tmp_pat
 
 def _records(path: Path) -> list[tuple[tuple[int, ...], bytes]]:
     """Every record of a belief_steps.bin: its head's fields and its payload."""
-    import json
-    import struct
-
     import zstandard
 
-    data = path.read_bytes()
-    (n,) = struct.unpack_from("<I", data, len(belief_steps.MAGIC))
-    header = json.loads(data[len(belief_steps.MAGIC) + 4 : len(belief_steps.MAGIC) + 4 + n])
+    header, records = file_records(path)
     assert header["version"] == belief_steps.VERSION == 2
-    pos, out = len(belief_steps.MAGIC) + 4 + n, []
-    while pos < len(data):
-        fields = belief_steps.RECORD.unpack_from(data, pos)
-        pos += belief_steps.RECORD.size
-        payload = data[pos : pos + fields[-1]]
-        pos += fields[-1]
-        raw = zstandard.ZstdDecompressor().decompress(payload) if payload else b""
-        out.append((fields, raw))
-    return out
+    unzstd = zstandard.ZstdDecompressor().decompress
+    return [(fields, unzstd(payload) if payload else b"") for fields, payload in records]
 
 
 @pytest.mark.parametrize("compiled", [True, False])

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import os
+import struct
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from lattice_sim.simulator import simulate
+from missions import belief_steps
 from missions.belief_steps import quantise
 from missions.config import parse_mission
 from missions.run_folder import RunFolder
@@ -31,6 +34,22 @@ SMALL_TEAM = {
     "field": {"cells": 80},
     "team": {"uavs": 2, "start": "random", "sharing": "bm", "comm_range_m": 25.0},
 }
+
+
+def file_records(path: Path) -> tuple[dict, list[tuple[tuple[int, ...], bytes]]]:
+    """A belief_steps.bin's JSON header, and every record's head fields and payload
+    (as stored: compressed)."""
+    data = path.read_bytes()
+    at = len(belief_steps.MAGIC)
+    (n,) = struct.unpack_from("<I", data, at)
+    header = json.loads(data[at + 4 : at + 4 + n])
+    pos, records = at + 4 + n, []
+    while pos < len(data):
+        fields = belief_steps.RECORD.unpack_from(data, pos)
+        pos += belief_steps.RECORD.size
+        records.append((fields, data[pos : pos + fields[-1]]))
+        pos += fields[-1]
+    return header, records
 
 
 def record_run(out: Path, mission: dict) -> tuple[list[np.ndarray], list[list[tuple]]]:
