@@ -1,6 +1,7 @@
 """The fast ``.npz`` writer: what np.load reads back is what was written."""
 
 import zipfile
+import zlib
 
 import numpy as np
 import pytest
@@ -34,3 +35,57 @@ def test_it_is_compressed_and_holds_no_pickles(tmp_path):
         assert info.compress_size < info.file_size / 50
     with pytest.raises(ValueError, match="pickle"):
         save_npz(tmp_path / "objects.npz", objects=np.array([{}, None], dtype=object))
+
+
+class _Counting:
+    """A deflate library that counts the compressors it makes (delegating to zlib's
+    interface of ``library``)."""
+
+    def __init__(self, library):
+        self.library, self.made = library, 0
+        self.DEFLATED = library.DEFLATED
+
+    def compressobj(self, *args):
+        self.made += 1
+        return self.library.compressobj(*args)
+
+
+def test_isa_l_deflates_every_entry_where_installed(tmp_path, monkeypatch):
+    from missions import npz
+
+    assert npz._isal is not None  # a dependency on this platform
+    spy = _Counting(npz._isal)
+    monkeypatch.setattr(npz, "_isal", spy)
+    arrays = {
+        "belief": np.random.default_rng(1).uniform(size=(3, 50, 50)),
+        "flag": np.ones(7, bool),
+    }
+    save_npz(tmp_path / "maps.npz", **arrays)
+    assert spy.made == len(arrays)
+    with zipfile.ZipFile(tmp_path / "maps.npz") as zf:
+        assert zf.testzip() is None  # every entry's CRC matches its inflated bytes
+    with np.load(tmp_path / "maps.npz") as z:
+        for name, value in arrays.items():
+            np.testing.assert_array_equal(z[name], value)
+
+
+def test_without_isa_l_zlib_writes_the_same_arrays(tmp_path, monkeypatch):
+    from missions import npz
+
+    monkeypatch.setattr(npz, "_isal", None)
+    belief = np.random.default_rng(2).uniform(size=(2, 30, 30))
+    save_npz(tmp_path / "maps.npz", belief=belief)
+    with np.load(tmp_path / "maps.npz") as z:
+        np.testing.assert_array_equal(z["belief"], belief)
+
+
+def test_an_entry_without_zipfiles_compressor_is_left_to_zlib():
+    from missions import npz
+
+    class Entry:
+        pass
+
+    entry = Entry()
+    spy = _Counting(zlib)
+    npz._deflate_with(spy, entry)
+    assert spy.made == 0 and not hasattr(entry, "_compressor")
