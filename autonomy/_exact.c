@@ -11,8 +11,9 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
   (four divisions a cell; numpy adds eleven passes around them).
 - lbp_solve: the general LBP loop (evidence mode's solves: the sweeps, the marginals
   and the shrinking box; numpy: about twenty passes and temporaries an iteration).
-- misalignment_tiles: a team's per-tile sums of |B_i - B_j| (numpy: two passes and
-  two reductions a pair), added in numpy's order (pairwise within a tile's row).
+- misalignment_pairs: a team's per-tile sums of |B_i - B_j| for some pairs (numpy: two
+  passes and two reductions a pair), added in numpy's order (pairwise within a tile's
+  row), a band of tiles of every pair at once.
 - fuse_scalar: an averaging rule's whole-map fusion with news of one value, clip
   included (numpy: two to four passes and a temporary); fuse_box: a team's exchange by
   such a rule, the news box with its news and 0.5 everywhere else, observed cells
@@ -181,43 +182,116 @@ static void tile_sums(const double *a, const double *b, Py_ssize_t cols, Py_ssiz
     }
 }
 
-static PyObject *misalignment_tiles(PyObject *self, PyObject *args) {
+/* The maps of misalignment_pairs: each a C-contiguous float64 buffer of `cells`. */
+static int map_buffers(PyObject *seq, Py_buffer *views, Py_ssize_t n, Py_ssize_t cells) {
+    for (Py_ssize_t m = 0; m < n; m++) {
+        if (PyObject_GetBuffer(PySequence_Fast_GET_ITEM(seq, m), &views[m], PyBUF_SIMPLE) < 0) {
+            return (int)m;
+        }
+        if (!holds(&views[m], "misalignment_pairs", "a map", cells, sizeof(double))) {
+            return (int)m + 1;
+        }
+    }
+    return -1;
+}
+
+/* Whether every (first, second, slot) triple of `pairs` names two maps and a slot. */
+static int pairs_inside(const int64_t *pairs, Py_ssize_t n_pairs, Py_ssize_t maps,
+                        Py_ssize_t slots) {
+    for (Py_ssize_t p = 0; p < n_pairs; p++) {
+        const int64_t *t = pairs + 3 * p;
+        if (t[0] < 0 || t[0] >= maps || t[1] < 0 || t[1] >= maps || t[2] < 0 || t[2] >= slots) {
+            PyErr_Format(PyExc_ValueError,
+                         "misalignment_pairs: pair %zd names map or slot (%lld, %lld, %lld) "
+                         "outside %zd maps and %zd slots",
+                         p, (long long)t[0], (long long)t[1], (long long)t[2], maps, slots);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Band after band of tiles, every pair of the band's maps: a map's band is read from
+   memory once and then from the cache for its other pairs (pair after pair over the
+   whole box read every map once per pair). Each tile is summed as before. */
+static void pair_sums(const double *const *maps, const int64_t *pairs, Py_ssize_t n_pairs,
+                      Py_ssize_t cols, Py_ssize_t r0, Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1,
+                      Py_ssize_t tile, double *out, Py_ssize_t slot_cells, Py_ssize_t out_cols,
+                      double *acc) {
+    for (Py_ssize_t top = r0; top < r1; top += tile) {
+        Py_ssize_t bottom = top + tile < r1 ? top + tile : r1;
+        for (Py_ssize_t p = 0; p < n_pairs; p++) {
+            const int64_t *t = pairs + 3 * p;
+            tile_sums(maps[t[0]], maps[t[1]], cols, top, bottom, c0, c1, tile,
+                      out + t[2] * slot_cells, out_cols, acc);
+        }
+    }
+}
+
+static PyObject *misalignment_pairs(PyObject *self, PyObject *args) {
     (void)self;
-    Py_buffer a, b, out;
+    PyObject *maps_obj;
+    Py_buffer pairs, out;
     Py_ssize_t rows, cols, r0, r1, c0, c1, tile, out_cols;
-    if (!PyArg_ParseTuple(args, "y*y*w*nnnnnnnn", &a, &b, &out, &rows, &cols, &r0, &r1, &c0, &c1,
-                          &tile, &out_cols)) {
+    if (!PyArg_ParseTuple(args, "Oy*w*nnnnnnnn", &maps_obj, &pairs, &out, &rows, &cols, &r0, &r1,
+                          &c0, &c1, &tile, &out_cols)) {
         return NULL;
     }
-    PyObject *result = NULL;
+    PyObject *result = NULL, *seq = NULL;
+    Py_buffer *views = NULL;
+    const double **planes = NULL;
     double *acc = NULL;
+    Py_ssize_t n_maps = 0, got = 0;
     Py_ssize_t tile_rows = tile > 0 ? (rows + tile - 1) / tile : 0;
     if (tile <= 0 || tile > 128 || r0 < 0 || c0 < 0 || r1 < r0 || c1 < c0 || r1 > rows ||
         c1 > cols || r0 % tile || c0 % tile || (r1 % tile && r1 != rows) ||
         (c1 % tile && c1 != cols) || out_cols != (cols + tile - 1) / tile) {
         PyErr_SetString(PyExc_ValueError,
-                        "misalignment_tiles: the box is not tile-aligned inside the map");
+                        "misalignment_pairs: the box is not tile-aligned inside the map");
         goto done;
     }
-    if (!holds(&a, "misalignment_tiles", "the first map", rows * cols, sizeof(double)) ||
-        !holds(&b, "misalignment_tiles", "the second map", rows * cols, sizeof(double)) ||
-        !holds(&out, "misalignment_tiles", "the tile sums", tile_rows * out_cols,
-               sizeof(double))) {
+    if (pairs.len % (3 * (Py_ssize_t)sizeof(int64_t))) {
+        PyErr_SetString(PyExc_ValueError,
+                        "misalignment_pairs: the pairs must be int64 (first, second, slot) triples");
         goto done;
     }
+    seq = PySequence_Fast(maps_obj, "misalignment_pairs: the maps must be a sequence");
+    if (seq == NULL) {
+        goto done;
+    }
+    n_maps = PySequence_Fast_GET_SIZE(seq);
+    Py_ssize_t n_pairs = pairs.len / (3 * (Py_ssize_t)sizeof(int64_t));
+    Py_ssize_t slot_cells = tile_rows * out_cols;
+    Py_ssize_t slots = slot_cells ? out.len / ((Py_ssize_t)sizeof(double) * slot_cells) : 0;
+    views = PyMem_Calloc((size_t)n_maps + 1, sizeof(Py_buffer));
+    planes = PyMem_Calloc((size_t)n_maps + 1, sizeof(double *));
     acc = PyMem_Malloc((size_t)(c1 - c0 + 1) * sizeof(double));
-    if (acc == NULL) {
+    if (views == NULL || planes == NULL || acc == NULL) {
         PyErr_NoMemory();
         goto done;
     }
+    int failed = map_buffers(seq, views, n_maps, rows * cols);
+    got = failed < 0 ? n_maps : failed;
+    if (failed >= 0 || !pairs_inside(pairs.buf, n_pairs, n_maps, slots)) {
+        goto done;
+    }
+    for (Py_ssize_t m = 0; m < n_maps; m++) {
+        planes[m] = views[m].buf;
+    }
     Py_BEGIN_ALLOW_THREADS;
-    tile_sums(a.buf, b.buf, cols, r0, r1, c0, c1, tile, out.buf, out_cols, acc);
+    pair_sums(planes, pairs.buf, n_pairs, cols, r0, r1, c0, c1, tile, out.buf, slot_cells,
+              out_cols, acc);
     Py_END_ALLOW_THREADS;
     result = Py_NewRef(Py_None);
 done:
+    for (Py_ssize_t m = 0; m < got; m++) {
+        PyBuffer_Release(&views[m]);
+    }
+    PyMem_Free(views);
+    PyMem_Free(planes);
     PyMem_Free(acc);
-    PyBuffer_Release(&a);
-    PyBuffer_Release(&b);
+    Py_XDECREF(seq);
+    PyBuffer_Release(&pairs);
     PyBuffer_Release(&out);
     return result;
 }
@@ -342,11 +416,13 @@ static PyMethodDef methods[] = {
      "belief.bayes_update in place over rows r0:r1, columns c0:c1 of a C-contiguous map "
      "`cols` wide: z (uint8, C-contiguous, the box's shape) picks the likelihood ratio "
      "ratio1 where nonzero, else ratio0; the posterior clipped to [lo, hi]."},
-    {"misalignment_tiles", misalignment_tiles, METH_VARARGS,
-     "misalignment_tiles(a, b, out, rows, cols, r0, r1, c0, c1, tile, out_cols)\n\n"
-     "Into out (the tile grid of a pair, C-contiguous, out_cols tiles wide), the sums of "
-     "|a - b| over each tile of the tile-aligned box r0:r1, c0:c1 of two C-contiguous "
-     "rows x cols maps, summed as autonomy.alignment sums them."},
+    {"misalignment_pairs", misalignment_pairs, METH_VARARGS,
+     "misalignment_pairs(maps, pairs, out, rows, cols, r0, r1, c0, c1, tile, out_cols)\n\n"
+     "For each (first, second, slot) of pairs (int64 triples, C-contiguous), into slot "
+     "`slot` of out (C-contiguous float64, slots of the tile grid, out_cols tiles wide) the "
+     "sums of |maps[first] - maps[second]| over each tile of the tile-aligned box r0:r1, "
+     "c0:c1 (maps: a sequence of C-contiguous float64 rows x cols maps), summed as "
+     "autonomy.alignment sums them; band after band of tiles, every pair in each."},
     {"lbp_solve", exact_lbp_solve, METH_VARARGS,
      "lbp_solve(odds, messages, p, inactive, t, tol, max_iterations, margin) -> (residual, "
      "converged, iterations, cells swept)\n\ncrf.loopy_bp's general loop on a window: "

@@ -1,3 +1,5 @@
+from collections.abc import Sequence
+
 import numpy as np
 
 def bayes_box(
@@ -33,9 +35,9 @@ def bayes_update_box(
 def reference_sweep(
     u: np.ndarray, out: np.ndarray, t: float, odds_lo: float, odds_hi: float, /
 ) -> float: ...
-def misalignment_tiles(
-    a: np.ndarray,
-    b: np.ndarray,
+def misalignment_pairs(
+    maps: Sequence[np.ndarray],
+    pairs: np.ndarray,
     out: np.ndarray,
     rows: int,
     cols: int,

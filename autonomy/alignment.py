@@ -79,23 +79,36 @@ class Misalignment:
             return 0.0
         dirty, self._dirty = self._dirty, {}
         anywhere = dirty.get(None, set())
+        # The pairs to sum again over the same boxes, together: a round that changed
+        # every map (an averaging rule's team) sums all its pairs over the whole map.
+        together: dict[tuple[_Box, ...], list[int]] = {}
         for k, (i, j) in enumerate(self._pairs):
-            for r0, r1, c0, c1 in _boxes(anywhere | dirty.get(i, set()) | dirty.get(j, set())):
-                self._resum(k, (slice(r0, r1), slice(c0, c1)))
+            boxes = tuple(_boxes(anywhere | dirty.get(i, set()) | dirty.get(j, set())))
+            if boxes:
+                together.setdefault(boxes, []).append(k)
+        for same, pairs in together.items():
+            for box in same:
+                self._resum(pairs, box)
         return float(self._sums.sum()) / len(self._pairs) / (self._shape[0] * self._shape[1])
 
-    def _resum(self, pair: int, box: Box) -> None:
+    def _resum(self, pairs: list[int], box: _Box) -> None:
+        """The tile sums of ``pairs`` (indices into ``self._pairs``) over ``box``."""
+        r0, r1, c0, c1 = box
+        if kernels.misalignment_pairs is not None and self._readable:
+            triples = np.array([(*self._pairs[k], k) for k in pairs], np.int64)
+            kernels.misalignment_pairs(
+                self._beliefs, triples, self._sums, *self._shape, r0, r1, c0, c1,
+                TILE_CELLS, self._sums.shape[2],
+            )  # fmt: skip
+            return
+        for k in pairs:
+            self._resum_numpy(k, (slice(r0, r1), slice(c0, c1)))
+
+    def _resum_numpy(self, pair: int, box: Box) -> None:
         rows, cols = box
         t = TILE_CELLS
         i, j = self._pairs[pair]
         a, b = self._beliefs[i], self._beliefs[j]
-        if kernels.misalignment_tiles is not None and self._readable:
-            n_rows, n_cols = self._shape
-            kernels.misalignment_tiles(
-                a, b, self._sums[pair], n_rows, n_cols,
-                rows.start, rows.stop, cols.start, cols.stop, t, self._sums.shape[2],
-            )  # fmt: skip
-            return
         tiles = (
             slice(rows.start // t, -(-rows.stop // t)),
             slice(cols.start // t, -(-cols.stop // t)),

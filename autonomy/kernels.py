@@ -14,7 +14,7 @@ code runs.
   its gains keep within the screen's bound of the float64 ones, and the decisions
   the screen proves stay the float64 gains' to the bit.
 - ``bayes_box``, ``bayes_update_box``, ``reference_sweep``, ``lbp_solve``,
-  ``misalignment_tiles``, ``fuse_scalar``, ``fuse_box`` (``autonomy/_exact.c``, the
+  ``misalignment_pairs``, ``fuse_scalar``, ``fuse_box`` (``autonomy/_exact.c``, the
   LBP kernels in ``autonomy/_exact_lbp.c``, the fusions in ``autonomy/_exact_fuse.c``):
   a team's Bayes fusion of a news box, the Bayes update of a footprint, the reference
   refinement's LBP sweep, the general LBP loop (evidence mode's solves), a team's
@@ -41,7 +41,7 @@ __all__ = [
     "fuse_scalar",
     "ig_screen",
     "lbp_solve",
-    "misalignment_tiles",
+    "misalignment_pairs",
     "quantise_changes",
     "readable",
     "reference_sweep",
@@ -53,7 +53,7 @@ ig_screen: Callable[..., None] | None
 bayes_box: Callable[..., int] | None
 bayes_update_box: Callable[..., None] | None
 reference_sweep: Callable[..., float] | None
-misalignment_tiles: Callable[..., None] | None
+misalignment_pairs: Callable[..., None] | None
 lbp_solve: Callable[..., tuple[float, bool, int, int]] | None
 fuse_scalar: Callable[..., None] | None
 fuse_box: Callable[..., int] | None
@@ -70,12 +70,12 @@ try:
         fuse_box,
         fuse_scalar,
         lbp_solve,
-        misalignment_tiles,
+        misalignment_pairs,
         quantise_changes,
         reference_sweep,
     )
 except ImportError:  # pragma: no cover - depends on the platform
-    bayes_box = bayes_update_box = lbp_solve = misalignment_tiles = reference_sweep = None
+    bayes_box = bayes_update_box = lbp_solve = misalignment_pairs = reference_sweep = None
     fuse_box = fuse_scalar = quantise_changes = None
 
 COMPILED_METRICS = refresh is not None

@@ -246,6 +246,7 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
     from autonomy import kernels
 
     m, seen, cells = np.zeros((4, 4)), np.zeros((4, 4), bool), np.zeros((4, 4), np.float32)
+    pair = np.array([[0, 1, 0]], np.int64)
     bad = {
         "bayes_box: the box is outside the map": lambda: kernels.bayes_box(
             m, seen, np.zeros(8), np.zeros(8, bool), 4, 0, 2, 3, 7, 0.1, 0.9, 0.1, 0.9
@@ -259,8 +260,27 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
         "refresh: the box is outside the map": lambda: kernels.refresh(
             m, cells, None, None, 4, 0, 1, 2, 1
         ),
-        "misalignment_tiles: the box is not tile-aligned": lambda: kernels.misalignment_tiles(
-            m, m, np.zeros(4), 4, 4, 1, 4, 0, 4, 2, 2
+        "misalignment_pairs: the box is not tile-aligned": lambda: kernels.misalignment_pairs(
+            [m, m], pair, np.zeros(4), 4, 4, 1, 4, 0, 4, 2, 2
+        ),
+        "misalignment_pairs: pair 1 names map or slot \\(0, 2, 0\\) outside 2 maps and 1 slots": (
+            lambda: kernels.misalignment_pairs(
+                [m, m], np.array([[0, 1, 0], [0, 2, 0]], np.int64), np.zeros(4), 4, 4, 0, 4, 0, 4,
+                2, 2,
+            )
+        ),
+        "misalignment_pairs: pair 0 names map or slot \\(1, 0, 1\\) outside 2 maps and 1 slots": (
+            lambda: kernels.misalignment_pairs(
+                [m, m], np.array([[1, 0, 1]], np.int64), np.zeros(4), 4, 4, 0, 4, 0, 4, 2, 2
+            )
+        ),
+        "misalignment_pairs: a map holds 120 bytes, 128 are needed": (
+            lambda: kernels.misalignment_pairs(
+                [m, np.zeros(15)], pair, np.zeros(4), 4, 4, 0, 4, 0, 4, 2, 2
+            )
+        ),
+        "misalignment_pairs: the pairs must be int64": lambda: kernels.misalignment_pairs(
+            [m, m], np.zeros(4, np.int64), np.zeros(4), 4, 4, 0, 4, 0, 4, 2, 2
         ),
         "lbp_solve: the messages must be": lambda: kernels.lbp_solve(
             m, np.ones((4, 4, 8))[:, :, ::2], m.copy(), None, 0.5, 0.0, 10, 2
@@ -412,22 +432,48 @@ def test_compiled_misalignment_sums_are_the_numpy_path_to_the_bit(shape, monkeyp
     from autonomy.alignment import Misalignment
 
     # The kernel adds a tile's columns as numpy's pairwise sum does (eight partial
-    # sums): a numpy that summed otherwise would fail this, by about 1e-16.
-    run = _with_and_without(monkeypatch, "misalignment_tiles")
+    # sums): a numpy that summed otherwise would fail this, by about 1e-16. Between
+    # reads, one map changes, or several (pairs with the same boxes are summed in one
+    # call, band by band), or any map (every pair at once).
+    run = _with_and_without(monkeypatch, "misalignment_pairs")
     rng = np.random.default_rng(11)
     maps = [rng.uniform(0.0, 1.0, shape) for _ in range(4)]
     compiled, plain = Misalignment(maps), Misalignment(maps)
     for _ in range(40):
-        k = int(rng.integers(0, 4))
-        r0, c0 = int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1]))
-        rows = slice(r0, r0 + int(rng.integers(1, shape[0] + 1)))
-        cols = slice(c0, c0 + int(rng.integers(1, shape[1] + 1)))
-        maps[k][rows, cols] = rng.uniform(0.0, 1.0, maps[k][rows, cols].shape)
-        for m in (compiled, plain):
-            m.changed(slice(rows.start, min(rows.stop, shape[0])),
-                      slice(cols.start, min(cols.stop, shape[1])), of=k)  # fmt: skip
+        for _ in range(int(rng.integers(1, 4))):
+            k = int(rng.integers(0, 5))  # 4: any map
+            r0, c0 = int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1]))
+            rows = slice(r0, min(r0 + int(rng.integers(1, shape[0] + 1)), shape[0]))
+            cols = slice(c0, min(c0 + int(rng.integers(1, shape[1] + 1)), shape[1]))
+            for changed in range(4) if k == 4 else [k]:
+                maps[changed][rows, cols] = rng.uniform(0.0, 1.0, maps[changed][rows, cols].shape)
+            for m in (compiled, plain):
+                m.changed(rows, cols, of=None if k == 4 else k)
         assert run(True, lambda: compiled.value) == run(False, lambda: plain.value)
         np.testing.assert_array_equal(compiled._sums, plain._sums)
+
+
+@needs_kernel
+def test_compiled_misalignment_of_every_pair_at_once_is_each_pair_alone():
+    from autonomy import kernels
+    from autonomy.alignment import TILE_CELLS
+
+    rng = np.random.default_rng(12)
+    rows, cols = 110, 83  # short last tiles both ways
+    maps = [rng.uniform(0.0, 1.0, (rows, cols)) for _ in range(5)]
+    pairs = np.array([(i, j) for i in range(5) for j in range(i + 1, 5)], np.int64)
+    grid = (-(-rows // TILE_CELLS), -(-cols // TILE_CELLS))
+    together, alone = np.full((len(pairs), *grid), np.nan), np.full((len(pairs), *grid), np.nan)
+    triples = np.column_stack([pairs, np.arange(len(pairs))])
+    box = (25, rows, 0, 75)
+    kernels.misalignment_pairs(maps, triples, together, rows, cols, *box, TILE_CELLS, grid[1])
+    for t in triples:
+        kernels.misalignment_pairs(maps, t[None], alone, rows, cols, *box, TILE_CELLS, grid[1])
+    np.testing.assert_array_equal(together, alone)
+    # Only the box's tiles are written: the first band and the last column stay.
+    assert np.isnan(together[:, 0]).all() and np.isnan(together[:, :, -1]).all()
+    a, b = maps[int(pairs[3, 0])], maps[int(pairs[3, 1])]
+    np.testing.assert_allclose(together[3, 1, 0], np.abs(a[25:50, :25] - b[25:50, :25]).sum())
 
 
 def _active_cells(kind: str, shape: tuple[int, int], rng: np.random.Generator):
