@@ -82,6 +82,28 @@ class Pool:
                 os.kill(worker.pid, signal.SIGINT)
 
 
+QUIET_WORKERS: dict[str, Any] = {
+    # Dask's nannies set MALLOC_TRIM_THRESHOLD_ in their workers, which freezes glibc's
+    # mmap threshold at 128 KiB: every map-sized temporary of numpy is then mapped and
+    # unmapped afresh, and a team run takes twice as long. Unset.
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    # A worker samples its task's stack every 10 ms (its profiler), and it and its
+    # nanny poll the process's memory every 100 ms, the system every 500 ms, the event
+    # loop every 20 ms: in the worker process, on the task's GIL, and on a machine
+    # whose every core runs a task. A run's decision loop took 11-25 % longer than in
+    # a local process (table2 --seeds 1 on 2 workers, alternated); with the profiler
+    # off and the monitors at 1-5 s, 1-4 % (each half of it alone). Nothing of ours
+    # reads them.
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.memory.monitor-interval": "1s",
+}
+"""The Dask settings of ``--dask local``'s workers (put them in your own workers'
+configuration for the same speed)."""
+
+
 def _dask() -> Any:
     try:
         import distributed
@@ -100,10 +122,7 @@ def _dask_pool(workers: int | None, scheduler: str) -> Iterator[Pool]:
     if scheduler == "local":
         import dask
 
-        # Dask's nannies set MALLOC_TRIM_THRESHOLD_ in their workers, which freezes
-        # glibc's mmap threshold at 128 KiB: every map-sized temporary of numpy is then
-        # mapped and unmapped afresh, and a team run takes twice as long. Unset.
-        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        with dask.config.set(QUIET_WORKERS):
             cluster = distributed.LocalCluster(
                 n_workers=workers or os.cpu_count() or 1,
                 threads_per_worker=1,

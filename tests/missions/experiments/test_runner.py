@@ -142,6 +142,22 @@ def test_dask_workers_keep_glibcs_adaptive_allocator():
     assert got is None and threads == "1"
 
 
+def test_dask_workers_neither_profile_their_runs_nor_poll_often():
+    # Their profiler and monitors made a run's decision loop 11-25 % slower.
+    from missions.experiments import open_pool
+
+    def periodic_ms():  # in the worker (a local function: Dask sends it by value)
+        import distributed
+
+        return {k: c.callback_time for k, c in distributed.get_worker().periodic_callbacks.items()}
+
+    with open_pool(1, "local") as pool:
+        worker = pool.executor.submit(periodic_ms).result()
+    assert "monitor" in worker and "memory_monitor" in worker  # the names are Dask's
+    assert not any("profile" in name for name in worker)
+    assert worker["monitor"] >= 5000 and worker["memory_monitor"] >= 1000 and worker["tick"] >= 1000
+
+
 def test_the_tables_do_not_depend_on_the_order_runs_finish_in():
     from missions.experiments.tables import METRICS, aggregate
 
