@@ -24,7 +24,7 @@ from typing import Any
 from missions.config import MissionError
 from missions.signals import StopSignals
 
-__all__ = ["Pool", "open_pool", "worker_stop"]
+__all__ = ["QUIET_WORKERS", "Pool", "open_pool", "worker_stop"]
 
 
 _worker_stop: StopSignals | None = None
