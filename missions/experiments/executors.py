@@ -97,8 +97,7 @@ QUIET_WORKERS: dict[str, Any] = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.admin.system-monitor.interval": "5s",
-    "distributed.worker.memory.monitor-interval": "1s",
-    "distributed.nanny.memory.monitor-interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",  # the nanny's too
 }
 """The Dask settings of ``--dask local``'s workers (put them in your own workers'
 configuration for the same speed)."""

@@ -129,22 +129,17 @@ def test_a_stop_during_a_dask_experiment_keeps_the_finished_runs(tiny_experiment
         distributed.get_client()
 
 
-def test_dask_workers_keep_glibcs_adaptive_allocator():
+def test_dask_local_workers_are_set_up_for_our_runs():
     # Dask's nannies set MALLOC_TRIM_THRESHOLD_, which makes glibc map and unmap every
-    # map-sized temporary: team runs twice as slow. Our LocalCluster unsets it.
+    # map-sized temporary: team runs twice as slow. Our LocalCluster unsets it. Its
+    # workers' profiler and monitors made a run's decision loop 11-25 % slower: off,
+    # and at 1-5 s.
     import os
 
+    import dask
+
     from missions.experiments import open_pool
-
-    with open_pool(1, "local") as pool:
-        got = pool.executor.submit(os.environ.get, "MALLOC_TRIM_THRESHOLD_").result()
-        threads = pool.executor.submit(os.environ.get, "OMP_NUM_THREADS").result()
-    assert got is None and threads == "1"
-
-
-def test_dask_workers_neither_profile_their_runs_nor_poll_often():
-    # Their profiler and monitors made a run's decision loop 11-25 % slower.
-    from missions.experiments import open_pool
+    from missions.experiments.executors import QUIET_WORKERS
 
     def periodic_ms():  # in the worker (a local function: Dask sends it by value)
         import distributed
@@ -152,10 +147,17 @@ def test_dask_workers_neither_profile_their_runs_nor_poll_often():
         return {k: c.callback_time for k, c in distributed.get_worker().periodic_callbacks.items()}
 
     with open_pool(1, "local") as pool:
+        got = pool.executor.submit(os.environ.get, "MALLOC_TRIM_THRESHOLD_").result()
+        threads = pool.executor.submit(os.environ.get, "OMP_NUM_THREADS").result()
         worker = pool.executor.submit(periodic_ms).result()
+    assert got is None and threads == "1"
     assert "monitor" in worker and "memory_monitor" in worker  # the names are Dask's
     assert not any("profile" in name for name in worker)
     assert worker["monitor"] >= 5000 and worker["memory_monitor"] >= 1000 and worker["tick"] >= 1000
+    # Every setting is one Dask has (a misspelt key would be taken and do nothing).
+    for key in QUIET_WORKERS:
+        if ".pre-spawn-environ." not in key:
+            dask.config.get(key)  # KeyError if not
 
 
 def test_the_tables_do_not_depend_on_the_order_runs_finish_in():
