@@ -18,9 +18,8 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
   included (numpy: two to four passes and a temporary); fuse_box: a team's exchange by
   such a rule, the news box with its news and 0.5 everywhere else, observed cells
   marked (numpy: two fusions, the box's clips and copies, a count).
-- quantise_changes: a recorded box of belief_steps.bin, its bytes and their changes,
-  cut to the box of the nonzero ones (numpy: a buffered cast, a subtraction, a copy
-  and two reductions).
+- byte_changes: a recorded box of belief_steps.bin, the changes of its bytes, cut to
+  the box of the nonzero ones (numpy: a subtraction, a copy and two reductions).
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -295,27 +294,25 @@ done:
     PyBuffer_Release(&out);
     return result;
 }
-/* belief_writer's record of a belief box: each cell's byte q = (uint8)(256 p), as
-   numpy's unsafe cast of the product (exact: 256 is a power of two), truncated through
-   a 32-bit integer as numpy's cast is on x86-64 (a p of 1 comes out as 0); q - held
-   (mod 256) into changes, row after row; q into held. Each row's changes are OR-ed as
-   they are made (a vector reduction): rows[r - r0] says whether any is nonzero. */
+/* belief_writer's record of a belief box, from the map's recorded bytes (kept up to date
+   by the metric refresh, autonomy._refresh): q - held (mod 256) into changes, row after
+   row; q into held. Each row's changes are OR-ed as they are made (a vector
+   reduction): rows[r - r0] says whether any is nonzero. */
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-static void quantise_rows(const double *b, uint8_t *held, Py_ssize_t cols, Py_ssize_t r0,
-                          Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, uint8_t *changes,
-                          uint8_t *rows) {
+static void change_rows(const uint8_t *q, uint8_t *held, Py_ssize_t cols, Py_ssize_t r0,
+                        Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, uint8_t *changes,
+                        uint8_t *rows) {
     Py_ssize_t width = c1 - c0;
     for (Py_ssize_t r = r0; r < r1; r++) {
-        const double *restrict row = b + r * cols + c0;
+        const uint8_t *restrict now = q + r * cols + c0;
         uint8_t *restrict h = held + r * cols + c0;
         uint8_t *restrict out = changes + (r - r0) * width;
         uint8_t any = 0;
         for (Py_ssize_t j = 0; j < width; j++) {
-            uint8_t q = (uint8_t)(int32_t)(row[j] * 256.0);
-            uint8_t d = (uint8_t)(q - h[j]);
+            uint8_t d = (uint8_t)(now[j] - h[j]);
             out[j] = d;
             any |= d;
-            h[j] = q;
+            h[j] = now[j];
         }
         rows[r - r0] = any;
     }
@@ -362,23 +359,23 @@ static void tighten(uint8_t *changes, const uint8_t *rows, Py_ssize_t r0, Py_ssi
     }
 }
 
-static PyObject *quantise_changes(PyObject *self, PyObject *args) {
+static PyObject *byte_changes(PyObject *self, PyObject *args) {
     (void)self;
-    Py_buffer belief, held, changes;
+    Py_buffer bytes, held, changes;
     Py_ssize_t cols, r0, r1, c0, c1;
-    if (!PyArg_ParseTuple(args, "y*w*w*nnnnn", &belief, &held, &changes, &cols, &r0, &r1, &c0,
+    if (!PyArg_ParseTuple(args, "y*w*w*nnnnn", &bytes, &held, &changes, &cols, &r0, &r1, &c0,
                           &c1)) {
         return NULL;
     }
     PyObject *result = NULL;
     uint8_t *rows = NULL;
     Py_ssize_t tight[4];
-    if (!box_inside("quantise_changes", cols, r0, r1, c0, c1)) {
+    if (!box_inside("byte_changes", cols, r0, r1, c0, c1)) {
         goto done;
     }
-    if (!holds(&belief, "quantise_changes", "the belief", r1 * cols, sizeof(double)) ||
-        !holds(&held, "quantise_changes", "the held bytes", r1 * cols, 1) ||
-        !holds(&changes, "quantise_changes", "the changes", (r1 - r0) * (c1 - c0), 1)) {
+    if (!holds(&bytes, "byte_changes", "the bytes", r1 * cols, 1) ||
+        !holds(&held, "byte_changes", "the held bytes", r1 * cols, 1) ||
+        !holds(&changes, "byte_changes", "the changes", (r1 - r0) * (c1 - c0), 1)) {
         goto done;
     }
     rows = PyMem_Malloc((size_t)(r1 - r0 + 1));
@@ -387,13 +384,13 @@ static PyObject *quantise_changes(PyObject *self, PyObject *args) {
         goto done;
     }
     Py_BEGIN_ALLOW_THREADS;
-    quantise_rows(belief.buf, held.buf, cols, r0, r1, c0, c1, changes.buf, rows);
+    change_rows(bytes.buf, held.buf, cols, r0, r1, c0, c1, changes.buf, rows);
     tighten(changes.buf, rows, r0, r1, c0, c1, tight);
     Py_END_ALLOW_THREADS;
     result = Py_BuildValue("nnnn", tight[0], tight[1], tight[2], tight[3]);
 done:
     PyMem_Free(rows);
-    PyBuffer_Release(&belief);
+    PyBuffer_Release(&bytes);
     PyBuffer_Release(&held);
     PyBuffer_Release(&changes);
     return result;
@@ -444,11 +441,11 @@ static PyMethodDef methods[] = {
      "confidence-weighted: (b xn + kn n) / zn), every other cell with one news value as "
      "fuse_scalar(x, y, z) fuses it; the carried cells marked observed; returns how many of "
      "them were not before."},
-    {"quantise_changes", quantise_changes, METH_VARARGS,
-     "quantise_changes(belief, held, changes, cols, r0, r1, c0, c1) -> (r0, r1, c0, c1)\n\n"
-     "The record of rows r0:r1, columns c0:c1 of a C-contiguous float64 map `cols` wide, "
-     "values in [0, 1): each cell's byte q = (uint8)(256 p), q - held (mod 256), q into "
-     "held (uint8, the map's shape, C-contiguous); returns the smallest box holding every "
+    {"byte_changes", byte_changes, METH_VARARGS,
+     "byte_changes(bytes, held, changes, cols, r0, r1, c0, c1) -> (r0, r1, c0, c1)\n\n"
+     "The record of rows r0:r1, columns c0:c1 of a map's bytes (uint8, C-contiguous, "
+     "`cols` wide): each cell's q - held (mod 256), q into held (uint8, the same shape, "
+     "C-contiguous); returns the smallest box holding every "
      "nonzero change (empty: r0:r0, c0:c0), whose changes are at the start of changes, "
      "row after row (what follows them is not to be read), or the whole box where that "
      "would keep more than three quarters of its cells."},

@@ -60,8 +60,8 @@ def lbp_solve(
     margin: int,
     /,
 ) -> tuple[float, bool, int, int]: ...
-def quantise_changes(
-    belief: np.ndarray,
+def byte_changes(
+    quantised: np.ndarray,
     held: np.ndarray,
     changes: np.ndarray,
     cols: int,

@@ -12,7 +12,9 @@ and the numpy path runs.
 The arithmetic is the numpy path's (m = min(p, 1 - p) in double, rounded to float;
 m ln m + (1 - m) ln(1 - m) in float; sums in double); only the logarithms' last bit
 and the order of the sums differ, which moves a map's entropy by about 1e-9
-relative. Nothing any decision reads comes from here.
+relative. Nothing any decision reads comes from here. Where a run is recorded, the
+same pass writes each cell's recorded byte (missions.belief_steps), exactly as numpy
+does: the recording then reads those bytes instead of the belief.
 
 ig_screen is autonomy.screening.negative_gain in one pass (numpy: fourteen, and a
 call each on a few thousand cells): its float32 gains are within the screen's bound
@@ -25,6 +27,7 @@ takes from them, so decisions stay the float64 gains' to the bit.
 
 #include "_buffers.h"
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 typedef struct {
@@ -43,11 +46,12 @@ static inline __attribute__((always_inline)) float neg_entropy(double p) {
     return m > 0.0f ? h : 0.0f; /* the limit at p = 0 or 1 */
 }
 
-/* One row of a box: cells [0, n) of the belief, its stored (negated) entropies and,
-   when truth is not NULL, its stored squared errors. */
+/* One row of a box: cells [0, n) of the belief, its stored (negated) entropies, when
+   truth is not NULL its stored squared errors, and when q is not NULL its recorded
+   bytes. */
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 static void refresh_row(const double *restrict b, float *restrict cell, const double *restrict truth,
-                        double *restrict sq, Py_ssize_t n, Sums *s) {
+                        double *restrict sq, uint8_t *restrict q, Py_ssize_t n, Sums *s) {
     double h_old = 0.0, h_new = 0.0;
     Py_ssize_t blocks = n - n % WIDTH;
     for (Py_ssize_t i = 0; i < blocks; i++) {
@@ -73,6 +77,15 @@ static void refresh_row(const double *restrict b, float *restrict cell, const do
     }
     s->h_old += h_old;
     s->h_new += h_new;
+    if (q != NULL) {
+        /* belief_steps.bin's byte, as numpy's unsafe cast of the product writes it
+           (exact: 256 is a power of two; truncated through a 32-bit integer on
+           x86-64). The row is in the first-level cache by now: the recording then
+           reads a byte a cell, not the belief's eight, out of memory. */
+        for (Py_ssize_t i = 0; i < n; i++) {
+            q[i] = (uint8_t)(int32_t)(b[i] * 256.0);
+        }
+    }
     if (truth == NULL) {
         return;
     }
@@ -90,15 +103,19 @@ static void refresh_row(const double *restrict b, float *restrict cell, const do
 
 static PyObject *refresh(PyObject *self, PyObject *args) {
     (void)self;
-    Py_buffer belief, cell, truth = {0}, sq = {0};
-    PyObject *truth_obj, *sq_obj;
+    Py_buffer belief, cell, truth = {0}, sq = {0}, bytes = {0};
+    PyObject *truth_obj, *sq_obj, *bytes_obj;
     Py_ssize_t cols, r0, r1, c0, c1;
-    if (!PyArg_ParseTuple(args, "y*w*OOnnnnn", &belief, &cell, &truth_obj, &sq_obj, &cols, &r0,
-                          &r1, &c0, &c1)) {
+    if (!PyArg_ParseTuple(args, "y*w*OOOnnnnn", &belief, &cell, &truth_obj, &sq_obj, &bytes_obj,
+                          &cols, &r0, &r1, &c0, &c1)) {
         return NULL;
     }
     PyObject *result = NULL;
     int with_truth = truth_obj != Py_None;
+    int with_bytes = bytes_obj != Py_None;
+    if (with_bytes && PyObject_GetBuffer(bytes_obj, &bytes, PyBUF_WRITABLE) < 0) {
+        goto done;
+    }
     if (with_truth) {
         if (PyObject_GetBuffer(truth_obj, &truth, PyBUF_SIMPLE) < 0) {
             goto done;
@@ -114,7 +131,8 @@ static PyObject *refresh(PyObject *self, PyObject *args) {
     if (!holds(&belief, "refresh", "the belief", cells, sizeof(double)) ||
         !holds(&cell, "refresh", "the entropies", cells, sizeof(float)) ||
         (with_truth && (!holds(&truth, "refresh", "the truth", cells, sizeof(double)) ||
-                        !holds(&sq, "refresh", "the squared errors", cells, sizeof(double))))) {
+                        !holds(&sq, "refresh", "the squared errors", cells, sizeof(double)))) ||
+        (with_bytes && !holds(&bytes, "refresh", "the bytes", cells, 1))) {
         goto done;
     }
     Sums s = {0.0, 0.0, 0.0, 0.0};
@@ -122,11 +140,12 @@ static PyObject *refresh(PyObject *self, PyObject *args) {
     float *h = cell.buf;
     const double *t = truth.buf;
     double *e = sq.buf;
+    uint8_t *q = bytes.buf;
     Py_BEGIN_ALLOW_THREADS;
     for (Py_ssize_t r = r0; r < r1; r++) {
         Py_ssize_t at = r * cols + c0;
         refresh_row(b + at, h + at, with_truth ? t + at : NULL, with_truth ? e + at : NULL,
-                    c1 - c0, &s);
+                    with_bytes ? q + at : NULL, c1 - c0, &s);
     }
     Py_END_ALLOW_THREADS;
     result = Py_BuildValue("dddd", s.h_old, s.h_new, s.sq_old, s.sq_new);
@@ -138,6 +157,9 @@ done:
     }
     if (sq.obj != NULL) {
         PyBuffer_Release(&sq);
+    }
+    if (bytes.obj != NULL) {
+        PyBuffer_Release(&bytes);
     }
     return result;
 }
@@ -198,10 +220,11 @@ done:
 
 static PyMethodDef methods[] = {
     {"refresh", refresh, METH_VARARGS,
-     "refresh(belief, cell_h, truth, sq, cols, r0, r1, c0, c1) -> (h_old, h_new, sq_old, "
-     "sq_new)\n\nRecompute the stored negated entropies (float32) and squared errors "
-     "(float64) of rows r0:r1, columns c0:c1 of C-contiguous maps `cols` wide; the sums of "
-     "the old and the new cells. `truth` and `sq` may be None (no squared errors)."},
+     "refresh(belief, cell_h, truth, sq, bytes, cols, r0, r1, c0, c1) -> (h_old, h_new, "
+     "sq_old, sq_new)\n\nRecompute the stored negated entropies (float32), squared errors "
+     "(float64) and recorded bytes (uint8, (uint8)(256 p)) of rows r0:r1, columns c0:c1 of "
+     "C-contiguous maps `cols` wide; the sums of the old and the new cells. `truth` and "
+     "`sq` may be None (no squared errors), `bytes` None (no bytes)."},
     {"ig_screen", ig_screen, METH_VARARGS,
      "ig_screen(belief, out, k, fp, fn, h_fp, dh)\n\nautonomy.screening.negative_gain: into "
      "out (float32, C-contiguous, belief's shape) the float32 -IG of each cell of belief "

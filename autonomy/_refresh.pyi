@@ -5,6 +5,7 @@ def refresh(
     cell_h: np.ndarray,
     truth: np.ndarray | None,
     sq: np.ndarray | None,
+    quantised: np.ndarray | None,
     cols: int,
     r0: int,
     r1: int,

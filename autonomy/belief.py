@@ -150,6 +150,12 @@ def _sum64(a: np.ndarray) -> float:
 _MAX_CHANGED = 64
 
 
+def _quantise(belief: np.ndarray, out: np.ndarray) -> None:
+    """``out = ⌊256 p⌋`` for beliefs below 1: the product (exact: 256 is a power of
+    two) truncated into bytes as it is written, as the compiled refresh does."""
+    np.multiply(belief, 256.0, out=out, casting="unsafe")
+
+
 def _merged(boxes: list[tuple[slice, slice]]) -> list[tuple[slice, slice]]:
     """The boxes as one bounding box when it is no larger than their sum, else the
     distinct boxes (a cell covered twice is harmless, the same box twice is waste)."""
@@ -233,6 +239,7 @@ class RunningMetrics:
         self._changed: list[tuple[slice, slice]] = []
         self._recount = False
         self._listeners: list[Callable[[slice, slice], None]] = []
+        self._bytes: np.ndarray | None = None
 
     def on_change(self, listener: Callable[[slice, slice], None]) -> None:
         """Call ``listener(rows, cols)`` at every :meth:`refresh` (the team's
@@ -258,6 +265,25 @@ class RunningMetrics:
         else:
             self._observed_count += newly_observed
 
+    def recorded_bytes(self) -> np.ndarray:
+        """Each cell's byte as a run's belief recording holds it, ``q = ⌊256 p⌋``
+        (beliefs stay below 1), up to date.
+
+        From the first call on, every refresh also writes the bytes of its box, in
+        the same pass over the belief where the kernel is built: a recording then
+        reads one byte a cell instead of the belief's eight.
+
+        Returns
+        -------
+        ndarray of uint8, shape (n, n)
+            Kept by this object: read it, do not write it.
+        """
+        if self._bytes is None:
+            self._bytes = np.empty(self._belief.shape, np.uint8)
+            _quantise(self._belief, self._bytes)
+        self._flush()
+        return self._bytes
+
     def take_changed(self) -> list[tuple[slice, slice]]:
         """The regions of the map changed since the last call (or since the start),
         merged like a refresh merges them; the list is then cleared. A run folder
@@ -280,6 +306,8 @@ class RunningMetrics:
         if self._compiled and self._refresh_compiled(rows, cols):
             return
         b = self._belief[rows, cols]
+        if self._bytes is not None:
+            _quantise(b, self._bytes[rows, cols])
         key = (rows.start, rows.stop, cols.start, cols.stop)
         last = self._last_sums
         if last is not None and last[0] != key:
@@ -318,7 +346,13 @@ class RunningMetrics:
         if kernels.refresh is None or box is None:
             return False
         h_old, h_new, sq_old, sq_new = kernels.refresh(
-            self._belief, self._cell_h, self._truth, self._sq, self._belief.shape[1], *box
+            self._belief,
+            self._cell_h,
+            self._truth,
+            self._sq,
+            self._bytes,
+            self._belief.shape[1],
+            *box,
         )
         self._entropy += h_old - h_new  # the cells are stored negated
         if self._sq is not None:

@@ -21,9 +21,9 @@ code runs.
   misalignment sums, an averaging rule's whole-map fusion with one news value and
   its exchange (the news box, and 0.5 around it), in IEEE
   arithmetic in numpy's order: the same numbers, and so the same decisions, to the
-  bit. ``quantise_changes``, in the same module, is the recording of a belief box
-  (``missions.belief_writer``): the same bytes, and the same box of changed ones, as
-  numpy's.
+  bit. ``byte_changes``, in the same module, is the recording of a belief box
+  (``missions.belief_writer``) from the bytes ``refresh`` keeps: the same changes,
+  and the same box of changed ones, as numpy's.
 """
 
 from __future__ import annotations
@@ -37,12 +37,12 @@ __all__ = [
     "bayes_box",
     "bayes_update_box",
     "bounds",
+    "byte_changes",
     "fuse_box",
     "fuse_scalar",
     "ig_screen",
     "lbp_solve",
     "misalignment_pairs",
-    "quantise_changes",
     "readable",
     "reference_sweep",
     "refresh",
@@ -57,7 +57,7 @@ misalignment_pairs: Callable[..., None] | None
 lbp_solve: Callable[..., tuple[float, bool, int, int]] | None
 fuse_scalar: Callable[..., None] | None
 fuse_box: Callable[..., int] | None
-quantise_changes: Callable[..., tuple[int, int, int, int]] | None
+byte_changes: Callable[..., tuple[int, int, int, int]] | None
 
 try:
     from autonomy._refresh import ig_screen, refresh
@@ -67,16 +67,16 @@ try:
     from autonomy._exact import (
         bayes_box,
         bayes_update_box,
+        byte_changes,
         fuse_box,
         fuse_scalar,
         lbp_solve,
         misalignment_pairs,
-        quantise_changes,
         reference_sweep,
     )
 except ImportError:  # pragma: no cover - depends on the platform
     bayes_box = bayes_update_box = lbp_solve = misalignment_pairs = reference_sweep = None
-    fuse_box = fuse_scalar = quantise_changes = None
+    byte_changes = fuse_box = fuse_scalar = None
 
 COMPILED_METRICS = refresh is not None
 """Whether :class:`~autonomy.belief.RunningMetrics` refreshes in C by default."""

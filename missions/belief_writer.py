@@ -1,7 +1,9 @@
 """Writing ``belief_steps.bin`` as a mission goes (the format: :mod:`missions.belief_steps`).
 
-The mission quantises each changed box and takes each byte's change, straight into
-shared memory (:class:`~missions.belief_ring.BeliefRing`); a process of its own
+Each map's bytes are kept up to date by its metric refresh
+(:meth:`~autonomy.belief.RunningMetrics.recorded_bytes`: in the same pass over each
+changed box); the mission takes each changed box's byte changes straight into shared
+memory (:class:`~missions.belief_ring.BeliefRing`), and a process of its own
 (:mod:`missions._belief_sink`, standard library only) compresses and writes the
 records on another core — a thread would hold up the decision loop on the GIL.
 """
@@ -34,7 +36,6 @@ from missions.belief_steps import (
     VERSION,
     Footprint,
     quantise,
-    quantise_below_1,
 )
 
 __all__ = ["BeliefStepsWriter"]
@@ -62,8 +63,8 @@ def _end(step: int) -> bytes:
 class BeliefStepsWriter:
     """Writes ``belief_steps.bin`` as a mission goes.
 
-    :meth:`step` quantises the changed boxes and takes each byte's change (one
-    compiled pass where the kernels are built), into shared memory; the recording
+    :meth:`step` takes the change of each byte of the changed boxes (one compiled
+    pass where the kernels are built) into shared memory; the recording
     process compresses and writes them. Steps are handed over every :data:`_BATCH_S`
     seconds; a mission that crashes keeps every step handed over. :meth:`end` hands
     over the rest, :meth:`close` waits until everything is written. Should that
@@ -89,8 +90,6 @@ class BeliefStepsWriter:
         # What a reader holds (the truth in the last slot, uav -1): each record is the
         # change from it.
         self._previous = np.zeros((uavs + 1, rows, cols), np.uint8)
-        # A work array the size of a map: fresh ones would be new pages every record.
-        self._q = np.empty(rows * cols, np.uint8)
         self._ring_fd = shared_file()
         try:
             # Room for every map twice: a round of a team fusing whole maps never waits.
@@ -112,7 +111,7 @@ class BeliefStepsWriter:
         except BaseException:
             os.close(self._ring_fd)
             raise
-        self._record(-1, TRUTH, whole(self._shape), NO_FOOTPRINT, np.asarray(truth))
+        self._record(-1, TRUTH, whole(self._shape), NO_FOOTPRINT, quantise(np.asarray(truth)))
         self._write(_end(-1))
         self._hand_over()
 
@@ -123,8 +122,9 @@ class BeliefStepsWriter:
         for agent in agents:
             changed = agent.metrics.take_changed()
             fp = _footprint(agent)
+            quantised = agent.metrics.recorded_bytes()
             for box in ([whole(self._shape)] if step == 0 else changed) or [empty]:
-                self._record(step, agent.uav_id, box, fp, agent.mapper.belief)
+                self._record(step, agent.uav_id, box, fp, quantised)
         self._write(_end(step))
         if time.monotonic() - self._sent_s >= _BATCH_S:
             self._hand_over()
@@ -151,12 +151,12 @@ class BeliefStepsWriter:
             self._error = f"its writer process exited with code {self._sink.returncode}"
         return None if self._error is None else f"{self.path}: incomplete: {self._error}"
 
-    def _record(self, step: int, uav: int, box: Box, fp: Footprint, plane: np.ndarray) -> None:
-        """One box of a map (``plane``, whole): the change of its bytes into the ring,
-        its head (with where that is) down the pipe. The record holds the smallest box
-        of nonzero changes within ``box`` where that cuts a quarter of its cells: a
-        footprint's bytes may not change at all, and the recording process then
-        compresses less.
+    def _record(self, step: int, uav: int, box: Box, fp: Footprint, quantised: np.ndarray) -> None:
+        """One box of a map (``quantised``: its bytes, whole): the change of its bytes
+        into the ring, its head (with where that is) down the pipe. The record holds
+        the smallest box of nonzero changes within ``box`` where that cuts a quarter of
+        its cells: a footprint's bytes may not change at all, and the recording process
+        then compresses less.
         (A team makes thousands of records a mission: this path is kept short.)"""
         if self._error is not None:
             return
@@ -172,37 +172,26 @@ class BeliefStepsWriter:
             except OSError as exc:
                 self._error = str(exc)
                 return
-            # Beliefs stay below 1 (BELIEF_EPS): one compiled pass, the same bytes.
-            if uav != TRUTH and self._compiled(plane):
-                r0, r1, c0, c1 = kernels.quantise_changes(  # type: ignore[misc]
-                    plane, self._previous[uav], room, self._shape[1], *bounds
+            if kernels.byte_changes is not None and kernels.readable(quantised, np.uint8):
+                r0, r1, c0, c1 = kernels.byte_changes(
+                    quantised, self._previous[uav], room, self._shape[1], *bounds
                 )
             else:
-                r0, r1, c0, c1 = self._changes(uav, bounds, plane, room)
+                r0, r1, c0, c1 = self._changes(uav, bounds, quantised, room)
             n = self._ring.use(start, (r1 - r0) * (c1 - c0))
         self._write(HANDOVER.pack(step, uav, r0, r1, c0, c1, *fp, n, start))
 
-    @staticmethod
-    def _compiled(plane: np.ndarray) -> bool:
-        return kernels.quantise_changes is not None and kernels.readable(plane, np.float64)
-
     def _changes(
-        self, uav: int, bounds: tuple[int, int, int, int], plane: np.ndarray, room: np.ndarray
+        self, uav: int, bounds: tuple[int, int, int, int], quantised: np.ndarray, room: np.ndarray
     ) -> tuple[int, int, int, int]:
-        """numpy's record of a box (``(r0, r1, c0, c1)``): quantise its cells of
-        ``plane`` and take the change of each byte from what a reader holds (modulo
-        256); the reader then holds the new bytes. Returns the smallest box within it
-        holding every nonzero change, whose changes are then at the start of ``room``,
-        row after row."""
+        """numpy's record of a box (``(r0, r1, c0, c1)``): the change of each byte of
+        ``quantised`` from what a reader holds (modulo 256); the reader then holds the
+        new bytes. Returns the smallest box within it holding every nonzero change,
+        whose changes are then at the start of ``room``, row after row."""
         held = self._previous[uav]
         box = (slice(bounds[0], bounds[1]), slice(bounds[2], bounds[3]))
-        data = plane[box]
-        q = self._q[: data.size].reshape(data.shape)
-        if uav == TRUTH:
-            quantise(data, q)
-        else:
-            quantise_below_1(data, q)
-        changes = room.reshape(data.shape)
+        q = quantised[box]
+        changes = room.reshape(q.shape)
         np.subtract(q, held[box], out=changes)  # uint8: modulo 256
         held[box] = q
         return _tighten(changes, bounds[0], bounds[2])
@@ -238,7 +227,7 @@ def _tighten(changes: np.ndarray, top: int, left: int) -> tuple[int, int, int, i
     changes moved to the start of the buffer of ``changes`` (C-contiguous), row after
     row; empty (at the top-left cell) if none is. Where the cut would keep more than
     three quarters of the cells, the whole box, unmoved: the move would cost the
-    mission more than the recording process saves (kernels.quantise_changes does the
+    mission more than the recording process saves (kernels.byte_changes does the
     same)."""
     rows = np.flatnonzero(changes.any(axis=1))
     if not rows.size:

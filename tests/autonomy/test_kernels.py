@@ -258,7 +258,10 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
             lambda: kernels.bayes_update_box(m, np.zeros(4, np.uint8), 4, 4, 5, 0, 4, 1, 1, 0, 1)
         ),
         "refresh: the box is outside the map": lambda: kernels.refresh(
-            m, cells, None, None, 4, 0, 1, 2, 1
+            m, cells, None, None, None, 4, 0, 1, 2, 1
+        ),
+        "refresh: the bytes holds 15 bytes, 16 are needed": lambda: kernels.refresh(
+            m, cells, None, None, np.zeros(15, np.uint8), 4, 0, 4, 0, 4
         ),
         "misalignment_pairs: the box is not tile-aligned": lambda: kernels.misalignment_pairs(
             [m, m], pair, np.zeros(4), 4, 4, 1, 4, 0, 4, 2, 2
@@ -291,13 +294,21 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
         "reference_sweep: u must be a 2-D float64 array": lambda: kernels.reference_sweep(
             np.zeros((3, 3), np.float32), np.zeros((3, 3)), 0.5, 1e-30, 1e30
         ),
-        "quantise_changes: the held bytes holds 15 bytes, 16 are needed": (
-            lambda: kernels.quantise_changes(m, np.zeros(15, np.uint8), np.zeros(16, np.uint8),
-                                             4, 0, 4, 0, 4)
+        "byte_changes: the bytes holds 12 bytes, 16 are needed": (
+            lambda: kernels.byte_changes(np.zeros(12, np.uint8), np.zeros(16, np.uint8),
+                                         np.zeros(16, np.uint8), 4, 0, 4, 0, 4)
         ),
-        "quantise_changes: the changes holds 5 bytes, 6 are needed": (
-            lambda: kernels.quantise_changes(m, np.zeros(16, np.uint8), np.zeros(5, np.uint8),
-                                             4, 1, 3, 1, 4)
+        "byte_changes: the held bytes holds 15 bytes, 16 are needed": (
+            lambda: kernels.byte_changes(np.zeros(16, np.uint8), np.zeros(15, np.uint8),
+                                         np.zeros(16, np.uint8), 4, 0, 4, 0, 4)
+        ),
+        "byte_changes: the changes holds 5 bytes, 6 are needed": (
+            lambda: kernels.byte_changes(np.zeros(16, np.uint8), np.zeros(16, np.uint8),
+                                         np.zeros(5, np.uint8), 4, 1, 3, 1, 4)
+        ),
+        "byte_changes: the box is outside the map": (
+            lambda: kernels.byte_changes(np.zeros(16, np.uint8), np.zeros(16, np.uint8),
+                                         np.zeros(16, np.uint8), 4, 0, 2, 3, 5)
         ),
         "fuse_box: the box is outside the map": lambda: kernels.fuse_box(
             m, seen, np.zeros(8), np.zeros(8, bool), 4, 0, 2, 3, 7, 0, *[0.5] * 6, 0.1, 0.9
@@ -548,22 +559,67 @@ def test_bounds_are_a_box_as_the_kernels_take_it():
     assert bounds(slice(0, 6, 2), slice(0, 4), (10, 8)) is None  # a step: numpy's
 
 
-@needs_kernel
-def test_compiled_recording_bytes_are_numpys():
-    from autonomy import kernels
-    from missions.belief_steps import quantise_below_1
-
-    rng = np.random.default_rng(5)
+def _byte_edges(rng):
+    """A belief of 70 x 90 cells holding every byte's edges, one ulp either side, and
+    the ends a belief can take."""
     belief = rng.uniform(0.0, 1.0, (70, 90))
-    # Every byte's edges, one ulp either side, and the ends a belief can take.
     edges = np.arange(256) / 256.0
     special = np.concatenate(
         [edges, np.nextafter(edges, 0.0), np.nextafter(edges, 1.0)[:-1], [0.0, BELIEF_EPS]]
     )
     special = np.concatenate([special, [1.0 - BELIEF_EPS, np.nextafter(1.0, 0.0)]])
     belief.flat[rng.choice(belief.size, special.size, replace=False)] = special
+    return belief
+
+
+def test_recorded_bytes_follow_every_refresh_on_both_paths():
+    # Asked for after some changes (pending, not yet refreshed) and then after each
+    # of many boxes, a strided one among them (numpy's, on the compiled path too):
+    # always the bytes of the map as it is, the same on both paths.
+    from missions.belief_steps import quantise_below_1
+
+    rng = np.random.default_rng(8)
+    belief, twins = _twins(rng)
+    n = belief.shape[0]
+    boxes = _boxes(rng, n, 60)
+    boxes.insert(5, (slice(3, 60, 3), slice(1, 90, 2)))
+    for rm in twins:
+        rm.refresh(slice(0, 10), slice(0, n))
+    belief[:10] = rng.uniform(0.01, 0.99, (10, n))
+    for i, (rows, cols) in enumerate(boxes):
+        for rm in twins:
+            np.testing.assert_array_equal(rm.recorded_bytes(), quantise_below_1(belief), f"box {i}")
+        belief[rows, cols] = rng.uniform(1e-6, 1 - 1e-6, belief[rows, cols].shape)
+        for rm in twins:
+            rm.refresh(rows, cols)
+    for rm in twins:
+        np.testing.assert_array_equal(rm.recorded_bytes(), quantise_below_1(belief))
+
+
+@needs_kernel
+def test_compiled_refresh_writes_the_recorded_bytes_as_numpy_does():
+    from autonomy import kernels
+    from missions.belief_steps import quantise_below_1
+
+    belief = _byte_edges(np.random.default_rng(5))
     q = quantise_below_1(belief)
-    dense = rng.integers(0, 256, belief.shape, dtype=np.uint8)
+    cells = np.zeros(belief.shape, np.float32)
+    for r0, r1, c0, c1 in [(0, 70, 0, 90), (3, 40, 7, 8), (69, 70, 0, 1), (5, 61, 1, 89)]:
+        got = np.full(belief.shape, 7, np.uint8)
+        kernels.refresh(belief, cells, None, None, got, 90, r0, r1, c0, c1)
+        want = np.full(belief.shape, 7, np.uint8)  # the cells outside the box untouched
+        want[r0:r1, c0:c1] = q[r0:r1, c0:c1]
+        np.testing.assert_array_equal(got, want)
+
+
+@needs_kernel
+def test_compiled_byte_changes_are_numpys():
+    from autonomy import kernels
+    from missions.belief_steps import quantise_below_1
+
+    rng = np.random.default_rng(5)
+    q = quantise_below_1(_byte_edges(rng))
+    dense = rng.integers(0, 256, q.shape, dtype=np.uint8)
     sparse = q.copy()  # a reader holding the map but for a few cells: a tight box
     sparse[[12, 30, 31], [44, 9, 60]] += 1
     one = q.copy()
@@ -586,7 +642,7 @@ def test_compiled_recording_bytes_are_numpys():
             t0, t1, u0, u1 = tight
             n = (t1 - t0) * (u1 - u0)
             changes = np.full((r1 - r0) * (c1 - c0) + 3, 7, np.uint8)  # the 3 past the box stay
-            got = kernels.quantise_changes(belief, held, changes, 90, r0, r1, c0, c1)
+            got = kernels.byte_changes(q, held, changes, 90, r0, r1, c0, c1)
             assert got == tight
             np.testing.assert_array_equal(
                 changes[:n], expected[t0 - r0 : t1 - r0, u0 - c0 : u1 - c0].ravel()

@@ -21,13 +21,20 @@ from tests.conftest import needs_kernel
 from tests.missions.view.conftest import SMALL_TEAM, file_records, record_run
 
 
+def _numpy_only(monkeypatch) -> None:
+    """The recording as numpy makes it: the metric refresh keeps the bytes, and the
+    changes are taken, without the kernels."""
+    monkeypatch.setattr(kernels, "byte_changes", None)
+    monkeypatch.setattr(kernels, "COMPILED_METRICS", False)
+
+
 @pytest.mark.parametrize("compiled", [True, False])
 def test_a_ring_smaller_than_a_step_still_records_every_step(tmp_path, monkeypatch, compiled):
     # Two maps per UAV and the truth, handed over only when the ring is full: the
     # mission then waits for the process, again and again. The bytes are the same
-    # with the compiled quantiser (where it is built) and with numpy's.
+    # with the kernels (where they are built) and with numpy.
     if not compiled:
-        monkeypatch.setattr(kernels, "quantise_changes", None)
+        _numpy_only(monkeypatch)
     monkeypatch.setattr(belief_ring, "_MIN_BYTES", 0)
     monkeypatch.setattr(belief_writer, "_BATCH_S", 3600.0)
     waits = []
@@ -127,10 +134,10 @@ def _records(path: Path) -> list[tuple[tuple[int, ...], bytes]]:
 def test_a_record_holds_only_the_box_of_the_bytes_that_changed(tmp_path, monkeypatch, compiled):
     # A team fusing whole maps changes every cell a little each round, and many
     # cells' bytes not at all: each record is the smallest box of changed bytes (or
-    # its box, where that would cut less than a quarter), the same with the compiled
-    # quantiser and with numpy's, and the steps read back.
+    # its box, where that would cut less than a quarter), the same with the kernels
+    # and with numpy, and the steps read back.
     if not compiled:
-        monkeypatch.setattr(kernels, "quantise_changes", None)
+        _numpy_only(monkeypatch)
     mission = SMALL_TEAM | {"mission": {"steps": 20, "seed": 4}}
     mission["team"] = SMALL_TEAM["team"] | {"fusion": "weighted"}
     maps, _ = record_run(tmp_path / "run", mission)
@@ -158,12 +165,12 @@ def test_a_record_holds_only_the_box_of_the_bytes_that_changed(tmp_path, monkeyp
 
 
 @needs_kernel
-def test_the_compiled_quantiser_writes_numpys_records(tmp_path, monkeypatch):
-    assert kernels.quantise_changes is not None  # built here: it must be
+def test_the_kernels_write_numpys_records(tmp_path, monkeypatch):
+    assert kernels.byte_changes is not None and kernels.COMPILED_METRICS  # built here
     mission = SMALL_TEAM | {"mission": {"steps": 8, "seed": 5}}
     mission["team"] = SMALL_TEAM["team"] | {"fusion": "consensus"}
     record_run(tmp_path / "compiled", mission)
-    monkeypatch.setattr(kernels, "quantise_changes", None)
+    _numpy_only(monkeypatch)
     record_run(tmp_path / "numpy", mission)
     assert _records(tmp_path / "compiled" / belief_steps.FILE_NAME) == _records(
         tmp_path / "numpy" / belief_steps.FILE_NAME
