@@ -6,9 +6,10 @@ small C extensions on Linux x86-64; elsewhere, or where the build failed, the nu
 code runs.
 
 - ``refresh`` (``autonomy/_refresh.c``): the metric refresh of
-  :class:`~autonomy.belief.RunningMetrics`. Its logarithms come from glibc's vector
-  math library, which rounds the last float32 bit otherwise than numpy: entropies
-  move by about 1e-9 relative. No decision reads them.
+  :class:`~autonomy.belief.RunningMetrics` (and, for a recorded run, each cell's
+  recorded byte, exactly as numpy's cast writes it). Its logarithms come from glibc's
+  vector math library, which rounds the last float32 bit otherwise than numpy:
+  entropies move by about 1e-9 relative. No decision reads them.
 - ``ig_screen`` (the same module): the IG planner's float32 screen
   (:func:`autonomy.screening.negative_gain`) in one pass, with the same logarithms:
   its gains keep within the screen's bound of the float64 ones, and the decisions

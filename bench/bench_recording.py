@@ -2,9 +2,11 @@
 
 For each mission, runs ``run_sim`` into a fresh folder, alternately with the recording
 and without it (``record_beliefs=False``, as an experiment's runs), and prints the
-median run and loop times of both, the time spent in the writer's ``step`` (timed
-around each call: the quantising; the recording process does the rest), and the
-file's size.
+median run and loop times of both, the spread of the run times (the difference
+between their quartiles: this machine's noise, against which the difference of the
+medians is to be read), the time spent in the writer's ``step`` (timed around each
+call: taking the byte changes; the recording process does the rest), and the file's
+size.
 
     python bench/bench_recording.py            # on every core, as `uavsense sim` runs
     python bench/bench_recording.py --repeat 5 --pin
@@ -111,14 +113,18 @@ def commands(repeat: int, extra: list[str]) -> None:
                 without.append(command_once(mission_file, False, extra))
                 with_.append(command_once(mission_file, True, extra))
 
-        def spread(xs: list[float]) -> float:
-            q = statistics.quantiles(xs, n=4)
-            return q[2] - q[0]
-
         print(
             f"{name:32s} {statistics.median(without):8.3f} {statistics.median(with_):8.3f} "
-            f"{spread(without):9.3f} {spread(with_):9.3f}"
+            f"{_spread(without):9.3f} {_spread(with_):9.3f}"
         )
+
+
+def _spread(xs: list[float]) -> float:
+    """The difference between the quartiles (0 for fewer than two values)."""
+    if len(xs) < 2:
+        return 0.0
+    q = statistics.quantiles(xs, n=4)
+    return q[2] - q[0]
 
 
 def main() -> None:
@@ -136,8 +142,9 @@ def main() -> None:
         commands(args.repeat, ["--no-plots"] if args.no_plots else [])
         return
     print(
-        f"{'mission':32s} {'run s':>15s} {'loop s':>15s} {'step() s':>9s} {'file MB':>8s}\n"
-        f"{'':32s} {'without   with':>15s} {'without   with':>15s}"
+        f"{'mission':32s} {'run s':>15s} {'spread s':>15s} {'loop s':>15s} {'step() s':>9s} "
+        f"{'file MB':>8s}\n{'':32s} {'without   with':>15s} {'without   with':>15s} "
+        f"{'without   with':>15s}"
     )
     for name, mission in MISSIONS.items():
         with_, without = [], []
@@ -150,6 +157,7 @@ def main() -> None:
 
         print(
             f"{name:32s} {med(without, 0):7.3f} {med(with_, 0):7.3f} "
+            f"{_spread([r[0] for r in without]):7.3f} {_spread([r[0] for r in with_]):7.3f} "
             f"{med(without, 1):7.3f} {med(with_, 1):7.3f} {med(with_, 2):9.4f} "
             f"{with_[0][3] / 1e6:8.2f}"
         )
