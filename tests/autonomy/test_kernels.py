@@ -247,6 +247,12 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
 
     m, seen, cells = np.zeros((4, 4)), np.zeros((4, 4), bool), np.zeros((4, 4), np.float32)
     pair = np.array([[0, 1, 0]], np.int64)
+
+    def changes(n_bytes, n_held, n_changes, *box):
+        """byte_changes of a map 4 cells wide, with buffers of these sizes."""
+        bufs = tuple(np.zeros(n, np.uint8) for n in (n_bytes, n_held, n_changes))
+        return lambda: kernels.byte_changes(*bufs, 4, *box)
+
     bad = {
         "bayes_box: the box is outside the map": lambda: kernels.bayes_box(
             m, seen, np.zeros(8), np.zeros(8, bool), 4, 0, 2, 3, 7, 0.1, 0.9, 0.1, 0.9
@@ -294,22 +300,12 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
         "reference_sweep: u must be a 2-D float64 array": lambda: kernels.reference_sweep(
             np.zeros((3, 3), np.float32), np.zeros((3, 3)), 0.5, 1e-30, 1e30
         ),
-        "byte_changes: the bytes holds 12 bytes, 16 are needed": (
-            lambda: kernels.byte_changes(np.zeros(12, np.uint8), np.zeros(16, np.uint8),
-                                         np.zeros(16, np.uint8), 4, 0, 4, 0, 4)
-        ),
+        "byte_changes: the bytes holds 12 bytes, 16 are needed": changes(12, 16, 16, 0, 4, 0, 4),
         "byte_changes: the held bytes holds 15 bytes, 16 are needed": (
-            lambda: kernels.byte_changes(np.zeros(16, np.uint8), np.zeros(15, np.uint8),
-                                         np.zeros(16, np.uint8), 4, 0, 4, 0, 4)
+            changes(16, 15, 16, 0, 4, 0, 4)
         ),
-        "byte_changes: the changes holds 5 bytes, 6 are needed": (
-            lambda: kernels.byte_changes(np.zeros(16, np.uint8), np.zeros(16, np.uint8),
-                                         np.zeros(5, np.uint8), 4, 1, 3, 1, 4)
-        ),
-        "byte_changes: the box is outside the map": (
-            lambda: kernels.byte_changes(np.zeros(16, np.uint8), np.zeros(16, np.uint8),
-                                         np.zeros(16, np.uint8), 4, 0, 2, 3, 5)
-        ),
+        "byte_changes: the changes holds 5 bytes, 6 are needed": changes(16, 16, 5, 1, 3, 1, 4),
+        "byte_changes: the box is outside the map": changes(16, 16, 16, 0, 2, 3, 5),
         "fuse_box: the box is outside the map": lambda: kernels.fuse_box(
             m, seen, np.zeros(8), np.zeros(8, bool), 4, 0, 2, 3, 7, 0, *[0.5] * 6, 0.1, 0.9
         ),
