@@ -27,6 +27,7 @@ __all__ = [
     "logistic",
     "logit",
     "mse",
+    "quantise_below_1",
 ]
 
 BELIEF_EPS = 1e-12
@@ -150,10 +151,26 @@ def _sum64(a: np.ndarray) -> float:
 _MAX_CHANGED = 64
 
 
-def _quantise(belief: np.ndarray, out: np.ndarray) -> None:
-    """``out = ⌊256 p⌋`` for beliefs below 1: the product (exact: 256 is a power of
-    two) truncated into bytes as it is written, as the compiled refresh does."""
+def quantise_below_1(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Each value's recorded byte ``q = ⌊256 p⌋`` (``belief_steps.bin``), for values
+    below 1 (beliefs are, by BELIEF_EPS), in one pass: the product (exact: 256 is a
+    power of two) is truncated into bytes as it is written, as the compiled refresh
+    does.
+
+    Parameters
+    ----------
+    belief : ndarray of float, values in [0, 1)
+    out : ndarray of uint8, optional
+        Where to write (``belief``'s shape).
+
+    Returns
+    -------
+    ndarray of uint8, ``belief``'s shape
+    """
+    if out is None:
+        out = np.empty(belief.shape, np.uint8)
     np.multiply(belief, 256.0, out=out, casting="unsafe")
+    return out
 
 
 def _merged(boxes: list[tuple[slice, slice]]) -> list[tuple[slice, slice]]:
@@ -279,8 +296,7 @@ class RunningMetrics:
             Kept by this object: read it, do not write it.
         """
         if self._bytes is None:
-            self._bytes = np.empty(self._belief.shape, np.uint8)
-            _quantise(self._belief, self._bytes)
+            self._bytes = quantise_below_1(self._belief)
         self._flush()
         return self._bytes
 
@@ -307,7 +323,7 @@ class RunningMetrics:
             return
         b = self._belief[rows, cols]
         if self._bytes is not None:
-            _quantise(b, self._bytes[rows, cols])
+            quantise_below_1(b, self._bytes[rows, cols])
         key = (rows.start, rows.stop, cols.start, cols.stop)
         last = self._last_sums
         if last is not None and last[0] != key:

@@ -33,6 +33,8 @@ from typing import IO
 import numpy as np
 import zstandard
 
+from autonomy.belief import quantise_below_1
+
 __all__ = [
     "FILE_NAME",
     "MAGIC",
@@ -84,16 +86,6 @@ def quantise(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     # A 1 (the ground truth) comes out as 256 -> 0: those cells are set apart.
     if belief.size and belief.max() >= 1.0:
         out[belief >= 1.0] = 255
-    return out
-
-
-def quantise_below_1(belief: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """:func:`quantise` of values below 1 (beliefs are, by BELIEF_EPS), in one pass:
-    the product (exact: 256 is a power of two) is truncated into bytes as it is
-    written."""
-    if out is None:
-        out = np.empty(belief.shape, np.uint8)
-    np.multiply(belief, 256.0, out=out, casting="unsafe")
     return out
 
 
