@@ -18,8 +18,9 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
   included (numpy: two to four passes and a temporary); fuse_box: a team's exchange by
   such a rule, the news box with its news and 0.5 everywhere else, observed cells
   marked (numpy: two fusions, the box's clips and copies, a count).
-- byte_changes: a recorded box of belief_steps.bin, the changes of its bytes, cut to
-  the box of the nonzero ones (numpy: a subtraction, a copy and two reductions).
+- byte_changes: a recorded box of belief_steps.bin, the changes of its bytes, in place,
+  cut to the box of the nonzero ones (numpy: a subtraction, an addition and two
+  reductions); the recording process loads it on its own (missions._belief_sink).
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -294,25 +295,25 @@ done:
     PyBuffer_Release(&out);
     return result;
 }
-/* belief_writer's record of a belief box, from the map's recorded bytes (kept up to date
-   by the metric refresh, autonomy._refresh): q - held (mod 256) into changes, row after
-   row; q into held. Each row's changes are OR-ed as they are made (a vector
-   reduction): rows[r - r0] says whether any is nonzero. */
+/* The recording process's record of a belief box (missions._belief_sink): `box` holds
+   the box's bytes as the mission copied them, row after row; each becomes its change
+   from what a reader holds, q - held (mod 256), and q goes into held (the whole map,
+   `cols` wide). Each row's changes are OR-ed as they are made (a vector reduction):
+   rows[r - r0] says whether any is nonzero. */
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-static void change_rows(const uint8_t *q, uint8_t *held, Py_ssize_t cols, Py_ssize_t r0,
-                        Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, uint8_t *changes,
-                        uint8_t *rows) {
+static void change_rows(uint8_t *box, uint8_t *held, Py_ssize_t cols, Py_ssize_t r0,
+                        Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, uint8_t *rows) {
     Py_ssize_t width = c1 - c0;
     for (Py_ssize_t r = r0; r < r1; r++) {
-        const uint8_t *restrict now = q + r * cols + c0;
+        uint8_t *restrict now = box + (r - r0) * width;
         uint8_t *restrict h = held + r * cols + c0;
-        uint8_t *restrict out = changes + (r - r0) * width;
         uint8_t any = 0;
         for (Py_ssize_t j = 0; j < width; j++) {
-            uint8_t d = (uint8_t)(now[j] - h[j]);
-            out[j] = d;
+            uint8_t q = now[j];
+            uint8_t d = (uint8_t)(q - h[j]);
+            now[j] = d;
             any |= d;
-            h[j] = now[j];
+            h[j] = q;
         }
         rows[r - r0] = any;
     }
@@ -321,7 +322,7 @@ static void change_rows(const uint8_t *q, uint8_t *held, Py_ssize_t cols, Py_ssi
 /* The box within rows r0:r1, columns c0:c1 whose cells' changes are not all zero
    (empty: r0:r0, c0:c0), and its changes moved to the start of `changes`, row after
    row; the whole box, unmoved, where the cut would keep more than three quarters of
-   its cells (the move would cost the mission more than the recording process saves).
+   its cells (the move would cost more than the compression saves).
    Each row moves to an earlier place (or stays), so rows in order never write over
    one still to move. */
 static void tighten(uint8_t *changes, const uint8_t *rows, Py_ssize_t r0, Py_ssize_t r1,
@@ -361,10 +362,9 @@ static void tighten(uint8_t *changes, const uint8_t *rows, Py_ssize_t r0, Py_ssi
 
 static PyObject *byte_changes(PyObject *self, PyObject *args) {
     (void)self;
-    Py_buffer bytes, held, changes;
+    Py_buffer box, held;
     Py_ssize_t cols, r0, r1, c0, c1;
-    if (!PyArg_ParseTuple(args, "y*w*w*nnnnn", &bytes, &held, &changes, &cols, &r0, &r1, &c0,
-                          &c1)) {
+    if (!PyArg_ParseTuple(args, "w*w*nnnnn", &box, &held, &cols, &r0, &r1, &c0, &c1)) {
         return NULL;
     }
     PyObject *result = NULL;
@@ -373,9 +373,8 @@ static PyObject *byte_changes(PyObject *self, PyObject *args) {
     if (!box_inside("byte_changes", cols, r0, r1, c0, c1)) {
         goto done;
     }
-    if (!holds(&bytes, "byte_changes", "the bytes", r1 * cols, 1) ||
-        !holds(&held, "byte_changes", "the held bytes", r1 * cols, 1) ||
-        !holds(&changes, "byte_changes", "the changes", (r1 - r0) * (c1 - c0), 1)) {
+    if (!holds(&box, "byte_changes", "the box", (r1 - r0) * (c1 - c0), 1) ||
+        !holds(&held, "byte_changes", "the held bytes", r1 * cols, 1)) {
         goto done;
     }
     rows = PyMem_Malloc((size_t)(r1 - r0 + 1));
@@ -384,15 +383,14 @@ static PyObject *byte_changes(PyObject *self, PyObject *args) {
         goto done;
     }
     Py_BEGIN_ALLOW_THREADS;
-    change_rows(bytes.buf, held.buf, cols, r0, r1, c0, c1, changes.buf, rows);
-    tighten(changes.buf, rows, r0, r1, c0, c1, tight);
+    change_rows(box.buf, held.buf, cols, r0, r1, c0, c1, rows);
+    tighten(box.buf, rows, r0, r1, c0, c1, tight);
     Py_END_ALLOW_THREADS;
     result = Py_BuildValue("nnnn", tight[0], tight[1], tight[2], tight[3]);
 done:
     PyMem_Free(rows);
-    PyBuffer_Release(&bytes);
+    PyBuffer_Release(&box);
     PyBuffer_Release(&held);
-    PyBuffer_Release(&changes);
     return result;
 }
 
@@ -442,13 +440,13 @@ static PyMethodDef methods[] = {
      "fuse_scalar(x, y, z) fuses it; the carried cells marked observed; returns how many of "
      "them were not before."},
     {"byte_changes", byte_changes, METH_VARARGS,
-     "byte_changes(bytes, held, changes, cols, r0, r1, c0, c1) -> (r0, r1, c0, c1)\n\n"
-     "The record of rows r0:r1, columns c0:c1 of a map's bytes (uint8, C-contiguous, "
-     "`cols` wide): each cell's q - held (mod 256), q into held (uint8, the same shape, "
-     "C-contiguous); returns the smallest box holding every "
-     "nonzero change (empty: r0:r0, c0:c0), whose changes are at the start of changes, "
-     "row after row (what follows them is not to be read), or the whole box where that "
-     "would keep more than three quarters of its cells."},
+     "byte_changes(box, held, cols, r0, r1, c0, c1) -> (r0, r1, c0, c1)\n\n"
+     "The record of rows r0:r1, columns c0:c1 of a map: `box` (uint8, writable) holds "
+     "the box's bytes q, row after row, and each becomes q - held (mod 256); q goes into "
+     "held (the bytes a reader holds, uint8, C-contiguous, `cols` wide). Returns the "
+     "smallest box holding every nonzero change (empty: r0:r0, c0:c0), whose changes are "
+     "then at the start of `box`, row after row (what follows them is not to be read), "
+     "or the whole box where that would keep more than three quarters of its cells."},
     {NULL, NULL, 0, NULL},
 };
 

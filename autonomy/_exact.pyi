@@ -61,9 +61,8 @@ def lbp_solve(
     /,
 ) -> tuple[float, bool, int, int]: ...
 def byte_changes(
-    quantised: np.ndarray,
+    box: np.ndarray,
     held: np.ndarray,
-    changes: np.ndarray,
     cols: int,
     r0: int,
     r1: int,

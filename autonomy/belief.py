@@ -288,7 +288,7 @@ class RunningMetrics:
 
         From the first call on, every refresh also writes the bytes of its box, in
         the same pass over the belief where the kernel is built: a recording then
-        reads one byte a cell instead of the belief's eight.
+        copies one byte a cell instead of reading the belief's eight.
 
         Returns
         -------

@@ -22,9 +22,10 @@ code runs.
   misalignment sums, an averaging rule's whole-map fusion with one news value and
   its exchange (the news box, and 0.5 around it), in IEEE
   arithmetic in numpy's order: the same numbers, and so the same decisions, to the
-  bit. ``byte_changes``, in the same module, is the recording of a belief box
-  (``missions.belief_writer``) from the bytes ``refresh`` keeps: the same changes,
-  and the same box of changed ones, as numpy's.
+  bit. ``byte_changes``, in the same module, is the record of a belief box that the
+  recording process (``missions._belief_sink``, which loads the module's file on its
+  own) makes from the bytes ``refresh`` keeps: the same changes, and the same box of
+  changed ones, as numpy's.
 """
 
 from __future__ import annotations

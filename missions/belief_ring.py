@@ -99,14 +99,6 @@ class BeliefRing:
         self._next = start + n
         return start, self._bytes[at : at + n]
 
-    def use(self, start: int, n: int) -> int:
-        """Of the room last reserved (at ``start``), only the first ``n`` bytes are
-        used: the rest is free for the next box. Returns ``n``."""
-        if not start <= start + n <= self._next:
-            raise ValueError(f"{n} bytes at {start}: beyond the room reserved last")
-        self._next = start + n
-        return n
-
     def close(self) -> None:
         """Unmap it (once the last view of it is gone, if some are still held)."""
         del self._consumed, self._bytes

@@ -2,15 +2,16 @@
 
 Each map's bytes are kept up to date by its metric refresh
 (:meth:`~autonomy.belief.RunningMetrics.recorded_bytes`: in the same pass over each
-changed box); the mission takes each changed box's byte changes straight into shared
-memory (:class:`~missions.belief_ring.BeliefRing`), and a process of its own
-(:mod:`missions._belief_sink`, standard library only) compresses and writes the
+changed box); the mission copies each changed box's bytes into shared memory
+(:class:`~missions.belief_ring.BeliefRing`), and a process of its own
+(:mod:`missions._belief_sink`) takes their changes, compresses them and writes the
 records on another core — a thread would hold up the decision loop on the GIL.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import json
 import os
 import struct
@@ -40,8 +41,13 @@ from missions.belief_steps import (
 
 __all__ = ["BeliefStepsWriter"]
 
-# The recording process runs without site: it is given where zstandard is.
-_ZSTANDARD_FOLDER = str(Path(zstandard.__file__).parent.parent)
+# The recording process runs without site: it is given where zstandard and numpy are
+# (numpy is imported only where the kernel is not built), with numpy's threads kept
+# to one.
+_FOLDERS = os.pathsep.join(
+    dict.fromkeys(str(Path(str(m.__file__)).parents[1]) for m in (zstandard, np))
+)
+_SINK_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 # Steps are handed to the writer process at least this often (or once the buffer of
 # our end of the pipe is full: heads only, the cells go through the ring).
@@ -63,9 +69,9 @@ def _end(step: int) -> bytes:
 class BeliefStepsWriter:
     """Writes ``belief_steps.bin`` as a mission goes.
 
-    :meth:`step` takes the change of each byte of the changed boxes (one compiled
-    pass where the kernels are built) into shared memory; the recording
-    process compresses and writes them. Steps are handed over every :data:`_BATCH_S`
+    :meth:`step` copies the bytes of the changed boxes into shared memory; the
+    recording process takes their changes (one compiled pass a box where the kernels
+    are built), compresses and writes them. Steps are handed over every :data:`_BATCH_S`
     seconds; a mission that crashes keeps every step handed over. :meth:`end` hands
     over the rest, :meth:`close` waits until everything is written. Should that
     process die (a full disk), the mission goes on unrecorded and :meth:`close` says
@@ -87,18 +93,25 @@ class BeliefStepsWriter:
         self.path = path
         self._shape = (rows, cols)
         self._error: str | None = None
-        # What a reader holds (the truth in the last slot, uav -1): each record is the
-        # change from it.
-        self._previous = np.zeros((uavs + 1, rows, cols), np.uint8)
         self._ring_fd = shared_file()
         try:
             # Room for every map twice: a round of a team fusing whole maps never waits.
             self._ring = BeliefRing(self._ring_fd, 2 * (uavs + 1) * rows * cols)
             script = str(Path(__file__).with_name("_belief_sink.py"))
-            args = (path, self._ring_fd, self._ring.size, _ZSTANDARD_FOLDER)
+            args = (
+                path,
+                self._ring_fd,
+                self._ring.size,
+                rows,
+                cols,
+                uavs,
+                _kernel_file(),
+                _FOLDERS,
+            )
             self._sink = subprocess.Popen(
                 [sys.executable, "-I", "-S", script, *map(str, args)],
                 stdin=subprocess.PIPE,
+                env=os.environ | _SINK_ENV,
                 # Our end's buffer gathers the steps between hand-overs (a write a
                 # step would wake the process, which then takes the decision loop's
                 # core for a moment, every step).
@@ -152,11 +165,9 @@ class BeliefStepsWriter:
         return None if self._error is None else f"{self.path}: incomplete: {self._error}"
 
     def _record(self, step: int, uav: int, box: Box, fp: Footprint, quantised: np.ndarray) -> None:
-        """One box of a map (``quantised``: its bytes, whole): the change of its bytes
-        into the ring, its head (with where that is) down the pipe. The record holds
-        the smallest box of nonzero changes within ``box`` where that cuts a quarter of
-        its cells: a footprint's bytes may not change at all, and the recording process
-        then compresses less.
+        """One box of a map (``quantised``: its bytes, whole): its bytes into the ring,
+        its head (with where they are) down the pipe; the recording process makes
+        the record.
         (A team makes thousands of records a mission: this path is kept short.)"""
         if self._error is not None:
             return
@@ -172,29 +183,8 @@ class BeliefStepsWriter:
             except OSError as exc:
                 self._error = str(exc)
                 return
-            if kernels.byte_changes is not None and kernels.readable(quantised, np.uint8):
-                r0, r1, c0, c1 = kernels.byte_changes(
-                    quantised, self._previous[uav], room, self._shape[1], *bounds
-                )
-            else:
-                r0, r1, c0, c1 = self._changes(uav, bounds, quantised, room)
-            n = self._ring.use(start, (r1 - r0) * (c1 - c0))
+            np.copyto(room.reshape(r1 - r0, c1 - c0), quantised[r0:r1, c0:c1])
         self._write(HANDOVER.pack(step, uav, r0, r1, c0, c1, *fp, n, start))
-
-    def _changes(
-        self, uav: int, bounds: tuple[int, int, int, int], quantised: np.ndarray, room: np.ndarray
-    ) -> tuple[int, int, int, int]:
-        """numpy's record of a box (``(r0, r1, c0, c1)``): the change of each byte of
-        ``quantised`` from what a reader holds (modulo 256); the reader then holds the
-        new bytes. Returns the smallest box within it holding every nonzero change,
-        whose changes are then at the start of ``room``, row after row."""
-        held = self._previous[uav]
-        box = (slice(bounds[0], bounds[1]), slice(bounds[2], bounds[3]))
-        q = quantised[box]
-        changes = room.reshape(q.shape)
-        np.subtract(q, held[box], out=changes)  # uint8: modulo 256
-        held[box] = q
-        return _tighten(changes, bounds[0], bounds[2])
 
     def _sink_waits(self) -> bool:
         """The ring is full: hand over what waits, so that the process gets on;
@@ -221,24 +211,11 @@ class BeliefStepsWriter:
             self._error = str(exc)
 
 
-def _tighten(changes: np.ndarray, top: int, left: int) -> tuple[int, int, int, int]:
-    """The smallest box ``(r0, r1, c0, c1)`` holding every nonzero change of
-    ``changes`` (a box's, its top-left cell at ``(top, left)`` of the map), those
-    changes moved to the start of the buffer of ``changes`` (C-contiguous), row after
-    row; empty (at the top-left cell) if none is. Where the cut would keep more than
-    three quarters of the cells, the whole box, unmoved: the move would cost the
-    mission more than the recording process saves (kernels.byte_changes does the
-    same)."""
-    rows = np.flatnonzero(changes.any(axis=1))
-    if not rows.size:
-        return top, top, left, left
-    cols = np.flatnonzero(changes[rows[0] : rows[-1] + 1].any(axis=0))
-    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-    if 4 * (r1 - r0) * (c1 - c0) > 3 * changes.size:
-        return top, top + changes.shape[0], left, left + changes.shape[1]
-    tight = changes[r0:r1, c0:c1].copy()
-    changes.reshape(-1)[: tight.size] = tight.ravel()
-    return top + r0, top + r1, left + c0, left + c1
+def _kernel_file() -> str:
+    """The file of the compiled ``byte_changes``, for the recording process to load
+    (empty where it is not built: numpy does the changes)."""
+    spec = importlib.util.find_spec("autonomy._exact") if kernels.byte_changes else None
+    return "" if spec is None or spec.origin is None else spec.origin
 
 
 def _file_header(rows: int, cols: int, uavs: int) -> bytes:

@@ -248,9 +248,9 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
     m, seen, cells = np.zeros((4, 4)), np.zeros((4, 4), bool), np.zeros((4, 4), np.float32)
     pair = np.array([[0, 1, 0]], np.int64)
 
-    def changes(n_bytes, n_held, n_changes, *box):
+    def changes(n_box, n_held, *box):
         """byte_changes of a map 4 cells wide, with buffers of these sizes."""
-        bufs = tuple(np.zeros(n, np.uint8) for n in (n_bytes, n_held, n_changes))
+        bufs = tuple(np.zeros(n, np.uint8) for n in (n_box, n_held))
         return lambda: kernels.byte_changes(*bufs, 4, *box)
 
     bad = {
@@ -300,12 +300,10 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
         "reference_sweep: u must be a 2-D float64 array": lambda: kernels.reference_sweep(
             np.zeros((3, 3), np.float32), np.zeros((3, 3)), 0.5, 1e-30, 1e30
         ),
-        "byte_changes: the bytes holds 12 bytes, 16 are needed": changes(12, 16, 16, 0, 4, 0, 4),
-        "byte_changes: the held bytes holds 15 bytes, 16 are needed": (
-            changes(16, 15, 16, 0, 4, 0, 4)
-        ),
-        "byte_changes: the changes holds 5 bytes, 6 are needed": changes(16, 16, 5, 1, 3, 1, 4),
-        "byte_changes: the box is outside the map": changes(16, 16, 16, 0, 2, 3, 5),
+        "byte_changes: the box holds 12 bytes, 16 are needed": changes(12, 16, 0, 4, 0, 4),
+        "byte_changes: the held bytes holds 15 bytes, 16 are needed": changes(16, 15, 0, 4, 0, 4),
+        "byte_changes: the box holds 5 bytes, 6 are needed": changes(5, 16, 1, 3, 1, 4),
+        "byte_changes: the box is outside the map": changes(16, 16, 0, 2, 3, 5),
         "fuse_box: the box is outside the map": lambda: kernels.fuse_box(
             m, seen, np.zeros(8), np.zeros(8, bool), 4, 0, 2, 3, 7, 0, *[0.5] * 6, 0.1, 0.9
         ),
@@ -610,7 +608,10 @@ def test_compiled_refresh_writes_the_recorded_bytes_as_numpy_does():
 
 @needs_kernel
 def test_compiled_byte_changes_are_numpys():
+    # The recording process's two ways of making a record from a box's bytes: the
+    # kernel, and numpy's where it is not built. Both against the changes made here.
     from autonomy import kernels
+    from missions._belief_sink import numpy_changes
     from missions.belief_steps import quantise_below_1
 
     rng = np.random.default_rng(5)
@@ -621,30 +622,37 @@ def test_compiled_byte_changes_are_numpys():
     one = q.copy()
     one[69, 89] -= 3
     boxes = [(0, 70, 0, 90), (3, 40, 7, 8), (69, 70, 0, 1), (10, 10, 2, 5), (5, 61, 1, 89)]
-    for start in (dense, sparse, one, q):
-        for r0, r1, c0, c1 in boxes:
-            held = start.copy()
-            box = (slice(r0, r1), slice(c0, c1))
-            expected = q[box] - held[box]  # uint8: modulo 256
-            want_held = held.copy()
-            want_held[box] = q[box]
-            rows, cols = np.nonzero(expected)
-            if rows.size:
-                tight = (r0 + rows.min(), r0 + rows.max() + 1, c0 + cols.min(), c0 + cols.max() + 1)
-                if 4 * (tight[1] - tight[0]) * (tight[3] - tight[2]) > 3 * expected.size:
-                    tight = (r0, r1, c0, c1)  # not worth the move
-            else:
-                tight = (r0, r0, c0, c0)
-            t0, t1, u0, u1 = tight
-            n = (t1 - t0) * (u1 - u0)
-            changes = np.full((r1 - r0) * (c1 - c0) + 3, 7, np.uint8)  # the 3 past the box stay
-            got = kernels.byte_changes(q, held, changes, 90, r0, r1, c0, c1)
-            assert got == tight
-            np.testing.assert_array_equal(
-                changes[:n], expected[t0 - r0 : t1 - r0, u0 - c0 : u1 - c0].ravel()
-            )
-            np.testing.assert_array_equal(changes[expected.size :], 7)
-            np.testing.assert_array_equal(held, want_held)
+    for changes_of in (kernels.byte_changes, numpy_changes):
+        for start in (dense, sparse, one, q):
+            for r0, r1, c0, c1 in boxes:
+                held = start.copy()
+                box = (slice(r0, r1), slice(c0, c1))
+                expected = q[box] - held[box]  # uint8: modulo 256
+                want_held = held.copy()
+                want_held[box] = q[box]
+                rows, cols = np.nonzero(expected)
+                if rows.size:
+                    tight = (
+                        r0 + rows.min(),
+                        r0 + rows.max() + 1,
+                        c0 + cols.min(),
+                        c0 + cols.max() + 1,
+                    )
+                    if 4 * (tight[1] - tight[0]) * (tight[3] - tight[2]) > 3 * expected.size:
+                        tight = (r0, r1, c0, c1)  # not worth the move
+                else:
+                    tight = (r0, r0, c0, c0)
+                t0, t1, u0, u1 = tight
+                n = (t1 - t0) * (u1 - u0)
+                changes = np.full(expected.size + 3, 7, np.uint8)  # the 3 past the box stay
+                changes[: expected.size] = q[box].ravel()  # the box's bytes, as copied
+                got = changes_of(changes, held, 90, r0, r1, c0, c1)
+                assert got == tight, changes_of
+                np.testing.assert_array_equal(
+                    changes[:n], expected[t0 - r0 : t1 - r0, u0 - c0 : u1 - c0].ravel()
+                )
+                np.testing.assert_array_equal(changes[expected.size :], 7)
+                np.testing.assert_array_equal(held, want_held)
 
 
 @needs_kernel

@@ -66,18 +66,3 @@ def test_a_box_of_more_than_half_the_ring_is_refused(small_ring):
     ring, _, _ = small_ring
     with pytest.raises(ValueError, match="at most half"):
         ring.reserve(51, lambda: True)
-
-
-def test_room_used_only_in_part_gives_the_rest_to_the_next_box(small_ring):
-    ring, _, _ = small_ring
-    never = lambda: pytest.fail("waited with room left")  # noqa: E731
-    start, _ = ring.reserve(30, never)
-    assert ring.use(start, 12) == 12
-    assert ring.reserve(30, never)[0] == 12
-    with pytest.raises(ValueError, match="beyond the room reserved last"):
-        ring.use(12, 31)
-    with pytest.raises(ValueError, match="beyond the room reserved last"):
-        ring.use(12, -1)
-    start, _ = ring.reserve(40, never)
-    assert ring.use(start, 0) == 0  # nothing used: the next box starts there
-    assert ring.reserve(10, never)[0] == start

@@ -175,3 +175,26 @@ def test_the_kernels_write_numpys_records(tmp_path, monkeypatch):
     assert _records(tmp_path / "compiled" / belief_steps.FILE_NAME) == _records(
         tmp_path / "numpy" / belief_steps.FILE_NAME
     )
+
+
+@needs_kernel
+def test_the_recording_process_loads_the_kernel_without_numpy(tmp_path):
+    # It runs without site and imports neither autonomy nor numpy: the kernel comes
+    # from the module's file the writer gives it.
+    import subprocess
+    import sys
+
+    sink = Path(belief_writer.__file__).with_name("_belief_sink.py")
+    code = (
+        f"import sys; sys.path.insert(0, {str(sink.parent)!r}); "
+        "from _belief_sink import kernel_changes; "
+        f"f = kernel_changes({belief_writer._kernel_file()!r}); "
+        "box = bytearray([5, 5, 5, 9]); held = bytearray([5, 5, 5, 5]); "
+        "print(f.__name__, f(box, held, 2, 0, 2, 0, 2), list(box[:1]), list(held), "
+        "'numpy' in sys.modules, 'autonomy' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-I", "-S", "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split(maxsplit=1)
+    assert out == ["byte_changes", "(1, 2, 1, 2) [4] [5, 5, 5, 9] False False\n"]
+
