@@ -11,9 +11,13 @@ at its beginning.
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import functools
 import mmap
 import os
+import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 
@@ -25,12 +29,17 @@ __all__ = ["BeliefRing", "shared_file"]
 
 # Room for a team fusing whole maps to fly on while the recording process catches up
 # (with 2 MiB it waited on the ring during the run; with 4 MiB it did not). Each
-# fresh page of shared memory costs this VM about 3.4 µs on its first write (mapping
-# them ahead costs about as much), and a larger ring is more of them: a 4-UAV Bayes
-# team's recording cost +30–35 ms with 4 MiB against +76–78 ms with 16 MiB (two
-# rounds of nine alternated runs).
+# fresh page of shared memory costs this VM about 3.4 µs on its first write, and a
+# larger ring is more of them: a 4-UAV Bayes team's recording cost +30–35 ms with
+# 4 MiB against +76–78 ms with 16 MiB (two rounds of nine alternated runs), when the
+# mission paid for them. They are now mapped ahead on a thread (below).
 _MIN_BYTES = 4 << 20
 _WAIT_S = 0.0005
+# madvise(MADV_POPULATE_WRITE), Linux 5.14 and later: every page of a mapping
+# allocated and mapped for writing, in one call (3.1–3.7 ms for 4 MiB here). Made
+# through ctypes, which lets go of the GIL for it, on a thread of its own: the pages
+# are mapped on the other core while the mission starts.
+_MADV_POPULATE_WRITE = 23
 
 
 def shared_file() -> int:
@@ -68,6 +77,23 @@ class BeliefRing:
         self._bytes = np.frombuffer(self._map, np.uint8, count=self.size, offset=RING_HEAD)
         self._next = 0  # where the next box goes
         self._free_until = self.size  # bytes before this position may be written
+        self._mapping_ahead: threading.Thread | None = None
+
+    def map_ahead(self) -> None:
+        """Map every page of the ring for writing now, on a thread (the other core),
+        so that the mission's first write of each costs it nothing. Called after the
+        recording process is started: mapping the pages holds up starting a process
+        meanwhile (the pages then fault on their first write, as without it)."""
+        if sys.platform != "linux" or self._mapping_ahead is not None:
+            return
+        address = self._consumed.ctypes.data  # the mapping's start: page-aligned
+        self._mapping_ahead = threading.Thread(
+            target=_madvise(),
+            args=(address, RING_HEAD + self.size, _MADV_POPULATE_WRITE),
+            name="uavsense-ring-pages",
+            daemon=True,
+        )
+        self._mapping_ahead.start()
 
     def reserve(self, n: int, wait: Callable[[], bool]) -> tuple[int, np.ndarray]:
         """Room for ``n`` bytes (at most half the ring): their position and the
@@ -101,6 +127,19 @@ class BeliefRing:
 
     def close(self) -> None:
         """Unmap it (once the last view of it is gone, if some are still held)."""
+        if self._mapping_ahead is not None:
+            self._mapping_ahead.join()
         del self._consumed, self._bytes
         with contextlib.suppress(BufferError):
             self._map.close()
+
+
+@functools.cache
+def _madvise() -> Callable[[int, int, int], int]:
+    """The system's madvise(address, length, advice), through ctypes (which lets go of
+    the GIL for the call). Where the system has no MADV_POPULATE_WRITE (before Linux
+    5.14) it fails, and each page is then mapped on its first write as before."""
+    madvise = ctypes.CDLL(None, use_errno=True).madvise
+    madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+    madvise.restype = ctypes.c_int
+    return madvise

@@ -121,6 +121,7 @@ class BeliefStepsWriter:
                 start_new_session=True,
                 pass_fds=(self._ring_fd,),
             )
+            self._ring.map_ahead()
         except BaseException:
             os.close(self._ring_fd)
             raise

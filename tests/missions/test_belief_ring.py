@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import mmap
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -66,3 +67,41 @@ def test_a_box_of_more_than_half_the_ring_is_refused(small_ring):
     ring, _, _ = small_ring
     with pytest.raises(ValueError, match="at most half"):
         ring.reserve(51, lambda: True)
+
+
+def _resident_pages(ring: BeliefRing) -> list[int]:
+    """Whether each page of the ring's mapping is in memory (Linux's mincore)."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.mincore.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p]
+    length = RING_HEAD + ring.size
+    pages = -(-length // mmap.PAGESIZE)
+    vec = (ctypes.c_ubyte * pages)()
+    assert libc.mincore(ring._consumed.ctypes.data, length, vec) == 0, ctypes.get_errno()
+    return [v & 1 for v in vec]
+
+
+def test_the_ring_is_mapped_ahead_on_a_thread_and_closes_after_it():
+    # A fresh ring has no page in memory (the mission would pay for each on its first
+    # write); mapped ahead, every page is, and close() waits for the thread.
+    fd = shared_file()
+    ring = BeliefRing(fd, 0)
+    thread = None
+    try:
+        if sys.platform != "linux":  # nothing to map ahead with: the pages fault as before
+            ring.map_ahead()
+            assert ring._mapping_ahead is None
+            return
+        assert not any(_resident_pages(ring))
+        ring.map_ahead()
+        thread = ring._mapping_ahead
+        assert thread is not None and thread.name == "uavsense-ring-pages"
+        thread.join(10)
+        assert all(_resident_pages(ring))
+        ring.map_ahead()  # once is enough
+        assert ring._mapping_ahead is thread
+    finally:
+        ring.close()
+        os.close(fd)
+    assert thread is None or not thread.is_alive()

@@ -197,4 +197,3 @@ def test_the_recording_process_loads_the_kernel_without_numpy(tmp_path):
         [sys.executable, "-I", "-S", "-c", code], capture_output=True, text=True, check=True
     ).stdout.split(maxsplit=1)
     assert out == ["byte_changes", "(1, 2, 1, 2) [4] [5, 5, 5, 9] False False\n"]
-
