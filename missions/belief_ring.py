@@ -83,12 +83,17 @@ class BeliefRing:
         """Map every page of the ring for writing now, on a thread (the other core),
         so that the mission's first write of each costs it nothing. Called after the
         recording process is started: mapping the pages holds up starting a process
-        meanwhile (the pages then fault on their first write, as without it)."""
+        meanwhile. Where the system cannot (not Linux, or before 5.14), each page is
+        mapped on its first write instead."""
         if sys.platform != "linux" or self._mapping_ahead is not None:
+            return
+        try:
+            madvise = _madvise()
+        except (OSError, AttributeError):  # no C library to be found through ctypes
             return
         address = self._consumed.ctypes.data  # the mapping's start: page-aligned
         self._mapping_ahead = threading.Thread(
-            target=_madvise(),
+            target=madvise,
             args=(address, RING_HEAD + self.size, _MADV_POPULATE_WRITE),
             name="uavsense-ring-pages",
             daemon=True,
