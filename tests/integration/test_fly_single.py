@@ -45,6 +45,11 @@ pytestmark = pytest.mark.sitl
 BACKENDS = ("pymavlink", "mavsdk")
 STEPS = 5
 FLY_S = 300.0  # wall seconds a 5-step flight may take, boot to landing
+# Each photo's hover, held for a second of vehicle time: the replay of the vehicle's own
+# log finds photos by the hover rule (0.5 s below 0.3 m/s), and without a settle time
+# the vehicle hovers only while the mission decides (0.37-0.49 s at some photos of a
+# PX4 flight), which is no property of the flight.
+SETTLE = ("--set", "vehicle.settle_s=1.0")
 FENCE_VERTEX = 5001  # MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
 
 
@@ -77,7 +82,7 @@ def fly_on(fleet: Fleet, backend: str, out: Path) -> Flight:
     fence_before = len(m.download_fence())
     since = m.mark()
     t0 = time.monotonic()
-    res = run_cli(fly_command(fleet.urls, backend, out, steps=STEPS), FLY_S)
+    res = run_cli(fly_command(fleet.urls, backend, out, steps=STEPS, extra=SETTLE), FLY_S)
     wall_s = time.monotonic() - t0
     fence = m.download_fence()
     logs = fleet[0].process.onboard_logs()
