@@ -9,11 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autonomy.belief import RunningMetrics
 from autonomy.lattice import Pose
 from autonomy.mapping import Mapper
 from autonomy.news import NewsLog
 from autonomy.planners import Planner
+from autonomy.running_metrics import RunningMetrics
 from autonomy.scratch import Scratch
 from autonomy.sensor import Observation
 

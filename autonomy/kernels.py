@@ -6,7 +6,7 @@ small C extensions on Linux x86-64; elsewhere, or where the build failed, the nu
 code runs.
 
 - ``refresh`` (``autonomy/_refresh.c``): the metric refresh of
-  :class:`~autonomy.belief.RunningMetrics` (and, for a recorded run, each cell's
+  :class:`~autonomy.running_metrics.RunningMetrics` (and, for a recorded run, each cell's
   recorded byte, exactly as numpy's cast writes it). Its logarithms come from glibc's
   vector math library, which rounds the last float32 bit otherwise than numpy:
   entropies move by about 1e-9 relative. No decision reads them.
@@ -81,7 +81,7 @@ except ImportError:  # pragma: no cover - depends on the platform
     byte_changes = fuse_box = fuse_scalar = None
 
 COMPILED_METRICS = refresh is not None
-"""Whether :class:`~autonomy.belief.RunningMetrics` refreshes in C by default."""
+"""Whether :class:`~autonomy.running_metrics.RunningMetrics` refreshes in C by default."""
 COMPILED_EXACT = bayes_box is not None
 """Whether the bit-identical kernels (fusion, Bayes update, the LBP sweeps,
 misalignment, the recording's bytes) run."""

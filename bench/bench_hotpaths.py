@@ -28,12 +28,12 @@ from typing import Any
 import numpy as np
 
 import autonomy.alignment
-import autonomy.belief
 import autonomy.crf
 import autonomy.evidence
 import autonomy.kernels
 import autonomy.planners
 import autonomy.reference
+import autonomy.running_metrics
 import autonomy.team
 from autonomy.boxes import area
 from lattice_sim.simulator import simulate
@@ -159,7 +159,7 @@ HOT_PATHS: tuple[tuple[str, Any, str, Callable[[tuple, dict, Any], tuple[int, in
     # Metrics: read belief, truth, stored entropy (f32) and squared error; write both.
     (
         "metric refresh (entropy, MSE)",
-        autonomy.belief.RunningMetrics,
+        autonomy.running_metrics.RunningMetrics,
         "_refresh_box",
         lambda a, k, r: (
             area((a[1], a[2])),

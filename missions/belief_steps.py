@@ -33,7 +33,7 @@ from typing import IO
 import numpy as np
 import zstandard
 
-from autonomy.belief import quantise_below_1
+from autonomy.running_metrics import quantise_below_1
 
 __all__ = [
     "FILE_NAME",

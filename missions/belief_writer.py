@@ -1,7 +1,7 @@
 """Writing ``belief_steps.bin`` as a mission goes (the format: :mod:`missions.belief_steps`).
 
 Each map's bytes are kept up to date by its metric refresh
-(:meth:`~autonomy.belief.RunningMetrics.recorded_bytes`: in the same pass over each
+(:meth:`~autonomy.running_metrics.RunningMetrics.recorded_bytes`: in the same pass over each
 changed box); the mission copies each changed box's bytes into shared memory
 (:class:`~missions.belief_ring.BeliefRing`), and a process of its own
 (:mod:`missions._belief_sink`) takes their changes, compresses them and writes the

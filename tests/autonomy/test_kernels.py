@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from autonomy.belief import BELIEF_EPS, RunningMetrics
+from autonomy.belief import BELIEF_EPS
 from autonomy.kernels import COMPILED_EXACT, COMPILED_METRICS
+from autonomy.running_metrics import RunningMetrics
 from tests.conftest import KERNELS_BUILT_HERE as BUILT_HERE
 from tests.conftest import needs_kernel
 
@@ -122,7 +123,7 @@ def test_compiled_true_says_what_it_cannot_do():
 def test_loading_the_kernel_keeps_denormals():
     # A library linked with -ffast-math can switch the whole process to flush-to-zero
     # (GCC's crtfastmath), which would move numbers far from the metrics.
-    import autonomy.belief  # noqa: F401 - the kernel is loaded with it
+    import autonomy.running_metrics  # noqa: F401 - the kernel is loaded with it
 
     assert np.array([5e-324])[0] * 1.0 > 0.0
     assert np.nextafter(0.0, 1.0) > 0.0
@@ -570,7 +571,7 @@ def test_recorded_bytes_follow_every_refresh_on_both_paths():
     # Asked for after some changes (pending, not yet refreshed) and then after each
     # of many boxes, a strided one among them (numpy's, on the compiled path too):
     # always the bytes of the map as it is, the same on both paths.
-    from missions.belief_steps import quantise_below_1
+    from autonomy.running_metrics import quantise_below_1
 
     rng = np.random.default_rng(8)
     belief, twins = _twins(rng)
@@ -593,7 +594,7 @@ def test_recorded_bytes_follow_every_refresh_on_both_paths():
 @needs_kernel
 def test_compiled_refresh_writes_the_recorded_bytes_as_numpy_does():
     from autonomy import kernels
-    from missions.belief_steps import quantise_below_1
+    from autonomy.running_metrics import quantise_below_1
 
     belief = _byte_edges(np.random.default_rng(5))
     q = quantise_below_1(belief)
@@ -611,8 +612,8 @@ def test_compiled_byte_changes_are_numpys():
     # The recording process's two ways of making a record from a box's bytes: the
     # kernel, and numpy's where it is not built. Both against the changes made here.
     from autonomy import kernels
+    from autonomy.running_metrics import quantise_below_1
     from missions._belief_sink import numpy_changes
-    from missions.belief_steps import quantise_below_1
 
     rng = np.random.default_rng(5)
     q = quantise_below_1(_byte_edges(rng))
