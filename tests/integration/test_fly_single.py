@@ -45,11 +45,15 @@ pytestmark = pytest.mark.sitl
 BACKENDS = ("pymavlink", "mavsdk")
 STEPS = 5
 FLY_S = 300.0  # wall seconds a 5-step flight may take, boot to landing
-# Each photo's hover, held for a second of vehicle time: the replay of the vehicle's own
-# log finds photos by the hover rule (0.5 s below 0.3 m/s), and without a settle time
-# the vehicle hovers only while the mission decides (0.37-0.49 s at some photos of a
-# PX4 flight), which is no property of the flight.
-SETTLE = ("--set", "vehicle.settle_s=1.0")
+# Each photo's hover held 0.6 s of vehicle time: the replay of the vehicle's own log
+# finds photos by the hover rule (0.5 s below 0.3 m/s), and without a settle time the
+# vehicle hovers only while the mission decides (0.37-0.49 s at some photos of a PX4
+# flight), which is no property of the flight. Arrival then means 0.6 s below 0.2 m/s
+# in a row, in the same estimate the log keeps: a hover the rule must find. (A second's
+# settle passed too, but PX4's speed estimate crosses 0.2 m/s within a
+# second often enough to make its flights half as long again: 108-140 s, against
+# 75-88 s with 0.6 s and 39-65 s with none.)
+SETTLE = ("--set", "vehicle.settle_s=0.6")
 FENCE_VERTEX = 5001  # MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
 
 
