@@ -27,7 +27,12 @@ def _extensions() -> list[Extension]:
     )
     exact = Extension(
         "autonomy._exact",
-        ["autonomy/_exact.c", "autonomy/_exact_lbp.c", "autonomy/_exact_fuse.c"],
+        [
+            "autonomy/_exact.c",
+            "autonomy/_exact_lbp.c",
+            "autonomy/_exact_fuse.c",
+            "autonomy/_exact_record.c",
+        ],
         depends=["autonomy/_buffers.h", "autonomy/_exact.h"],
         # numpy's arithmetic to the bit: IEEE double, no fused multiply-adds.
         extra_compile_args=["-O3", "-std=c11", "-ffp-contract=off", "-fno-fast-math"],

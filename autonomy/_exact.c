@@ -18,9 +18,8 @@ the beliefs, and every decision after them, are the numpy path's to the bit.
   included (numpy: two to four passes and a temporary); fuse_box: a team's exchange by
   such a rule, the news box with its news and 0.5 everywhere else, observed cells
   marked (numpy: two fusions, the box's clips and copies, a count).
-- byte_changes: a recorded box of belief_steps.bin, the changes of its bytes, in place,
-  cut to the box of the nonzero ones (numpy: a subtraction, an addition and two
-  reductions); the recording process loads it on its own (missions._belief_sink).
+- ring_records, byte_changes (_exact_record.c): the recording of belief_steps.bin, a
+  map's changed boxes into the shared ring, and their byte changes.
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -295,105 +294,6 @@ done:
     PyBuffer_Release(&out);
     return result;
 }
-/* The recording process's record of a belief box (missions._belief_sink): `box` holds
-   the box's bytes as the mission copied them, row after row; each becomes its change
-   from what a reader holds, q - held (mod 256), and q goes into held (the whole map,
-   `cols` wide). Each row's changes are OR-ed as they are made (a vector reduction):
-   rows[r - r0] says whether any is nonzero. */
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-static void change_rows(uint8_t *box, uint8_t *held, Py_ssize_t cols, Py_ssize_t r0,
-                        Py_ssize_t r1, Py_ssize_t c0, Py_ssize_t c1, uint8_t *rows) {
-    Py_ssize_t width = c1 - c0;
-    for (Py_ssize_t r = r0; r < r1; r++) {
-        uint8_t *restrict now = box + (r - r0) * width;
-        uint8_t *restrict h = held + r * cols + c0;
-        uint8_t any = 0;
-        for (Py_ssize_t j = 0; j < width; j++) {
-            uint8_t q = now[j];
-            uint8_t d = (uint8_t)(q - h[j]);
-            now[j] = d;
-            any |= d;
-            h[j] = q;
-        }
-        rows[r - r0] = any;
-    }
-}
-
-/* The box within rows r0:r1, columns c0:c1 whose cells' changes are not all zero
-   (empty: r0:r0, c0:c0), and its changes moved to the start of `changes`, row after
-   row; the whole box, unmoved, where the cut would keep more than three quarters of
-   its cells (the move would cost more than the compression saves).
-   Each row moves to an earlier place (or stays), so rows in order never write over
-   one still to move. */
-static void tighten(uint8_t *changes, const uint8_t *rows, Py_ssize_t r0, Py_ssize_t r1,
-                    Py_ssize_t c0, Py_ssize_t c1, Py_ssize_t tight[4]) {
-    Py_ssize_t width = c1 - c0, first = r1, last = r0 - 1, lo = c1, hi = c0;
-    for (Py_ssize_t r = r0; r < r1; r++) {
-        if (!rows[r - r0]) {
-            continue;
-        }
-        const uint8_t *row = changes + (r - r0) * width;
-        Py_ssize_t a = 0, z = width - 1;
-        while (!row[a]) {
-            a++;
-        }
-        while (!row[z]) {
-            z--;
-        }
-        first = first < r ? first : r;
-        last = r;
-        lo = lo < c0 + a ? lo : c0 + a;
-        hi = hi > c0 + z + 1 ? hi : c0 + z + 1;
-    }
-    if (last < first) {
-        tight[0] = tight[1] = r0, tight[2] = tight[3] = c0;
-        return;
-    }
-    Py_ssize_t w = hi - lo;
-    if (4 * w * (last + 1 - first) > 3 * width * (r1 - r0)) {
-        tight[0] = r0, tight[1] = r1, tight[2] = c0, tight[3] = c1;
-        return;
-    }
-    tight[0] = first, tight[1] = last + 1, tight[2] = lo, tight[3] = hi;
-    for (Py_ssize_t r = first; r <= last; r++) {
-        memmove(changes + (r - first) * w, changes + (r - r0) * width + (lo - c0), (size_t)w);
-    }
-}
-
-static PyObject *byte_changes(PyObject *self, PyObject *args) {
-    (void)self;
-    Py_buffer box, held;
-    Py_ssize_t cols, r0, r1, c0, c1;
-    if (!PyArg_ParseTuple(args, "w*w*nnnnn", &box, &held, &cols, &r0, &r1, &c0, &c1)) {
-        return NULL;
-    }
-    PyObject *result = NULL;
-    uint8_t *rows = NULL;
-    Py_ssize_t tight[4];
-    if (!box_inside("byte_changes", cols, r0, r1, c0, c1)) {
-        goto done;
-    }
-    if (!holds(&box, "byte_changes", "the box", (r1 - r0) * (c1 - c0), 1) ||
-        !holds(&held, "byte_changes", "the held bytes", r1 * cols, 1)) {
-        goto done;
-    }
-    rows = PyMem_Malloc((size_t)(r1 - r0 + 1));
-    if (rows == NULL) {
-        PyErr_NoMemory();
-        goto done;
-    }
-    Py_BEGIN_ALLOW_THREADS;
-    change_rows(box.buf, held.buf, cols, r0, r1, c0, c1, rows);
-    tighten(box.buf, rows, r0, r1, c0, c1, tight);
-    Py_END_ALLOW_THREADS;
-    result = Py_BuildValue("nnnn", tight[0], tight[1], tight[2], tight[3]);
-done:
-    PyMem_Free(rows);
-    PyBuffer_Release(&box);
-    PyBuffer_Release(&held);
-    return result;
-}
-
 static PyMethodDef methods[] = {
     {"bayes_box", bayes_box, METH_VARARGS,
      "bayes_box(belief, observed, news, carried, cols, r0, r1, c0, c1, lo, hi, map_lo, map_hi) "
@@ -439,7 +339,7 @@ static PyMethodDef methods[] = {
      "confidence-weighted: (b xn + kn n) / zn), every other cell with one news value as "
      "fuse_scalar(x, y, z) fuses it; the carried cells marked observed; returns how many of "
      "them were not before."},
-    {"byte_changes", byte_changes, METH_VARARGS,
+    {"byte_changes", exact_byte_changes, METH_VARARGS,
      "byte_changes(box, held, cols, r0, r1, c0, c1) -> (r0, r1, c0, c1)\n\n"
      "The record of rows r0:r1, columns c0:c1 of a map: `box` (uint8, writable) holds "
      "the box's bytes q, row after row, and each becomes q - held (mod 256); q goes into "
@@ -447,6 +347,17 @@ static PyMethodDef methods[] = {
      "smallest box holding every nonzero change (empty: r0:r0, c0:c0), whose changes are "
      "then at the start of `box`, row after row (what follows them is not to be read), "
      "or the whole box where that would keep more than three quarters of its cells."},
+    {"ring_records", exact_ring_records, METH_VARARGS,
+     "ring_records(ring, next, free_until, quantised, rows, cols, boxes, step, uav, f0, f1, "
+     "f2, f3) -> (heads, next, done)\n\nEach box (rows, cols: slices of step 1) of a map's "
+     "bytes (`quantised`, uint8, C-contiguous, rows x cols) copied into the ring (uint8, "
+     "writable; positions count bytes from its creation, `next` the next free one, and a "
+     "box that would run past its end starts again at its beginning), in turn, until one "
+     "would pass `free_until`; returns their hand-over heads (missions._belief_sink's "
+     "HANDOVER: step, uav, the box, the footprint f0:f1, f2:f3, its bytes and where they "
+     "start), the next free position and how many boxes were done. Every box is checked "
+     "first: one with steps or of more than half the ring raises ValueError, and nothing "
+     "is copied."},
     {NULL, NULL, 0, NULL},
 };
 

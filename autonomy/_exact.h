@@ -1,5 +1,5 @@
 /* What the files of autonomy._exact share: numpy's clip, and the kernels of
-   _exact_lbp.c and _exact_fuse.c that _exact.c's module lists. */
+   _exact_lbp.c, _exact_fuse.c and _exact_record.c that _exact.c's module lists. */
 #ifndef UAVSENSE_EXACT_H
 #define UAVSENSE_EXACT_H
 #include <Python.h>
@@ -18,4 +18,9 @@ __attribute__((visibility("hidden"))) PyObject *exact_lbp_solve(PyObject *self, 
 __attribute__((visibility("hidden"))) PyObject *exact_fuse_scalar(PyObject *self,
                                                                  PyObject *args);
 __attribute__((visibility("hidden"))) PyObject *exact_fuse_box(PyObject *self, PyObject *args);
+/* The recording's kernels of _exact_record.c, in the same module. */
+__attribute__((visibility("hidden"))) PyObject *exact_byte_changes(PyObject *self,
+                                                                  PyObject *args);
+__attribute__((visibility("hidden"))) PyObject *exact_ring_records(PyObject *self,
+                                                                  PyObject *args);
 #endif

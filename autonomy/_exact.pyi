@@ -70,6 +70,22 @@ def byte_changes(
     c1: int,
     /,
 ) -> tuple[int, int, int, int]: ...
+def ring_records(
+    ring: np.ndarray,
+    next: int,
+    free_until: int,
+    quantised: np.ndarray,
+    rows: int,
+    cols: int,
+    boxes: Sequence[tuple[slice, slice]],
+    step: int,
+    uav: int,
+    f0: int,
+    f1: int,
+    f2: int,
+    f3: int,
+    /,
+) -> tuple[bytes, int, int]: ...
 def fuse_scalar(
     b: np.ndarray, rule: int, x: float, y: float, z: float, lo: float, hi: float, /
 ) -> None: ...

@@ -22,10 +22,12 @@ code runs.
   misalignment sums, an averaging rule's whole-map fusion with one news value and
   its exchange (the news box, and 0.5 around it), in IEEE
   arithmetic in numpy's order: the same numbers, and so the same decisions, to the
-  bit. ``byte_changes``, in the same module, is the record of a belief box that the
+  bit. ``ring_records`` and ``byte_changes``, in the same module
+  (``autonomy/_exact_record.c``), are the recording's: a map's changed boxes from the
+  bytes ``refresh`` keeps into the shared ring, with their hand-over heads (the
+  writer's Python path, box by box, to the byte), and the record of a box that the
   recording process (``missions._belief_sink``, which loads the module's file on its
-  own) makes from the bytes ``refresh`` keeps: the same changes, and the same box of
-  changed ones, as numpy's.
+  own) makes: the same changes, and the same box of changed ones, as numpy's.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ __all__ = [
     "readable",
     "reference_sweep",
     "refresh",
+    "ring_records",
 ]
 
 refresh: Callable[..., tuple[float, float, float, float]] | None
@@ -60,6 +63,7 @@ lbp_solve: Callable[..., tuple[float, bool, int, int]] | None
 fuse_scalar: Callable[..., None] | None
 fuse_box: Callable[..., int] | None
 byte_changes: Callable[..., tuple[int, int, int, int]] | None
+ring_records: Callable[..., tuple[bytes, int, int]] | None
 
 try:
     from autonomy._refresh import ig_screen, refresh
@@ -75,10 +79,11 @@ try:
         lbp_solve,
         misalignment_pairs,
         reference_sweep,
+        ring_records,
     )
 except ImportError:  # pragma: no cover - depends on the platform
     bayes_box = bayes_update_box = lbp_solve = misalignment_pairs = reference_sweep = None
-    byte_changes = fuse_box = fuse_scalar = None
+    byte_changes = fuse_box = fuse_scalar = ring_records = None
 
 COMPILED_METRICS = refresh is not None
 """Whether :class:`~autonomy.running_metrics.RunningMetrics` refreshes in C by default."""

@@ -1,8 +1,9 @@
 """The shared memory through which a mission hands its maps' cells to the process that
 records them (:mod:`missions._belief_sink`): a ring of bytes, one a cell.
 
-The mission writes a box's bytes into the room :meth:`BeliefRing.reserve` gives and
-tells the process where they start; the process marks bytes consumed as it compresses
+The mission writes a box's bytes into the room :meth:`BeliefRing.reserve` gives (or
+:meth:`BeliefRing.fill` writes a map's changed boxes, compiled) and tells the process
+where they start; the process marks bytes consumed as it compresses
 them, and the mission writes over consumed bytes only. Positions count bytes from the
 ring's creation and only grow; a box that would run past the ring's end starts again
 at its beginning.
@@ -19,10 +20,12 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from autonomy import kernels
+from autonomy.boxes import Box
 from missions._belief_sink import RING_HEAD
 
 __all__ = ["BeliefRing", "shared_file"]
@@ -129,6 +132,55 @@ class BeliefRing:
             time.sleep(_WAIT_S)
         self._next = start + n
         return start, self._bytes[at : at + n]
+
+    def fill(
+        self,
+        boxes: Sequence[Box],
+        quantised: np.ndarray,
+        step: int,
+        uav: int,
+        footprint: tuple[int, int, int, int],
+    ) -> tuple[bytes, int]:
+        """Each box of a map's bytes into the ring in turn, as :meth:`reserve` places
+        them, as far as it has room (the compiled ``ring_records``: where
+        ``kernels.ring_records`` is None, :meth:`reserve` box by box instead).
+
+        Parameters
+        ----------
+        boxes : sequence of (slice, slice)
+            Of step 1 (else ValueError, and nothing is written).
+        quantised : ndarray of uint8, shape (rows, cols)
+            The map's bytes, C-contiguous.
+        step, uav : int
+        footprint : (int, int, int, int)
+            The heads' fields.
+
+        Returns
+        -------
+        heads : bytes
+            The boxes' hand-over heads (``HANDOVER``), to send in this order.
+        done : int
+            How many boxes are in the ring: fewer than ``len(boxes)`` where the next
+            one found no room (the recording process is behind; see
+            :meth:`wait_for_room`).
+        """
+        assert kernels.ring_records is not None
+        rows, cols = quantised.shape
+        heads, self._next, done = kernels.ring_records(
+            self._bytes, self._next, self._free_until, quantised, rows, cols, boxes, step, uav,
+            *footprint,
+        )  # fmt: skip
+        return heads, done
+
+    def wait_for_room(self, wait: Callable[[], bool]) -> None:
+        """After :meth:`fill` stopped short: take the room the recording process has
+        freed since, calling ``wait()`` while it has freed none (False: it is gone,
+        and OSError is raised)."""
+        while (free := int(self._consumed[0]) + self.size) == self._free_until:
+            if not wait():
+                raise OSError("the recording process is gone")
+            time.sleep(_WAIT_S)
+        self._free_until = free
 
     def close(self) -> None:
         """Unmap it (once the last view of it is gone, if some are still held)."""

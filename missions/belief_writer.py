@@ -125,7 +125,7 @@ class BeliefStepsWriter:
         except BaseException:
             os.close(self._ring_fd)
             raise
-        self._record(-1, TRUTH, whole(self._shape), NO_FOOTPRINT, quantise(np.asarray(truth)))
+        self._records(-1, TRUTH, [whole(self._shape)], NO_FOOTPRINT, quantise(np.asarray(truth)))
         self._write(_end(-1))
         self._hand_over()
 
@@ -135,10 +135,9 @@ class BeliefStepsWriter:
         empty: Box = (slice(0, 0), slice(0, 0))
         for agent in agents:
             changed = agent.metrics.take_changed()
-            fp = _footprint(agent)
+            boxes = ([whole(self._shape)] if step == 0 else changed) or [empty]
             quantised = agent.metrics.recorded_bytes()
-            for box in ([whole(self._shape)] if step == 0 else changed) or [empty]:
-                self._record(step, agent.uav_id, box, fp, quantised)
+            self._records(step, agent.uav_id, boxes, _footprint(agent), quantised)
         self._write(_end(step))
         if time.monotonic() - self._sent_s >= _BATCH_S:
             self._hand_over()
@@ -165,11 +164,31 @@ class BeliefStepsWriter:
             self._error = f"its writer process exited with code {self._sink.returncode}"
         return None if self._error is None else f"{self.path}: incomplete: {self._error}"
 
+    def _records(
+        self, step: int, uav: int, boxes: list[Box], fp: Footprint, quantised: np.ndarray
+    ) -> None:
+        """Boxes of a map (``quantised``: its bytes, whole): their bytes into the ring,
+        their heads (with where they are) down the pipe; the recording process makes
+        the records. In one compiled call where the kernel is built (a team makes
+        thousands of records a mission: box by box in Python, each cost about 4 µs
+        besides its copy), else box by box."""
+        if kernels.ring_records is None or not kernels.readable(quantised, np.uint8):
+            for box in boxes:
+                self._record(step, uav, box, fp, quantised)
+            return
+        while self._error is None:
+            try:
+                heads, done = self._ring.fill(boxes, quantised, step, uav, fp)
+                self._write(heads)
+                if done == len(boxes):
+                    return
+                boxes = boxes[done:]
+                self._ring.wait_for_room(self._sink_waits)  # hands the heads over
+            except (OSError, ValueError) as exc:  # a box with steps; the process gone
+                self._error = str(exc)
+
     def _record(self, step: int, uav: int, box: Box, fp: Footprint, quantised: np.ndarray) -> None:
-        """One box of a map (``quantised``: its bytes, whole): its bytes into the ring,
-        its head (with where they are) down the pipe; the recording process makes
-        the record.
-        (A team makes thousands of records a mission: this path is kept short.)"""
+        """One box of a map, as :meth:`_records` (where the kernel is not built)."""
         if self._error is not None:
             return
         bounds = kernels.bounds(*box, self._shape)

@@ -254,7 +254,15 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
         bufs = tuple(np.zeros(n, np.uint8) for n in (n_box, n_held))
         return lambda: kernels.byte_changes(*bufs, 4, *box)
 
+    def records(quantised, boxes, footprint=(0, 0, 0, 0)):
+        """ring_records of a 4 x 4 map into a ring of 64 bytes."""
+        ring = np.zeros(64, np.uint8)
+        return lambda: kernels.ring_records(ring, 0, 64, quantised, 4, 4, boxes, 1, 0, *footprint)
+
+    q, box = np.zeros(16, np.uint8), (slice(0, 2), slice(0, 2))
     bad = {
+        "ring_records: the map's bytes holds 15 bytes, 16 are needed": records(q[1:], [box]),
+        "ring_records: the footprint's 65536 is not a u16": records(q, [box], (0, 65536, 0, 1)),
         "bayes_box: the box is outside the map": lambda: kernels.bayes_box(
             m, seen, np.zeros(8), np.zeros(8, bool), 4, 0, 2, 3, 7, 0.1, 0.9, 0.1, 0.9
         ),
@@ -320,6 +328,13 @@ def test_a_bad_call_of_a_kernel_names_it_and_reads_nothing_beyond_a_buffer():
     }  # fmt: skip
     for message, call in bad.items():
         with pytest.raises(ValueError, match=message):
+            call()
+    wrong_types = {
+        "ring_records: a box is a tuple of two slices": records(q, [box, (0, 2, 0, 2)]),
+        "ring_records: the boxes must be a sequence": records(q, 3),
+    }
+    for message, call in wrong_types.items():
+        with pytest.raises(TypeError, match=message):
             call()
 
 

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from missions import belief_ring
-from missions._belief_sink import RING_HEAD
+from missions._belief_sink import HANDOVER, RING_HEAD
 from missions.belief_ring import BeliefRing, shared_file
+from tests.conftest import needs_kernel
 
 
 @pytest.fixture
@@ -67,6 +68,94 @@ def test_a_box_of_more_than_half_the_ring_is_refused(small_ring):
     ring, _, _ = small_ring
     with pytest.raises(ValueError, match="at most half"):
         ring.reserve(51, lambda: True)
+
+
+def _fill_box_by_box(ring, boxes, quantised, step, uav, footprint):
+    """What BeliefRing.fill does, by reserve: the heads of the boxes that fit."""
+    heads, rows, cols = [], *quantised.shape
+    for rs, cs in boxes:
+        (r0, r1, _), (c0, c1, _) = rs.indices(rows), cs.indices(cols)
+        r1, c1 = max(r0, r1), max(c0, c1)
+        n, start = (r1 - r0) * (c1 - c0), 0
+        if n:
+            try:
+                start, room = ring.reserve(n, lambda: False)
+            except OSError:  # full: fill stops here
+                break
+            room[:] = quantised[r0:r1, c0:c1].ravel()
+        heads.append(HANDOVER.pack(step, uav, r0, r1, c0, c1, *footprint, n, start))
+    return b"".join(heads), len(heads)
+
+
+@needs_kernel
+def test_fill_writes_and_heads_what_reserve_box_by_box_does(monkeypatch):
+    # Two rings of 100 bytes, one filled by the kernel, one box by box: the same bytes
+    # at the same places, the same heads, the same stop where the ring is full.
+    monkeypatch.setattr(belief_ring, "_MIN_BYTES", 0)
+    quantised = np.arange(7 * 9, dtype=np.uint8).reshape(7, 9) + 1
+    boxes = [
+        (slice(1, 4), slice(2, 8)),  # 18 bytes
+        (slice(0, 0), slice(0, 0)),  # an empty box: a head, no bytes
+        (slice(5, None), slice(-3, None)),  # slices as numpy bounds them: 6 bytes
+        (slice(3, 1), slice(0, 9)),  # empty: stop before start
+        (slice(0, 7), slice(0, 5)),  # 35 bytes
+        (slice(0, 5), slice(0, 9)),  # 45 bytes: past the end, from the start again
+        (slice(2, 7), slice(1, 8)),  # 35 bytes: no room left
+        (slice(0, 1), slice(0, 1)),
+    ]
+    rings = []
+    for _ in range(2):
+        fd = shared_file()
+        rings.append((BeliefRing(fd, 100), fd))
+    try:
+        (fast, _), (slow, _) = rings
+        slow._free_until = fast._free_until = 150  # the process has consumed 50 bytes
+        got = fast.fill(boxes, quantised, 7, 2, (1, 2, 3, 4))
+        want = _fill_box_by_box(slow, boxes, quantised, 7, 2, (1, 2, 3, 4))
+        assert got == want and got[1] == 6
+        assert fast._next == slow._next == 145
+        np.testing.assert_array_equal(fast._bytes, slow._bytes)
+        assert fast._bytes.any()
+    finally:
+        for ring, fd in rings:
+            ring.close()
+            os.close(fd)
+
+
+@needs_kernel
+def test_fill_stops_where_the_ring_is_full_and_goes_on_once_there_is_room(small_ring):
+    ring, consumed, cells = small_ring
+    q = np.full((10, 10), 7, np.uint8)
+    box = (slice(0, 5), slice(0, 10))  # 50 bytes
+    assert ring.fill([box, box, box], q, 1, 0, (0, 0, 0, 0))[1] == 2
+    calls = []
+
+    def process_takes_the_first_box():
+        calls.append(1)
+        if len(calls) == 2:
+            consumed[0] = 50
+        return True
+
+    ring.wait_for_room(process_takes_the_first_box)
+    assert len(calls) == 2
+    heads, done = ring.fill([box], q, 1, 0, (0, 0, 0, 0))
+    assert done == 1 and HANDOVER.unpack(heads)[-2:] == (50, 100)  # at 0 again
+    assert (cells[:50] == 7).all()
+    with pytest.raises(OSError, match="gone"):
+        ring.fill([box], q, 1, 0, (0, 0, 0, 0))
+        ring.wait_for_room(lambda: False)
+
+
+@needs_kernel
+def test_fill_refuses_a_box_with_steps_or_past_half_the_ring_and_writes_nothing(small_ring):
+    ring, _, cells = small_ring
+    q = np.full((10, 10), 7, np.uint8)
+    fine = (slice(0, 1), slice(0, 4))
+    with pytest.raises(ValueError, match=r"a changed box with steps, \(slice\(0, 4, 2\)"):
+        ring.fill([fine, (slice(0, 4, 2), slice(0, 4))], q, 1, 0, (0, 0, 0, 0))
+    with pytest.raises(ValueError, match="54 bytes: at most half the ring's 100"):
+        ring.fill([fine, (slice(0, 6), slice(0, 9))], q, 1, 0, (0, 0, 0, 0))
+    assert ring._next == 0 and not cells.any()
 
 
 def _resident_pages(ring: BeliefRing) -> list[int]:

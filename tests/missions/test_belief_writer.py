@@ -22,9 +22,10 @@ from tests.missions.view.conftest import SMALL_TEAM, file_records, record_run
 
 
 def _numpy_only(monkeypatch) -> None:
-    """The recording as numpy makes it: the metric refresh keeps the bytes, and the
-    changes are taken, without the kernels."""
+    """The recording as numpy makes it: the metric refresh keeps the bytes, the boxes
+    go into the ring box by box, and the changes are taken, without the kernels."""
     monkeypatch.setattr(kernels, "byte_changes", None)
+    monkeypatch.setattr(kernels, "ring_records", None)
     monkeypatch.setattr(kernels, "COMPILED_METRICS", False)
 
 
@@ -167,6 +168,7 @@ def test_a_record_holds_only_the_box_of_the_bytes_that_changed(tmp_path, monkeyp
 @needs_kernel
 def test_the_kernels_write_numpys_records(tmp_path, monkeypatch):
     assert kernels.byte_changes is not None and kernels.COMPILED_METRICS  # built here
+    assert kernels.ring_records is not None
     mission = SMALL_TEAM | {"mission": {"steps": 8, "seed": 5}}
     mission["team"] = SMALL_TEAM["team"] | {"fusion": "consensus"}
     record_run(tmp_path / "compiled", mission)
