@@ -7,7 +7,10 @@
   ``.ulg``), at the trigger's position or, without one, the latest sample's;
 - ``hover[:SPEED_M_S[:DWELL_S]]``: the vehicle hovering — armed, above ``MIN_ALT_M``,
   not landing, slower than ``SPEED_M_S`` (0.3) for ``DWELL_S`` (0.5) — one photo per
-  hover, at the sample where it has hovered that long;
+  hover, at the sample where it has hovered that long. A hover ends when the vehicle
+  has been faster for ``DWELL_S`` too (or lands): a speed estimate that crosses
+  ``SPEED_M_S`` for a moment while the vehicle holds still (PX4's does) is not a
+  new hover, and so not a second photo of the same place;
 - ``every:SECONDS``: one photo every ``SECONDS`` of the log's positions (a replay
   leaves out those from less than a metre above the field's ground).
 
@@ -112,8 +115,9 @@ class PhotoFinder:
 
     def __init__(self, rule: ObserveRule) -> None:
         self.rule = rule
-        self._since: float | None = None  # hover: when the current hover began
+        self._since: float | None = None  # hover: when the current slow run began
         self._taken = False  # hover: this hover has its photo
+        self._fast_since: float | None = None  # hover: when the vehicle sped up
         self._due: float | None = None  # every: when the next photo is due
         self._latest: VehicleSample | None = None  # camera: the sample before a trigger
 
@@ -135,10 +139,19 @@ class PhotoFinder:
         return None
 
     def _hover(self, r: VehicleSample) -> LoggedPhoto | None:
-        if not (_airborne(r) and r.speed_m_s <= self.rule.speed_m_s):  # NaN: not slow
-            self._since, self._taken = None, False
+        if not _airborne(r):
+            self._since, self._taken, self._fast_since = None, False, None
+            return None
+        if not r.speed_m_s <= self.rule.speed_m_s:  # NaN: not slow
+            # The photo's dwell starts again; the hover (and its photo) ends only
+            # once the vehicle has been faster for the dwell as well.
+            self._since = None
+            self._fast_since = r.time_s if self._fast_since is None else self._fast_since
+            if r.time_s - self._fast_since >= self.rule.dwell_s:
+                self._taken = False
             return None
         self._since = r.time_s if self._since is None else self._since
+        self._fast_since = None
         if self._taken or r.time_s - self._since < self.rule.dwell_s:
             return None
         self._taken = True

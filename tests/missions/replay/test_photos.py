@@ -32,6 +32,25 @@ def test_one_photo_per_hover_once_it_has_lasted_the_dwell():
     assert _times(records, ObserveRule("hover", speed_m_s=10.0, dwell_s=0.5)) == [0.5]
 
 
+def test_a_speed_estimate_crossing_the_threshold_in_a_hold_is_not_a_new_hover():
+    # A 3 s hold whose speed estimate crosses 0.3 m/s for 0.2-0.4 s now and then (as
+    # PX4's does): one photo; the move after it (faster for longer than the dwell)
+    # ends the hover, and the next hold is the second photo.
+    fast, slow, blip = 3.0, 0.1, 0.35
+    hold = [slow] * 7 + [blip] * 2 + [slow] * 8 + [blip] * 4 + [slow] * 9
+    speeds = [fast] * 5 + hold + [fast] * 6 + [slow] * 7
+    records = [_s(k * 0.1, speed=v) for k, v in enumerate(speeds)]
+    assert _times(records, ObserveRule("hover")) == pytest.approx([1.0, 4.6])
+    # Before its photo, a crossing starts the dwell again: 0.5 s slow in a row.
+    late = [slow] * 4 + [blip] + [slow] * 6
+    records = [_s(k * 0.1, speed=v) for k, v in enumerate(late)]
+    assert _times(records, ObserveRule("hover")) == pytest.approx([1.0])
+    # Landing ends a hover at once: a photo of each flight.
+    twice = [_s(k * 0.1) for k in range(8)] + [_s(0.8, up=0.2)]
+    twice += [_s(1.0 + k * 0.1) for k in range(8)]
+    assert _times(twice, ObserveRule("hover")) == pytest.approx([0.5, 1.5])
+
+
 def test_no_hover_on_the_ground_while_landing_or_without_a_velocity():
     ground = [_s(k * 0.1, up=0.2) for k in range(20)]
     landing = [_s(k * 0.1, mode="LAND") for k in range(20)]
