@@ -142,8 +142,9 @@ class BeliefRing:
         footprint: tuple[int, int, int, int],
     ) -> tuple[bytes, int]:
         """Each box of a map's bytes into the ring in turn, as :meth:`reserve` places
-        them, as far as it has room (the compiled ``ring_records``: where
-        ``kernels.ring_records`` is None, :meth:`reserve` box by box instead).
+        them, as far as it has room, in one call of the compiled ``ring_records``
+        (where that is not built, ``kernels.ring_records`` is None: reserve box by
+        box instead).
 
         Parameters
         ----------
@@ -164,7 +165,8 @@ class BeliefRing:
             one found no room (the recording process is behind; see
             :meth:`wait_for_room`).
         """
-        assert kernels.ring_records is not None
+        if kernels.ring_records is None:
+            raise RuntimeError("BeliefRing.fill needs the compiled ring_records: reserve instead")
         rows, cols = quantised.shape
         heads, self._next, done = kernels.ring_records(
             self._bytes, self._next, self._free_until, quantised, rows, cols, boxes, step, uav,

@@ -185,7 +185,7 @@ class BeliefStepsWriter:
                 boxes = boxes[done:]
                 self._ring.wait_for_room(self._sink_waits)  # hands the heads over
             except (OSError, ValueError) as exc:  # a box with steps; the process gone
-                self._error = str(exc)
+                self._error = self._error or str(exc)
 
     def _record(self, step: int, uav: int, box: Box, fp: Footprint, quantised: np.ndarray) -> None:
         """One box of a map, as :meth:`_records` (where the kernel is not built)."""

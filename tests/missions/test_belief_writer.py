@@ -86,6 +86,30 @@ def test_a_dead_recording_process_leaves_the_mission_going(tmp_path):
     assert error is not None and str(path) in error and "incomplete" in error
 
 
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_box_with_steps_stops_the_recording_and_says_so(tmp_path, monkeypatch, compiled):
+    # No mission makes one; should one come, the file keeps the steps before it and
+    # close() names the box, with the kernels and without.
+    if not compiled:
+        _numpy_only(monkeypatch)
+    world = build_world(parse_mission(SMALL_TEAM))
+    agents = world.team.agents
+    path = tmp_path / belief_steps.FILE_NAME
+    writer = BeliefStepsWriter(path, world.terrain, len(agents))
+    writer.step(0, agents)
+    monkeypatch.setattr(agents[1].metrics, "take_changed", lambda: [(slice(0, 4, 2), slice(0, 4))])
+    writer.step(1, agents)
+    writer.step(2, agents)
+    error = writer.close()
+    assert error == (
+        f"{path}: incomplete: a changed box with steps, "
+        "(slice(0, 4, 2), slice(0, 4, None)), cannot be recorded"
+    )
+    history = BeliefHistory(path)
+    assert history.steps_done == 0  # step 0 whole; nothing of step 1 is written
+    history.close()
+
+
 def test_a_run_leaves_no_recording_process_behind(tmp_path):
     before = _sink_children()
     record_run(tmp_path / "run", SMALL_TEAM)
