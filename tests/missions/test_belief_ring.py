@@ -30,6 +30,20 @@ def small_ring(monkeypatch):
     os.close(fd)
 
 
+def _consumed_on_call(consumed, n, call):
+    """A ``wait`` for the ring, and its calls: the process consumes the first ``n``
+    bytes on the ``call``-th call."""
+    calls = []
+
+    def wait():
+        calls.append(1)
+        if len(calls) == call:
+            consumed[0] = n
+        return True
+
+    return wait, calls
+
+
 def test_boxes_follow_one_another_and_wrap_to_the_start(small_ring):
     ring, consumed, cells = small_ring
     never = lambda: pytest.fail("waited with room left")  # noqa: E731
@@ -50,15 +64,8 @@ def test_a_full_ring_waits_for_the_process_and_gives_up_when_it_is_gone(small_ri
     ring, consumed, _ = small_ring
     ring.reserve(50, lambda: True)
     ring.reserve(50, lambda: True)
-    calls = []
-
-    def process_takes_the_first_box():
-        calls.append(1)
-        if len(calls) == 3:
-            consumed[0] = 50
-        return True
-
-    start, _ = ring.reserve(50, process_takes_the_first_box)
+    wait, calls = _consumed_on_call(consumed, 50, 3)
+    start, _ = ring.reserve(50, wait)
     assert start == 100 and len(calls) == 3
     with pytest.raises(OSError, match="gone"):
         ring.reserve(50, lambda: False)
@@ -128,15 +135,8 @@ def test_fill_stops_where_the_ring_is_full_and_goes_on_once_there_is_room(small_
     q = np.full((10, 10), 7, np.uint8)
     box = (slice(0, 5), slice(0, 10))  # 50 bytes
     assert ring.fill([box, box, box], q, 1, 0, (0, 0, 0, 0))[1] == 2
-    calls = []
-
-    def process_takes_the_first_box():
-        calls.append(1)
-        if len(calls) == 2:
-            consumed[0] = 50
-        return True
-
-    ring.wait_for_room(process_takes_the_first_box)
+    wait, calls = _consumed_on_call(consumed, 50, 2)
+    ring.wait_for_room(wait)
     assert len(calls) == 2
     heads, done = ring.fill([box], q, 1, 0, (0, 0, 0, 0))
     assert done == 1 and HANDOVER.unpack(heads)[-2:] == (50, 100)  # at 0 again
