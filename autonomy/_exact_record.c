@@ -3,7 +3,8 @@
 
 - ring_records: a step's changed boxes of one map, their bytes copied into the ring
   and their hand-over heads packed (Python: per box, a slice's bounds, the ring's
-  room, a strided copy and a struct, about 4 us; here about 0.3 us and the copy).
+  room, a strided copy and a struct, about 4 us a box; here about 1 us a call and
+  the copies).
 - byte_changes: a recorded box, the changes of its bytes, in place, cut to the box of
   the nonzero ones (numpy: a subtraction, an addition and two reductions); the
   recording process loads the module's file on its own.
