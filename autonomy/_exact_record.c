@@ -155,8 +155,9 @@ static int box_of(PyObject *item, Py_ssize_t rows, Py_ssize_t cols, Py_ssize_t b
 }
 
 /* ring_records(ring, next, free_until, quantised, rows, cols, boxes, step, uav, f0, f1, f2,
-   f3) -> (heads, next, done): BeliefRing.reserve, the copy and HANDOVER.pack of each box
-   in turn, until the next box finds no room before free_until. */
+   f3) -> (heads, next, done): what BeliefRing.fill's numpy path does (the box's place,
+   its copy, HANDOVER.pack) for each box in turn, until the next finds no room before
+   free_until. */
 PyObject *exact_ring_records(PyObject *self, PyObject *args) {
     (void)self;
     Py_buffer ring, quantised;

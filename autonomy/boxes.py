@@ -35,8 +35,10 @@ def shape_of(box: Box) -> tuple[int, int]:
 
 def area(box: Box) -> int:
     """Number of cells in the box."""
-    r, c = shape_of(box)
-    return r * c
+    # shape_of's arithmetic without its tuple: a team's refreshes and recording merge
+    # a few boxes a UAV a step.
+    rows, cols = box
+    return max(rows.stop - rows.start, 0) * max(cols.stop - cols.start, 0)
 
 
 def whole(shape: tuple[int, int]) -> Box:

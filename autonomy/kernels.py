@@ -25,7 +25,7 @@ code runs.
   bit. ``ring_records`` and ``byte_changes``, in the same module
   (``autonomy/_exact_record.c``), are the recording's: a map's changed boxes from the
   bytes ``refresh`` keeps into the shared ring, with their hand-over heads (the
-  writer's Python path, box by box, to the byte), and the record of a box that the
+  numpy path of ``BeliefRing.fill``, box by box, to the byte), and the record of a box that the
   recording process (``missions._belief_sink``, which loads the module's file on its
   own) makes: the same changes, and the same box of changed ones, as numpy's.
 """

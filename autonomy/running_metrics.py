@@ -71,14 +71,7 @@ def _merged(boxes: list[tuple[slice, slice]]) -> list[tuple[slice, slice]]:
     if len(boxes) <= 1:
         return boxes
     merged = bounding_box(boxes)
-    # The areas summed inline (not area(b) for b in boxes): a team's writer and
-    # refresh merge a few boxes a UAV a step.
-    total = 0
-    for rows, cols in boxes:
-        h, w = rows.stop - rows.start, cols.stop - cols.start
-        if h > 0 and w > 0:
-            total += h * w
-    if area(merged) <= total:
+    if area(merged) <= sum(map(area, boxes)):
         return [merged]
     unique = {(r.start, r.stop, c.start, c.stop): (r, c) for r, c in boxes}
     return list(unique.values())

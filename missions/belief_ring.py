@@ -1,9 +1,8 @@
 """The shared memory through which a mission hands its maps' cells to the process that
 records them (:mod:`missions._belief_sink`): a ring of bytes, one a cell.
 
-The mission writes a box's bytes into the room :meth:`BeliefRing.reserve` gives (or
-:meth:`BeliefRing.fill` writes a map's changed boxes, compiled) and tells the process
-where they start; the process marks bytes consumed as it compresses
+The mission writes a map's changed boxes into it (:meth:`BeliefRing.fill`) and tells
+the process where they start; the process marks bytes consumed as it compresses
 them, and the mission writes over consumed bytes only. Positions count bytes from the
 ring's creation and only grow; a box that would run past the ring's end starts again
 at its beginning.
@@ -26,7 +25,7 @@ import numpy as np
 
 from autonomy import kernels
 from autonomy.boxes import Box
-from missions._belief_sink import RING_HEAD
+from missions._belief_sink import HANDOVER, RING_HEAD
 
 __all__ = ["BeliefRing", "shared_file"]
 
@@ -64,7 +63,7 @@ class BeliefRing:
     ----------
     fd : int
     min_bytes : int
-        Twice the largest box that will be reserved at least.
+        Twice the largest box that will be filled in at least.
 
     Attributes
     ----------
@@ -103,36 +102,6 @@ class BeliefRing:
         )
         self._mapping_ahead.start()
 
-    def reserve(self, n: int, wait: Callable[[], bool]) -> tuple[int, np.ndarray]:
-        """Room for ``n`` bytes (at most half the ring): their position and the
-        bytes themselves, to fill before the position is handed over.
-
-        ``wait()`` is called while the ring has no room (the recording process is
-        behind); it returns False when that process is gone, and :meth:`reserve`
-        then raises OSError.
-
-        Raises
-        ------
-        ValueError
-            For more than half the ring (it could wait for ever).
-        """
-        if 2 * n > self.size:
-            raise ValueError(f"{n} bytes: at most half the ring's {self.size} at a time")
-        start = self._next
-        at = start % self.size
-        if at + n > self.size:
-            start += self.size - at
-            at = 0
-        while start + n > self._free_until:
-            self._free_until = int(self._consumed[0]) + self.size
-            if start + n <= self._free_until:
-                break
-            if not wait():
-                raise OSError("the recording process is gone")
-            time.sleep(_WAIT_S)
-        self._next = start + n
-        return start, self._bytes[at : at + n]
-
     def fill(
         self,
         boxes: Sequence[Box],
@@ -141,17 +110,18 @@ class BeliefRing:
         uav: int,
         footprint: tuple[int, int, int, int],
     ) -> tuple[bytes, int]:
-        """Each box of a map's bytes into the ring in turn, as :meth:`reserve` places
-        them, as far as it has room, in one call of the compiled ``ring_records``
-        (where that is not built, ``kernels.ring_records`` is None: reserve box by
-        box instead).
+        """Each box of a map's bytes into the ring in turn, after the last one (a box
+        that would run past the ring's end starts again at its beginning), as far as
+        the ring has room. In one call of the compiled ``ring_records`` where it is
+        built, else box by box in numpy: the same bytes, heads and stop.
 
         Parameters
         ----------
         boxes : sequence of (slice, slice)
-            Of step 1 (else ValueError, and nothing is written).
+            Of step 1, each of at most half the ring (else ValueError, and nothing is
+            written).
         quantised : ndarray of uint8, shape (rows, cols)
-            The map's bytes, C-contiguous.
+            The map's bytes.
         step, uav : int
         footprint : (int, int, int, int)
             The heads' fields.
@@ -165,14 +135,41 @@ class BeliefRing:
             one found no room (the recording process is behind; see
             :meth:`wait_for_room`).
         """
-        if kernels.ring_records is None:
-            raise RuntimeError("BeliefRing.fill needs the compiled ring_records: reserve instead")
+        head = (step, uav, *footprint)
+        if kernels.ring_records is None or not kernels.readable(quantised, np.uint8):
+            return self._fill_numpy(boxes, quantised, head)
         rows, cols = quantised.shape
         heads, self._next, done = kernels.ring_records(
-            self._bytes, self._next, self._free_until, quantised, rows, cols, boxes, step, uav,
-            *footprint,
-        )  # fmt: skip
+            self._bytes, self._next, self._free_until, quantised, rows, cols, boxes, *head
+        )
         return heads, done
+
+    def _fill_numpy(
+        self, boxes: Sequence[Box], quantised: np.ndarray, head: tuple[int, ...]
+    ) -> tuple[bytes, int]:
+        """:meth:`fill` where the kernel is not built (``head``: step, uav and the
+        footprint)."""
+        step, uav, *footprint = head
+        bounds = [kernels.bounds(*box, quantised.shape) for box in boxes]
+        for box, b in zip(boxes, bounds, strict=True):
+            if b is None:  # none a mission makes
+                raise ValueError(f"a changed box with steps, {box}, cannot be recorded")
+            if 2 * (n := (b[1] - b[0]) * (b[3] - b[2])) > self.size:  # could wait for ever
+                raise ValueError(f"{n} bytes: at most half the ring's {self.size} at a time")
+        heads = []
+        for r0, r1, c0, c1 in filter(None, bounds):
+            n, start = (r1 - r0) * (c1 - c0), 0
+            if n:
+                start = self._next
+                if (at := start % self.size) + n > self.size:
+                    start, at = start + self.size - at, 0
+                if start + n > self._free_until:
+                    break
+                room = self._bytes[at : at + n].reshape(r1 - r0, c1 - c0)
+                np.copyto(room, quantised[r0:r1, c0:c1])
+                self._next = start + n
+            heads.append(HANDOVER.pack(step, uav, r0, r1, c0, c1, *footprint, n, start))
+        return b"".join(heads), len(heads)
 
     def wait_for_room(self, wait: Callable[[], bool]) -> None:
         """After :meth:`fill` stopped short: take the room the recording process has

@@ -168,14 +168,8 @@ class BeliefStepsWriter:
         self, step: int, uav: int, boxes: list[Box], fp: Footprint, quantised: np.ndarray
     ) -> None:
         """Boxes of a map (``quantised``: its bytes, whole): their bytes into the ring,
-        their heads (with where they are) down the pipe; the recording process makes
-        the records. In one compiled call where the kernel is built (a team makes
-        thousands of records a mission: box by box in Python, each cost about 4 µs
-        besides its copy), else box by box."""
-        if kernels.ring_records is None or not kernels.readable(quantised, np.uint8):
-            for box in boxes:
-                self._record(step, uav, box, fp, quantised)
-            return
+        their heads (with where they are) down the pipe, waiting for room where the
+        recording process is behind; that process makes the records."""
         while self._error is None:
             try:
                 heads, done = self._ring.fill(boxes, quantised, step, uav, fp)
@@ -186,25 +180,6 @@ class BeliefStepsWriter:
                 self._ring.wait_for_room(self._sink_waits)  # hands the heads over
             except (OSError, ValueError) as exc:  # a box with steps; the process gone
                 self._error = self._error or str(exc)
-
-    def _record(self, step: int, uav: int, box: Box, fp: Footprint, quantised: np.ndarray) -> None:
-        """One box of a map, as :meth:`_records` (where the kernel is not built)."""
-        if self._error is not None:
-            return
-        bounds = kernels.bounds(*box, self._shape)
-        if bounds is None:  # a box with steps: none a mission makes; not recordable
-            self._error = f"a changed box with steps, {box}, cannot be recorded"
-            return
-        r0, r1, c0, c1 = bounds
-        n, start = (r1 - r0) * (c1 - c0), 0
-        if n:
-            try:
-                start, room = self._ring.reserve(n, self._sink_waits)
-            except OSError as exc:
-                self._error = str(exc)
-                return
-            np.copyto(room.reshape(r1 - r0, c1 - c0), quantised[r0:r1, c0:c1])
-        self._write(HANDOVER.pack(step, uav, r0, r1, c0, c1, *fp, n, start))
 
     def _sink_waits(self) -> bool:
         """The ring is full: hand over what waits, so that the process gets on;

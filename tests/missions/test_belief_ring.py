@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from autonomy import kernels
 from missions import belief_ring
 from missions._belief_sink import HANDOVER, RING_HEAD
 from missions.belief_ring import BeliefRing, shared_file
@@ -44,59 +45,65 @@ def _consumed_on_call(consumed, n, call):
     return wait, calls
 
 
-def test_boxes_follow_one_another_and_wrap_to_the_start(small_ring):
+@pytest.fixture(params=[pytest.param("compiled", marks=needs_kernel), "numpy"])
+def either_fill(request, monkeypatch):
+    """BeliefRing.fill by the compiled ring_records, then by numpy."""
+    if request.param == "numpy":
+        monkeypatch.setattr(kernels, "ring_records", None)
+    return request.param
+
+
+def _fill(ring, boxes, q):
+    """ring.fill of ``q``'s boxes, heads unpacked: (how many done, their starts)."""
+    heads, done = ring.fill(boxes, q, 1, 0, (0, 0, 0, 0))
+    return done, [h[-1] for h in HANDOVER.iter_unpack(heads)]
+
+
+def test_boxes_follow_one_another_and_wrap_to_the_start(small_ring, either_fill):
     ring, consumed, cells = small_ring
-    never = lambda: pytest.fail("waited with room left")  # noqa: E731
-    starts = []
-    for value in (1, 2, 3):
-        start, room = ring.reserve(30, never)
-        room[:] = value
-        starts.append(start)
-    assert starts == [0, 30, 60]
+    q = np.repeat(np.arange(1, 11, dtype=np.uint8), 10).reshape(10, 10)  # row k: k + 1
+    rows = [(slice(k, k + 3), slice(0, 10)) for k in (0, 3, 6)]  # 30 bytes each
+    assert _fill(ring, rows, q) == (3, [0, 30, 60])
     consumed[0] = 60  # the process took the first two
-    start, room = ring.reserve(30, never)  # 90 + 30 runs past the end: at 0 again
-    room[:] = 4
-    assert start == 100
-    assert (cells[:30] == 4).all() and (cells[30:60] == 2).all() and (cells[60:90] == 3).all()
+    box = (slice(7, 10), slice(0, 10))
+    assert _fill(ring, [box], q) == (0, [])  # seen once the writer looks for room:
+    ring.wait_for_room(lambda: pytest.fail("waited with room freed"))
+    assert _fill(ring, [box], q) == (1, [100])  # 90 + 30 runs past the end: at 0 again
+    np.testing.assert_array_equal(cells[:30], q[7:].ravel())
+    np.testing.assert_array_equal(cells[30:90], q[3:9].ravel())
 
 
-def test_a_full_ring_waits_for_the_process_and_gives_up_when_it_is_gone(small_ring):
-    ring, consumed, _ = small_ring
-    ring.reserve(50, lambda: True)
-    ring.reserve(50, lambda: True)
+def test_a_full_ring_waits_for_the_process_and_gives_up_when_it_is_gone(small_ring, either_fill):
+    ring, consumed, cells = small_ring
+    q = np.full((10, 10), 7, np.uint8)
+    box = (slice(0, 5), slice(0, 10))  # 50 bytes
+    assert _fill(ring, [box, box, box], q) == (2, [0, 50])
     wait, calls = _consumed_on_call(consumed, 50, 3)
-    start, _ = ring.reserve(50, wait)
-    assert start == 100 and len(calls) == 3
+    ring.wait_for_room(wait)
+    assert len(calls) == 3
+    assert _fill(ring, [box], q) == (1, [100])  # at 0 again
+    assert (cells[:50] == 7).all()
+    assert _fill(ring, [box], q) == (0, [])
     with pytest.raises(OSError, match="gone"):
-        ring.reserve(50, lambda: False)
+        ring.wait_for_room(lambda: False)
 
 
-def test_a_box_of_more_than_half_the_ring_is_refused(small_ring):
-    ring, _, _ = small_ring
-    with pytest.raises(ValueError, match="at most half"):
-        ring.reserve(51, lambda: True)
-
-
-def _fill_box_by_box(ring, boxes, quantised, step, uav, footprint):
-    """What BeliefRing.fill does, by reserve: the heads of the boxes that fit."""
-    heads, rows, cols = [], *quantised.shape
-    for rs, cs in boxes:
-        (r0, r1, _), (c0, c1, _) = rs.indices(rows), cs.indices(cols)
-        r1, c1 = max(r0, r1), max(c0, c1)
-        n, start = (r1 - r0) * (c1 - c0), 0
-        if n:
-            try:
-                start, room = ring.reserve(n, lambda: False)
-            except OSError:  # full: fill stops here
-                break
-            room[:] = quantised[r0:r1, c0:c1].ravel()
-        heads.append(HANDOVER.pack(step, uav, r0, r1, c0, c1, *footprint, n, start))
-    return b"".join(heads), len(heads)
+def test_fill_refuses_a_box_with_steps_or_past_half_the_ring_and_writes_nothing(
+    small_ring, either_fill
+):
+    ring, _, cells = small_ring
+    q = np.full((10, 17), 7, np.uint8)
+    fine = (slice(0, 1), slice(0, 4))
+    with pytest.raises(ValueError, match=r"a changed box with steps, \(slice\(0, 4, 2\)"):
+        ring.fill([fine, (slice(0, 4, 2), slice(0, 4))], q, 1, 0, (0, 0, 0, 0))
+    with pytest.raises(ValueError, match="51 bytes: at most half the ring's 100"):
+        ring.fill([fine, (slice(0, 3), slice(0, 17))], q, 1, 0, (0, 0, 0, 0))
+    assert ring._next == 0 and not cells.any()
 
 
 @needs_kernel
-def test_fill_writes_and_heads_what_reserve_box_by_box_does(monkeypatch):
-    # Two rings of 100 bytes, one filled by the kernel, one box by box: the same bytes
+def test_the_compiled_fill_writes_and_heads_what_numpys_does(monkeypatch):
+    # Two rings of 100 bytes, one filled by the kernel, one by numpy: the same bytes
     # at the same places, the same heads, the same stop where the ring is full.
     monkeypatch.setattr(belief_ring, "_MIN_BYTES", 0)
     quantised = np.arange(7 * 9, dtype=np.uint8).reshape(7, 9) + 1
@@ -118,7 +125,7 @@ def test_fill_writes_and_heads_what_reserve_box_by_box_does(monkeypatch):
         (fast, _), (slow, _) = rings
         slow._free_until = fast._free_until = 150  # the process has consumed 50 bytes
         got = fast.fill(boxes, quantised, 7, 2, (1, 2, 3, 4))
-        want = _fill_box_by_box(slow, boxes, quantised, 7, 2, (1, 2, 3, 4))
+        want = slow._fill_numpy(boxes, quantised, (7, 2, 1, 2, 3, 4))
         assert got == want and got[1] == 6
         assert fast._next == slow._next == 145
         np.testing.assert_array_equal(fast._bytes, slow._bytes)
@@ -127,35 +134,6 @@ def test_fill_writes_and_heads_what_reserve_box_by_box_does(monkeypatch):
         for ring, fd in rings:
             ring.close()
             os.close(fd)
-
-
-@needs_kernel
-def test_fill_stops_where_the_ring_is_full_and_goes_on_once_there_is_room(small_ring):
-    ring, consumed, cells = small_ring
-    q = np.full((10, 10), 7, np.uint8)
-    box = (slice(0, 5), slice(0, 10))  # 50 bytes
-    assert ring.fill([box, box, box], q, 1, 0, (0, 0, 0, 0))[1] == 2
-    wait, calls = _consumed_on_call(consumed, 50, 2)
-    ring.wait_for_room(wait)
-    assert len(calls) == 2
-    heads, done = ring.fill([box], q, 1, 0, (0, 0, 0, 0))
-    assert done == 1 and HANDOVER.unpack(heads)[-2:] == (50, 100)  # at 0 again
-    assert (cells[:50] == 7).all()
-    with pytest.raises(OSError, match="gone"):
-        ring.fill([box], q, 1, 0, (0, 0, 0, 0))
-        ring.wait_for_room(lambda: False)
-
-
-@needs_kernel
-def test_fill_refuses_a_box_with_steps_or_past_half_the_ring_and_writes_nothing(small_ring):
-    ring, _, cells = small_ring
-    q = np.full((10, 10), 7, np.uint8)
-    fine = (slice(0, 1), slice(0, 4))
-    with pytest.raises(ValueError, match=r"a changed box with steps, \(slice\(0, 4, 2\)"):
-        ring.fill([fine, (slice(0, 4, 2), slice(0, 4))], q, 1, 0, (0, 0, 0, 0))
-    with pytest.raises(ValueError, match="54 bytes: at most half the ring's 100"):
-        ring.fill([fine, (slice(0, 6), slice(0, 9))], q, 1, 0, (0, 0, 0, 0))
-    assert ring._next == 0 and not cells.any()
 
 
 def _resident_pages(ring: BeliefRing) -> list[int]:
